@@ -1,0 +1,47 @@
+//! One segment step of the Ioniq model in typical operating points (target ≤ 100–150 ns median).
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use hev_model::{Segment, Vehicle, VehicleState};
+
+fn bench_step(c: &mut Criterion) {
+    let v = Vehicle::ioniq().expect("shipped vehicle");
+    let cruise = Segment {
+        length_m: 50.0,
+        grade: 0.0,
+        target_speed_mps: 70.0 / 3.6,
+        max_speed_mps: 25.0,
+        coast: true,
+    };
+    let climb = Segment {
+        grade: 0.08,
+        target_speed_mps: 19.0,
+        ..cruise
+    };
+    let descent = Segment {
+        grade: -0.08,
+        target_speed_mps: 20.0,
+        ..cruise
+    };
+    let s = VehicleState {
+        speed_mps: 70.0 / 3.6,
+        soc: 0.6,
+        gear: 4,
+    };
+    let mut g = c.benchmark_group("model_step");
+    g.bench_function("flat_cruise_engine_only", |b| {
+        b.iter(|| v.step(black_box(&s), black_box(0.0), black_box(&cruise)))
+    });
+    g.bench_function("climb_8pct_boost_0.5", |b| {
+        b.iter(|| v.step(black_box(&s), black_box(0.5), black_box(&climb)))
+    });
+    g.bench_function("flat_generation_-0.3", |b| {
+        b.iter(|| v.step(black_box(&s), black_box(-0.3), black_box(&cruise)))
+    });
+    g.bench_function("descent_8pct_coast_regen", |b| {
+        b.iter(|| v.step(black_box(&s), black_box(0.0), black_box(&descent)))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_step);
+criterion_main!(benches);

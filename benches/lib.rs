@@ -1,0 +1,1 @@
+//! Holder crate for the workspace's criterion benchmarks (`cargo bench -p hevmpc-benches`).

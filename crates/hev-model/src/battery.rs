@@ -1,0 +1,161 @@
+//! Rint battery model (thesis eq. 10–20) with one sign convention throughout:
+//! **positive terminal power and current = discharge** (energy leaves the battery).
+//!
+//! - Terminal: V_t = V_oc − I·R, P_t = V_t·I, so R·I² − V_oc·I + P_t = 0 (the thesis' eq. 13–14 mixes
+//!   a charge-positive power with a discharge-positive Ohm's law; this form is the consistent one).
+//! - Effective (stored-charge) current: I_eff = I/η_c when discharging, I·η_c when charging (eq. 15).
+//! - SoC_{i+1} = SoC_i − I_eff·t / (3600·C) (eq. 16 with the sign of this convention).
+//! - Losses, both ≥ 0: Joule I²R (eq. 18), Coulomb V_oc·|I − I_eff| (eq. 17).
+//! - Chemical power V_oc·I_eff = P_t + P_joule + P_coulomb exactly (eq. 19–20), which is the energy
+//!   balance the property tests check.
+
+use crate::vehicle::BatteryModel;
+
+/// Electrical state of the battery over one segment.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BatteryFlow {
+    /// Terminal power, W (+ discharge).
+    pub terminal_power_w: f64,
+    /// Terminal current, A (+ discharge).
+    pub current_a: f64,
+    /// Terminal voltage, V.
+    pub terminal_voltage_v: f64,
+    /// Open-circuit voltage, V.
+    pub ocv_v: f64,
+    /// Effective (stored-charge) current, A (+ discharge).
+    pub effective_current_a: f64,
+    /// Joule loss, W (≥ 0).
+    pub joule_loss_w: f64,
+    /// Coulomb loss, W (≥ 0).
+    pub coulomb_loss_w: f64,
+    /// Rate of change of chemical energy, W (+ discharge) = terminal power + losses.
+    pub chemical_power_w: f64,
+}
+
+/// Terminal power limits for one segment, W (both ≥ 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PowerLimits {
+    pub discharge_w: f64,
+    pub charge_w: f64,
+}
+
+/// Open-circuit voltage and resistances at one SoC, looked up once per segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellPoint {
+    pub soc: f64,
+    pub ocv_v: f64,
+    pub r_discharge_ohm: f64,
+    pub r_charge_ohm: f64,
+}
+
+impl CellPoint {
+    #[inline]
+    fn resistance(&self, discharging: bool) -> f64 {
+        if discharging {
+            self.r_discharge_ohm
+        } else {
+            self.r_charge_ohm
+        }
+    }
+}
+
+impl BatteryModel {
+    /// The tables evaluated at `soc`.
+    #[inline]
+    pub fn point(&self, soc: f64) -> CellPoint {
+        // The three tables share one SoC axis (checked at load), so one cell search serves all.
+        let (i, f) = self.tables.ocv_v.axis().locate(soc);
+        let lerp = |t: &crate::table::Table1| {
+            let y = t.values();
+            y[i] + f * (y[i + 1] - y[i])
+        };
+        CellPoint {
+            soc,
+            ocv_v: lerp(&self.tables.ocv_v),
+            r_discharge_ohm: lerp(&self.tables.r_discharge_ohm),
+            r_charge_ohm: lerp(&self.tables.r_charge_ohm),
+        }
+    }
+
+    /// Terminal current for a terminal power (eq. 14 in this convention), A. `power_w` must not
+    /// exceed the matched-load maximum V_oc²/(4R); callers respect [`Self::limits`].
+    #[inline]
+    pub fn current_for_power(&self, soc: f64, power_w: f64) -> f64 {
+        let c = self.point(soc);
+        let voc = c.ocv_v;
+        let r = c.resistance(power_w > 0.0);
+        let disc = (voc * voc - 4.0 * r * power_w).max(0.0);
+        // Stable form of (V_oc − sqrt(V_oc² − 4RP)) / 2R.
+        2.0 * power_w / (voc + disc.sqrt())
+    }
+
+    /// Everything about a segment at terminal power `power_w` (+ discharge).
+    #[inline]
+    pub fn flow(&self, soc: f64, power_w: f64) -> BatteryFlow {
+        self.flow_at(&self.point(soc), power_w)
+    }
+
+    /// [`Self::flow`] at a precomputed [`CellPoint`].
+    #[inline]
+    pub fn flow_at(&self, c: &CellPoint, power_w: f64) -> BatteryFlow {
+        let voc = c.ocv_v;
+        let discharging = power_w > 0.0;
+        let r = c.resistance(discharging);
+        let disc = (voc * voc - 4.0 * r * power_w).max(0.0);
+        let i = 2.0 * power_w / (voc + disc.sqrt());
+        let eta = self.coulombic_efficiency;
+        let i_eff = if discharging { i / eta } else { i * eta };
+        let joule = i * i * r;
+        let coulomb = voc * (i - i_eff).abs();
+        let v_t = voc - i * r;
+        // Terminal power recomputed from the current so the balance is exact even at the clamp.
+        let p_t = v_t * i;
+        BatteryFlow {
+            terminal_power_w: p_t,
+            current_a: i,
+            terminal_voltage_v: v_t,
+            ocv_v: voc,
+            effective_current_a: i_eff,
+            joule_loss_w: joule,
+            coulomb_loss_w: coulomb,
+            chemical_power_w: voc * i_eff,
+        }
+    }
+
+    /// SoC after `time_s` at the effective current of `flow`.
+    #[inline]
+    pub fn next_soc(&self, soc: f64, flow: &BatteryFlow, time_s: f64) -> f64 {
+        soc - flow.effective_current_a * time_s / self.capacity_c()
+    }
+
+    /// Terminal power limits over a segment of `time_s` starting at `soc`: the spec power and current
+    /// limits, the matched-load maximum, and the SoC window (no discharge below `soc_min`, no charge
+    /// above `soc_max` by the end of the segment).
+    #[inline]
+    pub fn limits(&self, c: &CellPoint, time_s: f64) -> PowerLimits {
+        let soc = c.soc;
+        let voc = c.ocv_v;
+        let eta = self.coulombic_efficiency;
+        let cap = self.capacity_c();
+        let t = time_s.max(1e-9);
+        // Discharge.
+        let r_d = c.r_discharge_ohm;
+        let i_window = ((soc - self.soc_min) * cap / t * eta).max(0.0);
+        let i_d = i_window.min(self.max_current_a).min(voc / (2.0 * r_d));
+        let p_d = (voc * i_d - r_d * i_d * i_d)
+            .min(self.max_discharge_power_w)
+            .max(0.0);
+        // Charge (current magnitude).
+        let r_c = c.r_charge_ohm;
+        let i_window_c = ((self.soc_max - soc) * cap / (t * eta)).max(0.0);
+        let i_c = i_window_c.min(self.max_current_a);
+        let p_c = (voc * i_c + r_c * i_c * i_c)
+            .min(self.max_charge_power_w)
+            .max(0.0);
+        // Shave a hair so that rounding can never carry the SoC across the window edge.
+        PowerLimits {
+            discharge_w: p_d * (1.0 - 1e-9),
+            charge_w: p_c * (1.0 - 1e-9),
+        }
+    }
+}

@@ -1,0 +1,598 @@
+//! The segment step (thesis §5.3): (state, motor demand, segment) → (next state, fuel, diagnostics).
+//!
+//! Order of work, as in Fig. 17 of the thesis:
+//! 1. Traction (§5.3.1): the end speed is the profile target, or free coasting up to v_max when the
+//!    slope pulls harder than rolling + aero resistance and coasting is allowed.
+//! 2. Feasible gears (eq. 36–38): gearbox input speed inside its window; for each, the torque split.
+//! 3. Split (§5.3.3–5.3.4): the motor follows the demand (fraction of its max torque at this speed,
+//!    negative = generation), the engine fills the rest; an engine share below the minimum boost
+//!    torque is covered by the motor (EV) if it can. Braking is series regeneration, friction takes
+//!    the rest.
+//! 4. Gear (§5.3.2.2–3): the feasible gear with the best driveline efficiency, with shift inhibit.
+//! 5. Battery (§5.3.5): Rint flow and Coulomb counting.
+//!
+//! If the powertrain cannot deliver (or the brakes cannot absorb) the force, the end speed is
+//! recomputed from the force actually delivered and the segment re-evaluated; the result says so.
+//!
+//! No allocation, no I/O, never panics, finite outputs for any input.
+
+use crate::battery::{CellPoint, PowerLimits};
+use crate::dynamics::RoadForces;
+use crate::step_types::*;
+use crate::vehicle::{Vehicle, MAX_GEARS};
+
+/// Lowest mean speed at which a segment is traversed, m/s (the distance domain cannot stand still).
+pub const SPEED_FLOOR_MPS: f64 = 0.5;
+/// Highest speed the step accepts, m/s.
+pub const SPEED_CEILING_MPS: f64 = 100.0;
+/// Steepest grade the step accepts, rise/run.
+pub const GRADE_LIMIT: f64 = 0.5;
+/// Below this traction force magnitude the vehicle is taken to be coasting, N.
+const FORCE_EPS_N: f64 = 1e-6;
+/// Force residual the speed correction aims for, N.
+const FORCE_TOL_N: f64 = 0.5;
+
+#[derive(Debug, Clone, Copy, Default)]
+struct GearEval {
+    gear: u8,
+    feasible: bool,
+    input_speed: f64,
+    engine_speed: f64,
+    engine_torque: f64,
+    clutch: Clutch,
+    fuel_rate: f64,
+    motor_torque: f64,
+    motor_eff: f64,
+    /// Battery terminal power for the motor, W (+ discharge).
+    elec_power: f64,
+    /// Force delivered at the wheels, N.
+    wheel_force: f64,
+    brake_force: f64,
+    efficiency: f64,
+    clipped: Clipped,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Eval {
+    v1: f64,
+    time_s: f64,
+    required_force: f64,
+    chosen: GearEval,
+    feasible_mask: u8,
+    inhibit: ShiftInhibit,
+    clipped: Clipped,
+}
+
+#[inline]
+fn finite_or(x: f64, fallback: f64, flags: &mut Clipped) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        *flags |= Clipped::BAD_INPUT;
+        fallback
+    }
+}
+
+#[inline]
+fn clamp_flag(x: f64, lo: f64, hi: f64, flags: &mut Clipped) -> f64 {
+    if x < lo || x > hi {
+        *flags |= Clipped::BAD_INPUT;
+    }
+    x.clamp(lo, hi)
+}
+
+impl Vehicle {
+    /// Simulates one segment. `demand` ∈ [−1, 1] is the motor torque as a fraction of the motor's
+    /// maximum torque at the current speed; negative means generation.
+    pub fn step(&self, state: &VehicleState, demand: f64, seg: &Segment) -> StepOutput {
+        let mut flags = Clipped::NONE;
+        let bat = &self.battery;
+        let length = finite_or(seg.length_m, 1.0, &mut flags);
+        let length = clamp_flag(length, 1e-3, 1e5, &mut flags);
+        let grade = clamp_flag(
+            finite_or(seg.grade, 0.0, &mut flags),
+            -GRADE_LIMIT,
+            GRADE_LIMIT,
+            &mut flags,
+        );
+        let demand = clamp_flag(finite_or(demand, 0.0, &mut flags), -1.0, 1.0, &mut flags);
+        let soc = clamp_flag(
+            finite_or(state.soc, bat.soc_min, &mut flags),
+            0.0,
+            1.0,
+            &mut flags,
+        );
+        let v0 = clamp_flag(
+            finite_or(state.speed_mps, 0.0, &mut flags),
+            0.0,
+            SPEED_CEILING_MPS,
+            &mut flags,
+        );
+        let gear = (state.gear as usize).clamp(1, self.gear_count());
+        if gear != state.gear as usize {
+            flags |= Clipped::BAD_INPUT;
+        }
+        let target = clamp_flag(
+            finite_or(seg.target_speed_mps, v0, &mut flags),
+            0.0,
+            SPEED_CEILING_MPS,
+            &mut flags,
+        );
+        let cap = finite_or(seg.max_speed_mps, target, &mut flags).clamp(target, SPEED_CEILING_MPS);
+        let forces = self.road_forces(grade);
+        let cell = bat.point(soc);
+
+        // 1. Desired end speed: profile target, or free coasting (capped at v_max).
+        let mut v1 = target;
+        if seg.coast && -forces.slope_n > forces.rolling_n + forces.aero_k * v0 * v0 {
+            let coast = self.end_speed_sq(&forces, v0, 0.0, length).max(0.0).sqrt();
+            if coast >= target {
+                v1 = coast.min(cap);
+            }
+        }
+        let floor = |v1: f64, flags: &mut Clipped| {
+            if v0 + v1 < 2.0 * SPEED_FLOOR_MPS {
+                *flags |= Clipped::SPEED_FLOOR;
+                2.0 * SPEED_FLOOR_MPS - v0
+            } else {
+                v1
+            }
+        };
+        v1 = floor(v1, &mut flags);
+
+        // 2–4. Evaluate; if the force cannot be delivered, correct the end speed and re-evaluate.
+        let mut ev = self.evaluate(v0, v1, gear, &cell, demand, &forces, length);
+        for _ in 0..4 {
+            let residual = ev.required_force - ev.chosen.wheel_force;
+            if residual.abs() <= FORCE_TOL_N {
+                break;
+            }
+            flags |= if residual > 0.0 {
+                Clipped::TRACTION_LIMIT
+            } else {
+                Clipped::BRAKE_LIMIT
+            };
+            let v1_new = floor(
+                self.end_speed_sq(&forces, v0, ev.chosen.wheel_force, length)
+                    .max(0.0)
+                    .sqrt()
+                    .min(SPEED_CEILING_MPS),
+                &mut flags,
+            );
+            if (v1_new - ev.v1).abs() < 1e-9 {
+                break;
+            }
+            ev = self.evaluate(v0, v1_new, gear, &cell, demand, &forces, length);
+        }
+
+        // 5. Battery.
+        let g = &ev.chosen;
+        let flow = bat.flow_at(&cell, g.elec_power);
+        let next_soc = bat.next_soc(soc, &flow, ev.time_s).clamp(0.0, 1.0);
+        let fuel_g = g.fuel_rate * ev.time_s;
+        flags |= ev.clipped | g.clipped;
+
+        let mode = if g.motor_torque > 0.0 && g.engine_torque > 0.0 {
+            Mode::Boost
+        } else if g.motor_torque > 0.0 {
+            Mode::Ev
+        } else if g.motor_torque < 0.0 && g.engine_torque > 0.0 {
+            Mode::Generation
+        } else if g.engine_torque > 0.0 {
+            Mode::EngineOnly
+        } else if g.motor_torque < 0.0 {
+            Mode::Regeneration
+        } else if g.brake_force > 0.0 {
+            Mode::FrictionBraking
+        } else if flags.contains(Clipped::SPEED_FLOOR) {
+            Mode::Idle
+        } else {
+            Mode::Coasting
+        };
+
+        StepOutput {
+            next: VehicleState {
+                speed_mps: ev.v1,
+                soc: next_soc,
+                gear: g.gear,
+            },
+            fuel_g,
+            time_s: ev.time_s,
+            mode,
+            diag: Diagnostics {
+                acceleration_mps2: (ev.v1 * ev.v1 - v0 * v0) / (2.0 * length),
+                traction_force_n: g.wheel_force,
+                force_residual_n: ev.required_force - g.wheel_force,
+                brake_force_n: g.brake_force,
+                engine_speed_rad_s: if g.clutch == Clutch::Open {
+                    if g.fuel_rate > 0.0 {
+                        self.engine.idle_speed_rad_s
+                    } else {
+                        0.0
+                    }
+                } else {
+                    g.engine_speed
+                },
+                engine_torque_nm: g.engine_torque,
+                engine_fuel_rate_g_s: g.fuel_rate,
+                clutch: g.clutch,
+                motor_speed_rad_s: g.input_speed,
+                motor_torque_nm: g.motor_torque,
+                motor_efficiency: g.motor_eff,
+                motor_electrical_power_w: g.elec_power,
+                battery_current_a: flow.current_a,
+                battery_voltage_v: flow.terminal_voltage_v,
+                battery_ocv_v: flow.ocv_v,
+                battery_joule_loss_w: flow.joule_loss_w,
+                battery_coulomb_loss_w: flow.coulomb_loss_w,
+                battery_chemical_energy_j: flow.chemical_power_w * ev.time_s,
+                battery_terminal_energy_j: flow.terminal_power_w * ev.time_s,
+                driveline_efficiency: g.efficiency,
+                feasible_gears: ev.feasible_mask,
+                shift_inhibit: ev.inhibit,
+                clipped: flags,
+            },
+        }
+    }
+
+    /// Evaluates all candidate gears for a given end speed and picks one.
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate(
+        &self,
+        v0: f64,
+        v1: f64,
+        current_gear: usize,
+        cell: &CellPoint,
+        demand: f64,
+        forces: &RoadForces,
+        length: f64,
+    ) -> Eval {
+        let soc = cell.soc;
+        let v_mean = 0.5 * (v0 + v1);
+        let time_s = length / v_mean;
+        let mut required = self.traction_force_n(forces, v0, v1, length);
+        if required.abs() < FORCE_EPS_N {
+            required = 0.0;
+        }
+        let limits = self.battery.limits(cell, time_s);
+        let n = self.gear_count();
+        let mut clipped = Clipped::NONE;
+        // Candidate gears: those in the speed window; else first gear (launch/creep) or top gear
+        // (over-speed).
+        let mut candidates = 0u8;
+        let mut w_in = [0.0; MAX_GEARS];
+        for (g, w_g) in w_in.iter_mut().enumerate().take(n) {
+            let w = v_mean * self.speed_factor[g];
+            *w_g = w;
+            if w >= self.input_speed_min_rad_s && w <= self.input_speed_max_rad_s {
+                candidates |= 1 << g;
+            }
+        }
+        if candidates == 0 {
+            clipped |= Clipped::NO_GEAR_IN_WINDOW;
+            candidates = if w_in[0] < self.input_speed_min_rad_s {
+                1
+            } else {
+                1 << (n - 1)
+            };
+        }
+        let mut evals = [GearEval::default(); MAX_GEARS];
+        let mut feasible = 0u8;
+        for g in 0..n.min(MAX_GEARS) {
+            if candidates & (1 << g) == 0 {
+                continue;
+            }
+            evals[g] = if required > 0.0 {
+                self.eval_drive(g, w_in[g], required, v_mean, demand, soc, &limits)
+            } else {
+                self.eval_brake(g, w_in[g], required, v_mean, soc, &limits)
+            };
+            if evals[g].feasible {
+                feasible |= 1 << g;
+            }
+        }
+        let (chosen, inhibit) = self.choose_gear(
+            &evals[..n],
+            candidates,
+            feasible,
+            current_gear,
+            required > 0.0,
+        );
+        Eval {
+            v1,
+            time_s,
+            required_force: required,
+            chosen: evals[chosen],
+            feasible_mask: feasible,
+            inhibit,
+            clipped,
+        }
+    }
+
+    /// Best feasible gear with shift inhibit; if none is feasible, the candidate delivering most.
+    fn choose_gear(
+        &self,
+        evals: &[GearEval],
+        candidates: u8,
+        feasible: u8,
+        current_gear: usize,
+        driving: bool,
+    ) -> (usize, ShiftInhibit) {
+        let n = evals.len();
+        if feasible == 0 {
+            let mut best = usize::MAX;
+            for g in (0..n).filter(|g| candidates & (1 << g) != 0) {
+                let better = best == usize::MAX
+                    || if driving {
+                        evals[g].wheel_force > evals[best].wheel_force
+                    } else {
+                        evals[g].wheel_force < evals[best].wheel_force
+                    };
+                if better {
+                    best = g;
+                }
+            }
+            return (best, ShiftInhibit::None);
+        }
+        let mut opt = usize::MAX;
+        for g in (0..n).filter(|g| feasible & (1 << g) != 0) {
+            if opt == usize::MAX || evals[g].efficiency > evals[opt].efficiency {
+                opt = g;
+            }
+        }
+        let cur = current_gear - 1;
+        if cur == opt || feasible & (1 << cur) == 0 {
+            return (opt, ShiftInhibit::None);
+        }
+        let h = self.shift_efficiency_hysteresis;
+        if evals[opt].efficiency - evals[cur].efficiency < h {
+            return (cur, ShiftInhibit::GainBelowThreshold);
+        }
+        if opt.abs_diff(cur) >= 2 {
+            let mid = if opt > cur { cur + 1 } else { cur - 1 };
+            if feasible & (1 << mid) != 0 && evals[opt].efficiency - evals[mid].efficiency < h {
+                return (mid, ShiftInhibit::IntermediateGear);
+            }
+        }
+        (opt, ShiftInhibit::None)
+    }
+
+    /// Torque split in gear index `g` (0-based) when the wheels need positive traction `force` N.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn eval_drive(
+        &self,
+        g: usize,
+        w_in: f64,
+        force: f64,
+        v_mean: f64,
+        demand: f64,
+        soc: f64,
+        limits: &PowerLimits,
+    ) -> GearEval {
+        let eng = &self.engine;
+        let bat = &self.battery;
+        let ratio = self.overall[g];
+        let eta = self.driveline_eta[g];
+        // Eq. 30: torque at the gearbox input.
+        let t_req = force * self.wheel_radius_m / (ratio * eta);
+        let mut flags = Clipped::NONE;
+        let locked = w_in >= self.input_speed_min_rad_s;
+        let (w_e, clutch_if_on) = if locked {
+            (w_in, Clutch::Locked)
+        } else {
+            (eng.launch_speed_rad_s.max(w_in), Clutch::Slipping)
+        };
+        let t_mmax = self.motor.max_torque.eval(w_in).max(0.0);
+        let t_wot = if w_e <= eng.max_speed_rad_s {
+            eng.max_torque.eval(w_e).max(0.0)
+        } else {
+            0.0
+        };
+        let boost_ok = soc > bat.soc_min && limits.discharge_w > 0.0;
+        let gen_ok = soc < bat.soc_max && limits.charge_w > 0.0;
+
+        let (mut t_m, mut t_e);
+        if demand >= 0.0 {
+            t_m = demand * t_mmax;
+            if t_m > 0.0 && !boost_ok {
+                t_m = 0.0;
+                flags |= Clipped::SOC_MIN_BOOST;
+            }
+            if t_m > t_req {
+                t_m = t_req;
+                flags |= Clipped::DEMAND_ABOVE_REQUEST;
+            }
+            t_m = self.limit_motoring(w_in, t_m, limits.discharge_w, &mut flags);
+            t_e = t_req - t_m;
+            // No boost with the engine below its minimum boost torque: the motor covers all if it
+            // can (§5.3.2.1, §5.3.4); with zero demand the engine drives alone at any torque. Below
+            // the lowest gear's window the car launches electrically if it can, else the clutch slips.
+            let ev_fill = (demand > 0.0 && t_e < eng.min_boost_torque_nm) || !locked;
+            if t_e > 0.0 && ev_fill {
+                let mut f2 = Clipped::NONE;
+                let full = if boost_ok {
+                    self.limit_motoring(w_in, t_req.min(t_mmax), limits.discharge_w, &mut f2)
+                } else {
+                    0.0
+                };
+                if full >= t_req * (1.0 - 1e-12) {
+                    t_m = t_req;
+                    t_e = 0.0;
+                } else {
+                    flags |= Clipped::ENGINE_BELOW_MIN_TORQUE;
+                }
+            }
+            if t_e > t_wot {
+                t_e = t_wot;
+            }
+        } else {
+            t_m = demand * t_mmax;
+            if !gen_ok {
+                t_m = 0.0;
+                flags |= Clipped::SOC_MAX_CHARGE;
+            }
+            t_m = self.limit_generating(w_in, t_m, limits.charge_w, &mut flags);
+            t_e = t_req - t_m;
+            if t_e > t_wot {
+                flags |= Clipped::GENERATION_LIMIT;
+                t_e = t_wot;
+                t_m = (t_req - t_wot).min(0.0);
+            }
+        }
+        t_e = t_e.max(0.0);
+        let delivered_in = t_e + t_m;
+        let wheel_force = delivered_in * ratio * eta / self.wheel_radius_m;
+        let feasible =
+            delivered_in >= t_req - 1e-9 * t_req.abs().max(1.0) && w_e <= eng.max_speed_rad_s;
+        let (eff, p_elec) = self.motor_power(w_in, t_m);
+        let clutch = if t_e > 0.0 {
+            clutch_if_on
+        } else {
+            Clutch::Open
+        };
+        let fuel_rate = if t_e > 0.0 {
+            eng.fuel_map.eval(w_e, t_e).max(0.0)
+        } else {
+            self.declutched_fuel_rate()
+        };
+        let p_fuel = fuel_rate * eng.lhv_j_per_g;
+        let p_wheel = wheel_force * v_mean;
+        // Battery energy is valued in fuel energy so that gears are compared on one currency.
+        let p_in = p_fuel + self.shift_battery_equivalence * p_elec;
+        let efficiency = if p_in > 0.0 { p_wheel / p_in } else { f64::MAX };
+        GearEval {
+            gear: g as u8 + 1,
+            feasible,
+            input_speed: w_in,
+            engine_speed: w_e,
+            engine_torque: t_e,
+            clutch,
+            fuel_rate,
+            motor_torque: t_m,
+            motor_eff: eff,
+            elec_power: p_elec,
+            wheel_force,
+            brake_force: 0.0,
+            efficiency,
+            clipped: flags,
+        }
+    }
+
+    /// Series regenerative braking in gear index `g` (0-based) for a traction `force` ≤ 0 N;
+    /// friction takes the rest.
+    #[inline]
+    fn eval_brake(
+        &self,
+        g: usize,
+        w_in: f64,
+        force: f64,
+        v_mean: f64,
+        soc: f64,
+        limits: &PowerLimits,
+    ) -> GearEval {
+        let bat = &self.battery;
+        let ratio = self.overall[g];
+        let eta = self.driveline_eta[g];
+        let mut flags = Clipped::NONE;
+        // Eq. 32: braking torque available at the generator shaft.
+        let t_req = force * self.wheel_radius_m * eta / ratio;
+        let t_mmax = self.motor.max_torque.eval(w_in).max(0.0);
+        let gen_ok = soc < bat.soc_max && limits.charge_w > 0.0;
+        let mut t_m = 0.0;
+        if t_req < 0.0 {
+            if gen_ok {
+                t_m = t_req.max(-t_mmax);
+                t_m = self.limit_generating(w_in, t_m, limits.charge_w, &mut flags);
+            } else {
+                flags |= Clipped::SOC_MAX_CHARGE;
+            }
+        }
+        let regen_force = t_m * ratio / (eta * self.wheel_radius_m);
+        let brake = (regen_force - force).clamp(0.0, self.max_brake_force_n);
+        let wheel_force = regen_force - brake;
+        let (eff, p_elec) = self.motor_power(w_in, t_m);
+        let p_wheel = -force * v_mean;
+        let efficiency = if p_wheel > 0.0 {
+            (-p_elec).max(0.0) / p_wheel
+        } else {
+            0.0
+        };
+        GearEval {
+            gear: g as u8 + 1,
+            feasible: wheel_force <= force + 1e-9 * force.abs().max(1.0),
+            input_speed: w_in,
+            engine_speed: 0.0,
+            engine_torque: 0.0,
+            clutch: Clutch::Open,
+            fuel_rate: self.declutched_fuel_rate(),
+            motor_torque: t_m,
+            motor_eff: eff,
+            elec_power: p_elec,
+            wheel_force,
+            brake_force: brake,
+            efficiency,
+            clipped: flags,
+        }
+    }
+
+    #[inline]
+    fn declutched_fuel_rate(&self) -> f64 {
+        if self.engine.stop_when_declutched {
+            0.0
+        } else {
+            self.engine.idle_fuel_g_s
+        }
+    }
+
+    /// Motor efficiency and terminal power (+ drawn) for torque `t` at speed `w` (eq. 7–9).
+    #[inline]
+    fn motor_power(&self, w: f64, t: f64) -> (f64, f64) {
+        if t == 0.0 {
+            // No torque, no power: the efficiency is not defined and not looked up.
+            return (0.0, 0.0);
+        }
+        let eff = self.motor.efficiency.eval(w, t);
+        let p_mech = t * w;
+        let p = if p_mech >= 0.0 {
+            p_mech / eff
+        } else {
+            p_mech * eff
+        };
+        (eff, p)
+    }
+
+    /// Largest motoring torque ≤ `t` whose electrical power stays within `p_max` W.
+    #[inline]
+    fn limit_motoring(&self, w: f64, mut t: f64, p_max: f64, flags: &mut Clipped) -> f64 {
+        if t <= 0.0 || w <= 0.0 {
+            return t.max(0.0);
+        }
+        for _ in 0..8 {
+            let (_, p) = self.motor_power(w, t);
+            if p <= p_max {
+                return t;
+            }
+            *flags |= Clipped::BATTERY_LIMIT;
+            t *= (p_max / p) * (1.0 - 1e-6);
+        }
+        0.0
+    }
+
+    /// Generator torque (≤ 0) of magnitude at most |t| whose charging power stays within `p_max` W.
+    #[inline]
+    fn limit_generating(&self, w: f64, mut t: f64, p_max: f64, flags: &mut Clipped) -> f64 {
+        if t >= 0.0 || w <= 0.0 {
+            return t.min(0.0);
+        }
+        for _ in 0..8 {
+            let (_, p) = self.motor_power(w, t);
+            if -p <= p_max {
+                return t;
+            }
+            *flags |= Clipped::BATTERY_LIMIT;
+            t *= (p_max / -p) * (1.0 - 1e-6);
+        }
+        0.0
+    }
+}

@@ -1,0 +1,479 @@
+//! The validated vehicle in SI units, built from a [`VehicleFile`] and its CSV maps.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::ModelError;
+use crate::maps::{self, BatteryTables};
+use crate::params::VehicleFile;
+use crate::table::{Table1, Table2};
+use crate::units::rpm_to_rad_s;
+
+/// Most gears a vehicle may have (the step evaluates gears in fixed-size arrays).
+pub const MAX_GEARS: usize = 8;
+
+/// A P2 parallel hybrid ready to simulate. Cheap to clone (maps are small).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Vehicle {
+    pub name: String,
+    /// Where the vehicle was loaded from (for trace metadata); empty if built in memory.
+    pub source: PathBuf,
+    pub mass_kg: f64,
+    pub drag_coefficient: f64,
+    pub frontal_area_m2: f64,
+    pub wheel_radius_m: f64,
+    pub rolling_resistance: f64,
+    pub max_brake_force_n: f64,
+    pub air_density_kg_m3: f64,
+    pub gravity_m_s2: f64,
+    pub gear_ratios: Vec<f64>,
+    pub gear_efficiencies: Vec<f64>,
+    pub final_drive_ratio: f64,
+    pub final_drive_efficiency: f64,
+    pub input_speed_min_rad_s: f64,
+    pub input_speed_max_rad_s: f64,
+    pub engine: EngineModel,
+    pub motor: MotorModel,
+    pub battery: BatteryModel,
+    pub shift_efficiency_hysteresis: f64,
+    pub shift_battery_equivalence: f64,
+    /// Per gear: gearbox input speed per vehicle speed, (rad/s)/(m/s). Derived at load.
+    pub(crate) speed_factor: [f64; MAX_GEARS],
+    /// Per gear: overall ratio r_G·r_FD. Derived at load.
+    pub(crate) overall: [f64; MAX_GEARS],
+    /// Per gear: η_G·η_FD. Derived at load.
+    pub(crate) driveline_eta: [f64; MAX_GEARS],
+}
+
+/// Engine maps and constants, SI.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EngineModel {
+    /// Fuel rate, g/s over (rad/s, Nm).
+    pub fuel_map: Table2,
+    /// Full-load torque, Nm over rad/s.
+    pub max_torque: Table1,
+    pub lhv_j_per_g: f64,
+    pub friction_torque_nm: f64,
+    pub idle_speed_rad_s: f64,
+    pub idle_fuel_g_s: f64,
+    pub min_boost_torque_nm: f64,
+    pub launch_speed_rad_s: f64,
+    pub max_speed_rad_s: f64,
+    pub stop_when_declutched: bool,
+}
+
+/// Motor/generator maps, SI.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotorModel {
+    /// Combined motor+inverter efficiency over (rad/s, Nm), negative torque = generator.
+    pub efficiency: Table2,
+    /// Maximum torque magnitude, Nm over rad/s.
+    pub max_torque: Table1,
+}
+
+/// Battery Rint model parameters, SI.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BatteryModel {
+    pub tables: BatteryTables,
+    pub capacity_ah: f64,
+    pub nominal_voltage_v: f64,
+    pub coulombic_efficiency: f64,
+    pub soc_min: f64,
+    pub soc_max: f64,
+    pub max_discharge_power_w: f64,
+    pub max_charge_power_w: f64,
+    pub max_current_a: f64,
+}
+
+impl BatteryModel {
+    /// Charge capacity in coulombs.
+    pub fn capacity_c(&self) -> f64 {
+        self.capacity_ah * 3600.0
+    }
+}
+
+struct Check<'a> {
+    file: &'a Path,
+}
+
+impl Check<'_> {
+    fn positive(&self, field: &str, v: f64) -> Result<f64, ModelError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(ModelError::invalid(
+                self.file,
+                field,
+                v,
+                "must be a positive finite number",
+            ))
+        }
+    }
+    fn efficiency(&self, field: &str, v: f64) -> Result<f64, ModelError> {
+        if v.is_finite() && v > 0.0 && v <= 1.0 {
+            Ok(v)
+        } else {
+            Err(ModelError::invalid(
+                self.file,
+                field,
+                v,
+                "efficiency must be in (0, 1]",
+            ))
+        }
+    }
+    fn fraction(&self, field: &str, v: f64) -> Result<f64, ModelError> {
+        if v.is_finite() && (0.0..=1.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err(ModelError::invalid(
+                self.file,
+                field,
+                v,
+                "must be a fraction in [0, 1]",
+            ))
+        }
+    }
+    fn range(&self, field: &str, v: f64, lo: f64, hi: f64) -> Result<f64, ModelError> {
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(v)
+        } else {
+            Err(ModelError::invalid(
+                self.file,
+                field,
+                v,
+                format!("must be in [{lo}, {hi}]"),
+            ))
+        }
+    }
+}
+
+impl Vehicle {
+    /// Loads a vehicle TOML and the CSV maps it names (paths relative to the TOML file).
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ModelError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        let file: VehicleFile = toml::from_str(&text).map_err(|e| ModelError::Parse {
+            file: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let dir = path.parent().unwrap_or_else(|| Path::new("."));
+        let mut v = Self::from_file(&file, dir, path)?;
+        v.source = path.to_path_buf();
+        Ok(v)
+    }
+
+    /// Builds and validates a vehicle from parsed parameters; `dir` resolves the map paths and
+    /// `file` names the TOML in error messages.
+    pub fn from_file(p: &VehicleFile, dir: &Path, file: &Path) -> Result<Self, ModelError> {
+        let c = Check { file };
+        let t = &p.transmission;
+        let n = t.gear_ratios.len();
+        if n == 0 || n > MAX_GEARS {
+            return Err(ModelError::invalid(
+                file,
+                "transmission.gear_ratios",
+                format!("{:?}", t.gear_ratios),
+                format!("needs 1 to {MAX_GEARS} gears"),
+            ));
+        }
+        if t.gear_efficiencies.len() != n {
+            return Err(ModelError::invalid(
+                file,
+                "transmission.gear_efficiencies",
+                format!("{:?}", t.gear_efficiencies),
+                format!("needs one efficiency per gear ({n})"),
+            ));
+        }
+        for (i, &r) in t.gear_ratios.iter().enumerate() {
+            c.positive(&format!("transmission.gear_ratios[{i}]"), r)?;
+            if i > 0 && r >= t.gear_ratios[i - 1] {
+                return Err(ModelError::invalid(
+                    file,
+                    format!("transmission.gear_ratios[{i}]"),
+                    r,
+                    "gear ratios must decrease from first to last gear",
+                ));
+            }
+        }
+        for (i, &e) in t.gear_efficiencies.iter().enumerate() {
+            c.efficiency(&format!("transmission.gear_efficiencies[{i}]"), e)?;
+        }
+        let e = &p.engine;
+        let b = &p.battery;
+        c.fraction("battery.soc_min", b.soc_min)?;
+        c.fraction("battery.soc_max", b.soc_max)?;
+        if b.soc_min >= b.soc_max {
+            return Err(ModelError::invalid(
+                file,
+                "battery.soc_min",
+                b.soc_min,
+                "must be below battery.soc_max",
+            ));
+        }
+        let in_min = c.positive("transmission.input_speed_min_rpm", t.input_speed_min_rpm)?;
+        let in_max = c.positive("transmission.input_speed_max_rpm", t.input_speed_max_rpm)?;
+        if in_min >= in_max {
+            return Err(ModelError::invalid(
+                file,
+                "transmission.input_speed_min_rpm",
+                in_min,
+                "must be below transmission.input_speed_max_rpm",
+            ));
+        }
+        if e.friction_torque_nm.is_nan() || e.friction_torque_nm >= 0.0 {
+            return Err(ModelError::invalid(
+                file,
+                "engine.friction_torque_nm",
+                e.friction_torque_nm,
+                "must be negative",
+            ));
+        }
+        let rel = |s: &str| -> PathBuf { dir.join(s) };
+        let fuel_map = maps::read_speed_torque_grid(&rel(&e.fuel_map))?;
+        let eng_max = maps::read_speed_curve(&rel(&e.max_torque_curve), "max_torque_Nm")?;
+        let mot_eff = maps::read_speed_torque_grid(&rel(&p.motor.efficiency_map))?;
+        let mot_max = maps::read_speed_curve(&rel(&p.motor.max_torque_curve), "max_torque_Nm")?;
+        let bat = maps::read_battery(&rel(&b.map))?;
+        validate_maps(
+            &rel(&e.fuel_map),
+            &fuel_map,
+            &rel(&p.motor.efficiency_map),
+            &mot_eff,
+        )?;
+        for (i, &tq) in eng_max.values().iter().enumerate() {
+            if tq.is_nan() || tq <= 0.0 {
+                return Err(ModelError::invalid(
+                    rel(&e.max_torque_curve),
+                    format!("row {} max_torque_Nm", i + 2),
+                    tq,
+                    "must be positive",
+                ));
+            }
+        }
+        for (i, &tq) in mot_max.values().iter().enumerate() {
+            if tq.is_nan() || tq < 0.0 {
+                return Err(ModelError::invalid(
+                    rel(&p.motor.max_torque_curve),
+                    format!("row {} max_torque_Nm", i + 2),
+                    tq,
+                    "must not be negative",
+                ));
+            }
+        }
+        let eng_max_speed = rpm_to_rad_s(c.positive("engine.max_speed_rpm", e.max_speed_rpm)?);
+        // The maps must cover the speed range the gearbox allows with the engine clutched.
+        let need_hi = rpm_to_rad_s(in_max);
+        let need_lo = rpm_to_rad_s(e.idle_speed_rpm.min(in_min));
+        for (name, lo, hi) in [
+            (
+                e.fuel_map.as_str(),
+                fuel_map.x_axis().first(),
+                fuel_map.x_axis().last(),
+            ),
+            (
+                e.max_torque_curve.as_str(),
+                eng_max.axis().first(),
+                eng_max.axis().last(),
+            ),
+        ] {
+            if lo > need_lo + 1e-9 || hi < need_hi - 1e-9 {
+                return Err(ModelError::invalid(
+                    rel(name),
+                    "speed_rpm",
+                    format!(
+                        "{:.0}..{:.0}",
+                        crate::units::rad_s_to_rpm(lo),
+                        crate::units::rad_s_to_rpm(hi)
+                    ),
+                    format!(
+                        "map must cover idle/min input speed to max input speed ({:.0}..{:.0} rpm)",
+                        crate::units::rad_s_to_rpm(need_lo),
+                        in_max
+                    ),
+                ));
+            }
+        }
+        if mot_eff.x_axis().last() < need_hi - 1e-9 || mot_max.axis().last() < need_hi - 1e-9 {
+            return Err(ModelError::invalid(
+                rel(&p.motor.efficiency_map),
+                "speed_rpm",
+                crate::units::rad_s_to_rpm(mot_eff.x_axis().last().min(mot_max.axis().last())),
+                format!("motor maps must reach the max input speed {in_max} rpm"),
+            ));
+        }
+        let ch = &p.chassis;
+        let mut v = Vehicle {
+            name: p.name.clone(),
+            source: PathBuf::new(),
+            mass_kg: c.positive("chassis.mass_kg", ch.mass_kg)?,
+            drag_coefficient: c.positive("chassis.drag_coefficient", ch.drag_coefficient)?,
+            frontal_area_m2: c.positive("chassis.frontal_area_m2", ch.frontal_area_m2)?,
+            wheel_radius_m: c.positive("chassis.wheel_radius_m", ch.wheel_radius_m)?,
+            rolling_resistance: c.range(
+                "chassis.rolling_resistance",
+                ch.rolling_resistance,
+                0.0,
+                0.5,
+            )?,
+            max_brake_force_n: c.positive("chassis.max_brake_force_n", ch.max_brake_force_n)?,
+            air_density_kg_m3: c.positive(
+                "environment.air_density_kg_m3",
+                p.environment.air_density_kg_m3,
+            )?,
+            gravity_m_s2: c.positive("environment.gravity_m_s2", p.environment.gravity_m_s2)?,
+            gear_ratios: t.gear_ratios.clone(),
+            gear_efficiencies: t.gear_efficiencies.clone(),
+            final_drive_ratio: c.positive("transmission.final_drive_ratio", t.final_drive_ratio)?,
+            final_drive_efficiency: c.efficiency(
+                "transmission.final_drive_efficiency",
+                t.final_drive_efficiency,
+            )?,
+            input_speed_min_rad_s: rpm_to_rad_s(in_min),
+            input_speed_max_rad_s: rpm_to_rad_s(in_max),
+            engine: EngineModel {
+                fuel_map,
+                max_torque: eng_max,
+                lhv_j_per_g: c.positive("engine.lhv_j_per_g", e.lhv_j_per_g)?,
+                friction_torque_nm: e.friction_torque_nm,
+                idle_speed_rad_s: rpm_to_rad_s(
+                    c.positive("engine.idle_speed_rpm", e.idle_speed_rpm)?,
+                ),
+                idle_fuel_g_s: c.range("engine.idle_fuel_g_s", e.idle_fuel_g_s, 0.0, 10.0)?,
+                min_boost_torque_nm: c.range(
+                    "engine.min_boost_torque_nm",
+                    e.min_boost_torque_nm,
+                    0.0,
+                    1e4,
+                )?,
+                launch_speed_rad_s: rpm_to_rad_s(
+                    c.positive("engine.launch_speed_rpm", e.launch_speed_rpm)?,
+                ),
+                max_speed_rad_s: eng_max_speed,
+                stop_when_declutched: e.stop_when_declutched,
+            },
+            motor: MotorModel {
+                efficiency: mot_eff,
+                max_torque: mot_max,
+            },
+            battery: BatteryModel {
+                tables: bat,
+                capacity_ah: c.positive("battery.capacity_ah", b.capacity_ah)?,
+                nominal_voltage_v: c.positive("battery.nominal_voltage_v", b.nominal_voltage_v)?,
+                coulombic_efficiency: c
+                    .efficiency("battery.coulombic_efficiency", b.coulombic_efficiency)?,
+                soc_min: b.soc_min,
+                soc_max: b.soc_max,
+                max_discharge_power_w: c
+                    .positive("battery.max_discharge_power_w", b.max_discharge_power_w)?,
+                max_charge_power_w: c
+                    .positive("battery.max_charge_power_w", b.max_charge_power_w)?,
+                max_current_a: c.positive("battery.max_current_a", b.max_current_a)?,
+            },
+            shift_efficiency_hysteresis: c.range(
+                "shift.efficiency_hysteresis",
+                p.shift.efficiency_hysteresis,
+                0.0,
+                0.5,
+            )?,
+            shift_battery_equivalence: c.range(
+                "shift.battery_equivalence",
+                p.shift.battery_equivalence,
+                0.0,
+                10.0,
+            )?,
+            speed_factor: [0.0; MAX_GEARS],
+            overall: [0.0; MAX_GEARS],
+            driveline_eta: [0.0; MAX_GEARS],
+        };
+        v.derive_gear_factors();
+        Ok(v)
+    }
+
+    /// Recomputes the per-gear factors the step uses; call after editing transmission fields.
+    pub fn derive_gear_factors(&mut self) {
+        for g in 0..self.gear_count() {
+            self.overall[g] = self.gear_ratios[g] * self.final_drive_ratio;
+            self.speed_factor[g] = self.overall[g] / self.wheel_radius_m;
+            self.driveline_eta[g] = self.gear_efficiencies[g] * self.final_drive_efficiency;
+        }
+    }
+
+    /// The shipped default vehicle file, found relative to this crate (for tools and tests).
+    pub fn default_path() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../data/vehicles/ioniq-hybrid-2020/vehicle.toml")
+    }
+
+    /// Loads the shipped Ioniq Hybrid 2020.
+    pub fn ioniq() -> Result<Self, ModelError> {
+        Self::load(Self::default_path())
+    }
+
+    /// A copy with another SoC window (thesis Table 14 varies SoC_min per run).
+    pub fn with_soc_window(&self, soc_min: f64, soc_max: f64) -> Result<Self, ModelError> {
+        let file = Path::new("<soc window>");
+        let c = Check { file };
+        c.fraction("soc_min", soc_min)?;
+        c.fraction("soc_max", soc_max)?;
+        if soc_min >= soc_max {
+            return Err(ModelError::invalid(
+                file,
+                "soc_min",
+                soc_min,
+                "must be below soc_max",
+            ));
+        }
+        let mut v = self.clone();
+        v.battery.soc_min = soc_min;
+        v.battery.soc_max = soc_max;
+        Ok(v)
+    }
+
+    /// Number of gears.
+    pub fn gear_count(&self) -> usize {
+        self.gear_ratios.len()
+    }
+
+    /// Overall ratio wheel → gearbox input in gear `g` (1-based).
+    pub fn overall_ratio(&self, gear: usize) -> f64 {
+        self.overall[gear - 1]
+    }
+
+    /// Gearbox input speed, rad/s, at vehicle speed `v` m/s in gear `g` (eq. 25, 29).
+    pub fn input_speed_rad_s(&self, speed_mps: f64, gear: usize) -> f64 {
+        speed_mps * self.speed_factor[gear - 1]
+    }
+}
+
+fn validate_maps(
+    fuel_file: &Path,
+    fuel: &Table2,
+    eff_file: &Path,
+    eff: &Table2,
+) -> Result<(), ModelError> {
+    for (i, &v) in fuel.values().iter().enumerate() {
+        if v < 0.0 {
+            let ny = fuel.y_axis().points().len();
+            return Err(ModelError::invalid(
+                fuel_file,
+                format!("row {} column {}", i / ny + 2, i % ny + 2),
+                v,
+                "fuel rate must not be negative",
+            ));
+        }
+    }
+    for (i, &v) in eff.values().iter().enumerate() {
+        if !(v > 0.0 && v <= 1.0) {
+            let ny = eff.y_axis().points().len();
+            return Err(ModelError::invalid(
+                eff_file,
+                format!("row {} column {}", i / ny + 2, i % ny + 2),
+                v,
+                "efficiency must be in (0, 1]",
+            ));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,128 @@
+//! Property tests: for any finite (and some non-finite) inputs the step is total and physical.
+
+use hev_model::{Clutch, Segment, Vehicle, VehicleState};
+use proptest::prelude::*;
+use std::sync::OnceLock;
+
+fn vehicle() -> &'static Vehicle {
+    static V: OnceLock<Vehicle> = OnceLock::new();
+    V.get_or_init(|| Vehicle::ioniq().unwrap())
+}
+
+fn check(state: VehicleState, demand: f64, seg: Segment) -> Result<(), TestCaseError> {
+    let v = vehicle();
+    let o = v.step(&state, demand, &seg);
+    let d = &o.diag;
+    let all = [
+        o.next.speed_mps,
+        o.next.soc,
+        o.fuel_g,
+        o.time_s,
+        d.acceleration_mps2,
+        d.traction_force_n,
+        d.brake_force_n,
+        d.engine_speed_rad_s,
+        d.engine_torque_nm,
+        d.engine_fuel_rate_g_s,
+        d.motor_speed_rad_s,
+        d.motor_torque_nm,
+        d.motor_efficiency,
+        d.motor_electrical_power_w,
+        d.battery_current_a,
+        d.battery_voltage_v,
+        d.battery_joule_loss_w,
+        d.battery_coulomb_loss_w,
+        d.battery_chemical_energy_j,
+        d.battery_terminal_energy_j,
+        d.force_residual_n,
+    ];
+    prop_assert!(
+        all.iter().all(|x| x.is_finite()),
+        "non-finite output: {:?}",
+        o
+    );
+    prop_assert!(o.fuel_g >= 0.0);
+    prop_assert!(o.time_s > 0.0);
+    prop_assert!((0.0..=1.0).contains(&o.next.soc));
+    prop_assert!((1..=6).contains(&o.next.gear));
+    let b = &v.battery;
+    let soc0 = if state.soc.is_finite() {
+        state.soc.clamp(0.0, 1.0)
+    } else {
+        b.soc_min
+    };
+    if soc0 >= b.soc_min && soc0 <= b.soc_max {
+        prop_assert!(
+            o.next.soc >= b.soc_min - 1e-12 && o.next.soc <= b.soc_max + 1e-12,
+            "left SoC window: {} -> {}",
+            soc0,
+            o.next.soc
+        );
+    } else if soc0 < b.soc_min {
+        prop_assert!(o.next.soc >= soc0 - 1e-12, "discharged below SoC_min");
+    } else {
+        prop_assert!(o.next.soc <= soc0 + 1e-12, "charged above SoC_max");
+    }
+    // Battery energy balance: chemical = terminal + losses.
+    let losses = (d.battery_joule_loss_w + d.battery_coulomb_loss_w) * o.time_s;
+    let lhs = d.battery_chemical_energy_j;
+    let rhs = d.battery_terminal_energy_j + losses;
+    prop_assert!(
+        (lhs - rhs).abs() <= 1e-6 * lhs.abs().max(rhs.abs()).max(1.0),
+        "{lhs} vs {rhs}"
+    );
+    prop_assert!(d.battery_joule_loss_w >= 0.0 && d.battery_coulomb_loss_w >= 0.0);
+    // Component limits.
+    let e = &v.engine;
+    if d.clutch != Clutch::Open {
+        prop_assert!(d.engine_torque_nm >= 0.0);
+        prop_assert!(d.engine_speed_rad_s <= e.max_speed_rad_s + 1e-9);
+        prop_assert!(d.engine_speed_rad_s >= e.idle_speed_rad_s - 1e-9);
+        prop_assert!(d.engine_torque_nm <= e.max_torque.eval(d.engine_speed_rad_s) + 1e-9);
+    } else {
+        prop_assert_eq!(d.engine_torque_nm, 0.0);
+    }
+    prop_assert!(d.motor_torque_nm.abs() <= v.motor.max_torque.eval(d.motor_speed_rad_s) + 1e-9);
+    prop_assert!(d.brake_force_n >= 0.0 && d.brake_force_n <= v.max_brake_force_n + 1e-9);
+    prop_assert!(d.motor_electrical_power_w <= b.max_discharge_power_w + 1e-6);
+    prop_assert!(-d.motor_electrical_power_w <= b.max_charge_power_w + 1e-6);
+    Ok(())
+}
+
+prop_compose! {
+    fn finite_case()(speed in 0.0f64..45.0, soc in 0.0f64..1.0, gear in 1u8..=6,
+                     demand in -1.5f64..1.5, length in 1.0f64..300.0, grade in -0.12f64..0.12,
+                     target in 0.0f64..45.0, extra in 0.0f64..10.0, coast in any::<bool>())
+        -> (VehicleState, f64, Segment) {
+        (VehicleState { speed_mps: speed, soc, gear }, demand,
+         Segment { length_m: length, grade, target_speed_mps: target, max_speed_mps: target + extra, coast })
+    }
+}
+
+fn any_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(-1e300),
+        Just(1e300),
+        -1e3f64..1e3
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(4000))]
+
+    #[test]
+    fn step_is_total_and_physical((s, d, seg) in finite_case()) {
+        check(s, d, seg)?;
+    }
+
+    #[test]
+    fn step_survives_garbage(speed in any_f64(), soc in any_f64(), gear in any::<u8>(), demand in any_f64(),
+                             length in any_f64(), grade in any_f64(), target in any_f64(), cap in any_f64()) {
+        check(VehicleState { speed_mps: speed, soc, gear },
+              demand,
+              Segment { length_m: length, grade, target_speed_mps: target, max_speed_mps: cap, coast: true })?;
+    }
+}
