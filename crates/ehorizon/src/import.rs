@@ -1,0 +1,352 @@
+//! Route importers: CSV by distance, 1 Hz drive cycles with grade, GPX tracks.
+
+use std::path::Path;
+
+use crate::error::RouteError;
+use crate::route::{LatLon, Route};
+
+fn read_text(path: &Path) -> Result<String, RouteError> {
+    std::fs::read_to_string(path)
+        .map_err(|e| RouteError::input(&path.display().to_string(), format!("cannot read: {e}")))
+}
+
+/// Column names and (file line, values) rows of a numeric CSV.
+type NumericCsv = (Vec<String>, Vec<(usize, Vec<f64>)>);
+
+/// Header and numeric rows of a CSV (comment lines start with `#`). `row` numbers are file lines.
+fn numeric_csv(path: &Path, text: &str) -> Result<NumericCsv, RouteError> {
+    let file = path.display().to_string();
+    let mut rdr = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let headers: Vec<String> = rdr
+        .headers()
+        .map_err(|e| RouteError::input(&file, format!("bad header: {e}")))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    let mut rows = Vec::new();
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| RouteError::input(&file, format!("bad row: {e}")))?;
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let mut vals = Vec::with_capacity(rec.len());
+        for (i, cell) in rec.iter().enumerate() {
+            let v: f64 = cell.parse().map_err(|_| RouteError::BadValue {
+                file: file.clone(),
+                row: line,
+                field: headers.get(i).cloned().unwrap_or_default(),
+                value: cell.to_string(),
+                reason: "not a number".into(),
+            })?;
+            if !v.is_finite() {
+                return Err(RouteError::BadValue {
+                    file: file.clone(),
+                    row: line,
+                    field: headers.get(i).cloned().unwrap_or_default(),
+                    value: cell.to_string(),
+                    reason: "not finite".into(),
+                });
+            }
+            vals.push(v);
+        }
+        rows.push((line, vals));
+    }
+    if rows.len() < 2 {
+        return Err(RouteError::input(&file, "needs at least two data rows"));
+    }
+    Ok((headers, rows))
+}
+
+fn column(headers: &[String], names: &[&str]) -> Option<usize> {
+    headers.iter().position(|h| names.contains(&h.as_str()))
+}
+
+fn bad(path: &Path, row: usize, field: &str, value: f64, reason: &str) -> RouteError {
+    RouteError::BadValue {
+        file: path.display().to_string(),
+        row,
+        field: field.to_string(),
+        value: value.to_string(),
+        reason: reason.to_string(),
+    }
+}
+
+/// CSV by distance: `distance_m` plus one of `grade_percent`, `grade` (fraction, rise/run) or
+/// `elevation_m`/`altitude_m`. A grade at a row holds until the next row.
+pub fn route_from_distance_csv(path: &Path, segment_length_m: f64) -> Result<Route, RouteError> {
+    let text = read_text(path)?;
+    let (headers, rows) = numeric_csv(path, &text)?;
+    let file = path.display().to_string();
+    let d = column(&headers, &["distance_m"])
+        .ok_or_else(|| RouteError::input(&file, "missing column `distance_m`"))?;
+    let mut dist = Vec::with_capacity(rows.len());
+    for (line, r) in &rows {
+        let x = r[d];
+        if let Some(&prev) = dist.last() {
+            if x <= prev {
+                return Err(bad(path, *line, "distance_m", x, "distance must increase"));
+            }
+        } else if x < 0.0 {
+            return Err(bad(path, *line, "distance_m", x, "must not be negative"));
+        }
+        dist.push(x);
+    }
+    let alt: Vec<f64> = if let Some(e) = column(&headers, &["elevation_m", "altitude_m"]) {
+        rows.iter().map(|(_, r)| r[e]).collect()
+    } else {
+        let (g, scale, name) = if let Some(g) = column(&headers, &["grade_percent"]) {
+            (g, 0.01, "grade_percent")
+        } else if let Some(g) = column(&headers, &["grade"]) {
+            (g, 1.0, "grade")
+        } else {
+            return Err(RouteError::input(
+                &file,
+                "needs a `grade_percent`, `grade` (fraction) or `elevation_m` column",
+            ));
+        };
+        let mut a = vec![0.0];
+        for i in 1..rows.len() {
+            let (line, r) = &rows[i - 1];
+            let grade = r[g] * scale;
+            if grade.abs() > 0.5 {
+                return Err(bad(path, *line, name, r[g], "grade beyond ±50 %"));
+            }
+            a.push(a[i - 1] + grade * (dist[i] - dist[i - 1]));
+        }
+        a
+    };
+    let name = path
+        .file_stem()
+        .map_or("route".into(), |s| s.to_string_lossy().to_string());
+    Route::from_altitude_profile(&name, &file, &dist, &alt, segment_length_m, None, None)
+}
+
+/// 1 Hz drive cycle with grade, in either `cycSecs,cycMps,cycGrade` or
+/// `time_seconds,speed_meters_per_second,grade` layout (grade as a fraction). Distance is the
+/// trapezoidal integral of speed; standstill samples collapse onto one point; the recorded speed
+/// becomes the speed target.
+pub fn route_from_drive_cycle(path: &Path, segment_length_m: f64) -> Result<Route, RouteError> {
+    let text = read_text(path)?;
+    let (headers, rows) = numeric_csv(path, &text)?;
+    let file = path.display().to_string();
+    let layouts = [
+        ["cycSecs", "cycMps", "cycGrade"],
+        ["time_seconds", "speed_meters_per_second", "grade"],
+    ];
+    let Some((c, names)) = layouts.iter().find_map(|l| {
+        let c: Vec<usize> = l.iter().filter_map(|n| column(&headers, &[n])).collect();
+        (c.len() == 3).then_some((c, l))
+    }) else {
+        return Err(RouteError::input(
+            &file,
+            format!(
+                "expected columns cycSecs,cycMps,cycGrade or time_seconds,speed_meters_per_second,grade; found {}",
+                headers.join(",")
+            ),
+        ));
+    };
+    let (mut dist, mut alt, mut speed) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut x, mut z) = (0.0, 0.0);
+    let mut prev: Option<(f64, f64, f64)> = None;
+    for (line, r) in &rows {
+        let (t, v, g) = (r[c[0]], r[c[1]], r[c[2]]);
+        if !(0.0..=100.0).contains(&v) {
+            return Err(bad(
+                path,
+                *line,
+                names[1],
+                v,
+                "speed must be in [0, 100] m/s",
+            ));
+        }
+        if g.abs() > 0.5 {
+            return Err(bad(
+                path,
+                *line,
+                names[2],
+                g,
+                "grade beyond ±50 % (grade is a fraction)",
+            ));
+        }
+        match prev {
+            None => {
+                dist.push(0.0);
+                alt.push(0.0);
+                speed.push(v);
+            }
+            Some((pt, pv, pg)) => {
+                if t <= pt {
+                    return Err(bad(path, *line, names[0], t, "time must increase"));
+                }
+                let dx = 0.5 * (v + pv) * (t - pt);
+                if dx > 1e-6 {
+                    x += dx;
+                    z += 0.5 * (g + pg) * dx;
+                    dist.push(x);
+                    alt.push(z);
+                    speed.push(v);
+                }
+            }
+        }
+        prev = Some((t, v, g));
+    }
+    if dist.len() < 2 {
+        return Err(RouteError::input(&file, "the vehicle never moves"));
+    }
+    let name = path
+        .file_stem()
+        .map_or("cycle".into(), |s| s.to_string_lossy().to_string());
+    Route::from_altitude_profile(
+        &name,
+        &file,
+        &dist,
+        &alt,
+        segment_length_m,
+        None,
+        Some(&speed),
+    )
+}
+
+/// Mean Earth radius, m (great-circle distances).
+pub const EARTH_RADIUS_M: f64 = 6_371_008.8;
+
+/// Great-circle (haversine) distance between two points, m.
+pub fn haversine_m(a: LatLon, b: LatLon) -> f64 {
+    let (p1, p2) = (a.lat_deg.to_radians(), b.lat_deg.to_radians());
+    let dp = p2 - p1;
+    let dl = (b.lon_deg - a.lon_deg).to_radians();
+    let h = (dp / 2.0).sin().powi(2) + p1.cos() * p2.cos() * (dl / 2.0).sin().powi(2);
+    2.0 * EARTH_RADIUS_M * h.sqrt().min(1.0).asin()
+}
+
+/// Elevation smoothing for GPS tracks: resample to this grid, m.
+pub const GPX_GRID_M: f64 = 10.0;
+/// Standard deviation of the Gaussian smoothing kernel over distance, m (truncated at ±3σ).
+pub const GPX_SMOOTHING_SIGMA_M: f64 = 100.0;
+
+/// Gaussian smoothing on a uniform grid, renormalised where the kernel runs off the ends.
+fn gaussian_smooth(z: &[f64], sigma_points: f64) -> Vec<f64> {
+    let half = (3.0 * sigma_points).ceil() as usize;
+    let w: Vec<f64> = (0..=half)
+        .map(|k| (-0.5 * (k as f64 / sigma_points).powi(2)).exp())
+        .collect();
+    (0..z.len())
+        .map(|i| {
+            let (mut acc, mut norm) = (0.0, 0.0);
+            let lo = i.saturating_sub(half);
+            let hi = (i + half).min(z.len() - 1);
+            for (j, zj) in z.iter().enumerate().take(hi + 1).skip(lo) {
+                let wj = w[i.abs_diff(j)];
+                acc += wj * zj;
+                norm += wj;
+            }
+            acc / norm
+        })
+        .collect()
+}
+
+/// GPX track (all segments of all tracks in order). Distance is great-circle between points;
+/// elevation is resampled to a 10 m grid and smoothed with a Gaussian kernel of σ = 100 m. With
+/// ±3 m of independent elevation noise every 20 m this leaves about 0.4 % rms grade noise on 50 m
+/// segments (tested), while a real climb keeps its grade except over about ±250 m at its ends,
+/// where the grade change is spread out rather than lost: altitude gained is preserved.
+pub fn route_from_gpx(path: &Path, segment_length_m: f64) -> Result<Route, RouteError> {
+    let file = path.display().to_string();
+    let text = read_text(path)?;
+    let gpx = gpx::read(text.as_bytes())
+        .map_err(|e| RouteError::input(&file, format!("not a valid GPX file: {e}")))?;
+    let mut pts: Vec<(LatLon, f64)> = Vec::new();
+    for (ti, t) in gpx.tracks.iter().enumerate() {
+        for s in &t.segments {
+            for (pi, w) in s.points.iter().enumerate() {
+                let p = w.point();
+                let ll = LatLon {
+                    lat_deg: p.y(),
+                    lon_deg: p.x(),
+                };
+                let Some(e) = w.elevation else {
+                    return Err(RouteError::BadValue {
+                        file: file.clone(),
+                        row: pi + 1,
+                        field: format!("track {} trkpt ele", ti + 1),
+                        value: "missing".into(),
+                        reason: "every track point needs an elevation".into(),
+                    });
+                };
+                if !(e.is_finite() && (-500.0..=9000.0).contains(&e)) {
+                    return Err(RouteError::BadValue {
+                        file: file.clone(),
+                        row: pi + 1,
+                        field: format!("track {} trkpt ele", ti + 1),
+                        value: e.to_string(),
+                        reason: "elevation out of range".into(),
+                    });
+                }
+                pts.push((ll, e));
+            }
+        }
+    }
+    if pts.len() < 2 {
+        return Err(RouteError::input(&file, "needs at least two track points"));
+    }
+    let mut dist = vec![0.0];
+    let mut kept = vec![pts[0]];
+    for w in pts.windows(2) {
+        let d = haversine_m(w[0].0, w[1].0);
+        if d > 0.01 {
+            dist.push(dist[dist.len() - 1] + d);
+            kept.push(w[1]);
+        }
+    }
+    if kept.len() < 2 {
+        return Err(RouteError::input(
+            &file,
+            "all track points are at the same place",
+        ));
+    }
+    let total = dist[dist.len() - 1];
+    let n = (total / GPX_GRID_M).floor() as usize;
+    let grid: Vec<f64> = (0..=n)
+        .map(|i| i as f64 * GPX_GRID_M)
+        .chain(std::iter::once(total))
+        .collect();
+    let grid: Vec<f64> = grid
+        .windows(2)
+        .filter(|w| w[1] > w[0])
+        .map(|w| w[0])
+        .chain(std::iter::once(total))
+        .collect();
+    let elev: Vec<f64> = kept.iter().map(|p| p.1).collect();
+    let raw: Vec<f64> = grid
+        .iter()
+        .map(|&x| crate::route::interp(&dist, &elev, x))
+        .collect();
+    let smooth = gaussian_smooth(&raw, GPX_SMOOTHING_SIGMA_M / GPX_GRID_M);
+    let lat: Vec<f64> = kept.iter().map(|p| p.0.lat_deg).collect();
+    let lon: Vec<f64> = kept.iter().map(|p| p.0.lon_deg).collect();
+    let coords: Vec<LatLon> = grid
+        .iter()
+        .map(|&x| LatLon {
+            lat_deg: crate::route::interp(&dist, &lat, x),
+            lon_deg: crate::route::interp(&dist, &lon, x),
+        })
+        .collect();
+    let name = gpx
+        .tracks
+        .first()
+        .and_then(|t| t.name.clone())
+        .unwrap_or_else(|| {
+            path.file_stem()
+                .map_or("gpx".into(), |s| s.to_string_lossy().to_string())
+        });
+    Route::from_altitude_profile(
+        &name,
+        &file,
+        &grid,
+        &smooth,
+        segment_length_m,
+        Some(&coords),
+        None,
+    )
+}

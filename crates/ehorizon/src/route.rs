@@ -1,0 +1,204 @@
+//! A route: a distance-indexed road profile resampled to equal segments.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::RouteError;
+
+/// WGS-84 coordinates, degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LatLon {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+}
+
+/// A road profile over equal segments. Nodes are the segment boundaries: node i is at i·L.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Route {
+    pub name: String,
+    /// Where the route came from (scenario name or file path), for metadata.
+    pub source: String,
+    /// Segment length L, m.
+    pub segment_length_m: f64,
+    /// Mean grade of each segment, rise/run (altitude difference / L).
+    pub grade: Vec<f64>,
+    /// Altitude at each node, m (one more than segments).
+    pub altitude_m: Vec<f64>,
+    /// Coordinates at each node, where known.
+    pub coordinates: Option<Vec<LatLon>>,
+    /// Recorded speed at each node, m/s (drive cycles), where known.
+    pub recorded_speed_mps: Option<Vec<f64>>,
+}
+
+/// Linear interpolation in a sorted table (clamped).
+pub(crate) fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    if x <= xs[0] {
+        return ys[0];
+    }
+    let n = xs.len();
+    if x >= xs[n - 1] {
+        return ys[n - 1];
+    }
+    let i = xs.partition_point(|&p| p <= x) - 1;
+    let f = (x - xs[i]) / (xs[i + 1] - xs[i]);
+    ys[i] + f * (ys[i + 1] - ys[i])
+}
+
+fn check_segment_length(l: f64) -> Result<(), RouteError> {
+    if !(l.is_finite() && (1.0..=1000.0).contains(&l)) {
+        return Err(RouteError::param(
+            "segment_length_m",
+            l,
+            "must be between 1 and 1000 m",
+        ));
+    }
+    Ok(())
+}
+
+impl Route {
+    /// Resamples a piecewise-linear altitude profile (distances strictly increasing from 0) to
+    /// segments of `segment_length_m`. The route covers round(total/L) whole segments (a shorter
+    /// remainder is dropped, a longer one extended at the last altitude); each segment's grade is
+    /// its exact mean grade. Optional per-point coordinates and speeds are interpolated to nodes.
+    pub fn from_altitude_profile(
+        name: &str,
+        source: &str,
+        distance_m: &[f64],
+        altitude_m: &[f64],
+        segment_length_m: f64,
+        coordinates: Option<&[LatLon]>,
+        speed_mps: Option<&[f64]>,
+    ) -> Result<Route, RouteError> {
+        check_segment_length(segment_length_m)?;
+        if distance_m.len() < 2 || distance_m.len() != altitude_m.len() {
+            return Err(RouteError::input(
+                source,
+                "a route needs at least two points with distance and altitude",
+            ));
+        }
+        for (i, w) in distance_m.windows(2).enumerate() {
+            if w[1].is_nan() || w[1] <= w[0] {
+                return Err(RouteError::input(
+                    source,
+                    format!(
+                        "distance must increase: point {} at {} m after {} m",
+                        i + 1,
+                        w[1],
+                        w[0]
+                    ),
+                ));
+            }
+        }
+        if let Some((i, a)) = altitude_m.iter().enumerate().find(|(_, a)| !a.is_finite()) {
+            return Err(RouteError::input(
+                source,
+                format!("altitude of point {i} is not finite ({a})"),
+            ));
+        }
+        let total = distance_m[distance_m.len() - 1] - distance_m[0];
+        let n = (total / segment_length_m).round() as usize;
+        if n == 0 {
+            return Err(RouteError::input(
+                source,
+                format!("route of {total} m is shorter than half a segment"),
+            ));
+        }
+        let x0 = distance_m[0];
+        let node_x: Vec<f64> = (0..=n).map(|i| x0 + i as f64 * segment_length_m).collect();
+        let alt: Vec<f64> = node_x
+            .iter()
+            .map(|&x| interp(distance_m, altitude_m, x))
+            .collect();
+        let grade = alt
+            .windows(2)
+            .map(|w| (w[1] - w[0]) / segment_length_m)
+            .collect();
+        let coordinates = coordinates.map(|c| {
+            let lat: Vec<f64> = c.iter().map(|p| p.lat_deg).collect();
+            let lon: Vec<f64> = c.iter().map(|p| p.lon_deg).collect();
+            node_x
+                .iter()
+                .map(|&x| LatLon {
+                    lat_deg: interp(distance_m, &lat, x),
+                    lon_deg: interp(distance_m, &lon, x),
+                })
+                .collect()
+        });
+        let recorded_speed_mps =
+            speed_mps.map(|v| node_x.iter().map(|&x| interp(distance_m, v, x)).collect());
+        Ok(Route {
+            name: name.to_string(),
+            source: source.to_string(),
+            segment_length_m,
+            grade,
+            altitude_m: alt,
+            coordinates,
+            recorded_speed_mps,
+        })
+    }
+
+    /// A route from sections of constant grade (lengths in m, grades rise/run), starting at `altitude0_m`.
+    pub fn from_sections(
+        name: &str,
+        source: &str,
+        sections: &[(f64, f64)],
+        altitude0_m: f64,
+        segment_length_m: f64,
+    ) -> Result<Route, RouteError> {
+        let mut d = vec![0.0];
+        let mut a = vec![altitude0_m];
+        for (i, &(len, g)) in sections.iter().enumerate() {
+            if !(len.is_finite() && len > 0.0) {
+                return Err(RouteError::param(
+                    &format!("sections[{i}].length_m"),
+                    len,
+                    "must be positive",
+                ));
+            }
+            if !(g.is_finite() && g.abs() <= 0.5) {
+                return Err(RouteError::param(
+                    &format!("sections[{i}].grade"),
+                    g,
+                    "must be within ±50 %",
+                ));
+            }
+            d.push(d[d.len() - 1] + len);
+            a.push(a[a.len() - 1] + g * len);
+        }
+        Self::from_altitude_profile(name, source, &d, &a, segment_length_m, None, None)
+    }
+
+    /// Number of segments.
+    pub fn segment_count(&self) -> usize {
+        self.grade.len()
+    }
+
+    /// Route length, m.
+    pub fn length_m(&self) -> f64 {
+        self.segment_count() as f64 * self.segment_length_m
+    }
+
+    /// Lowest and highest altitude, m.
+    pub fn altitude_range_m(&self) -> (f64, f64) {
+        self.altitude_m
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &a| {
+                (lo.min(a), hi.max(a))
+            })
+    }
+
+    /// The same road resampled to another segment length.
+    pub fn resampled(&self, segment_length_m: f64) -> Result<Route, RouteError> {
+        let xs: Vec<f64> = (0..self.altitude_m.len())
+            .map(|i| i as f64 * self.segment_length_m)
+            .collect();
+        Self::from_altitude_profile(
+            &self.name,
+            &self.source,
+            &xs,
+            &self.altitude_m,
+            segment_length_m,
+            self.coordinates.as_deref(),
+            self.recorded_speed_mps.as_deref(),
+        )
+    }
+}

@@ -1,0 +1,186 @@
+//! Importers on small files the tests write, including the bad-input messages.
+
+use std::path::PathBuf;
+
+use ehorizon::import::{route_from_distance_csv, route_from_drive_cycle, route_from_gpx};
+use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
+
+fn write(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hevmpc-import-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn distance_csv_with_grade_percent_fraction_or_elevation() {
+    let p = write(
+        "pct.csv",
+        "# a test route\ndistance_m,grade_percent\n0,0\n1000,5\n2000,0\n3000,0\n",
+    );
+    let r = route_from_distance_csv(&p, 50.0).unwrap();
+    assert_eq!(r.segment_count(), 60);
+    assert!((r.grade[25] - 0.05).abs() < 1e-12 && r.grade[5] == 0.0);
+    assert!((r.altitude_m[60] - 50.0).abs() < 1e-9);
+    let p = write("frac.csv", "distance_m,grade\n0,0.02\n500,0.02\n");
+    let r = route_from_distance_csv(&p, 25.0).unwrap();
+    assert_eq!(r.segment_count(), 20);
+    assert!(
+        (r.altitude_m[20] - 10.0).abs() < 1e-9,
+        "the last row's grade is not used past its distance"
+    );
+    let p = write("elev.csv", "distance_m,elevation_m\n0,100\n1000,130\n");
+    let r = route_from_distance_csv(&p, 50.0).unwrap();
+    assert!(r.grade.iter().all(|g| (g - 0.03).abs() < 1e-12));
+}
+
+#[test]
+fn distance_csv_errors_name_file_row_and_value() {
+    let p = write("bad1.csv", "distance_m,grade_percent\n0,0\n100,abc\n");
+    let e = route_from_distance_csv(&p, 50.0).unwrap_err().to_string();
+    assert!(
+        e.contains("bad1.csv")
+            && e.contains("row 3")
+            && e.contains("grade_percent")
+            && e.contains("abc"),
+        "{e}"
+    );
+    let p = write("bad2.csv", "distance_m,grade_percent\n0,0\n100,1\n50,1\n");
+    let e = route_from_distance_csv(&p, 50.0).unwrap_err().to_string();
+    assert!(e.contains("row 4") && e.contains("increase"), "{e}");
+    let p = write("bad3.csv", "distance_m,slope\n0,0\n100,1\n");
+    let e = route_from_distance_csv(&p, 50.0).unwrap_err().to_string();
+    assert!(e.contains("grade_percent"), "{e}");
+    let p = write("bad4.csv", "distance_m,grade_percent\n0,70\n100,1\n");
+    let e = route_from_distance_csv(&p, 50.0).unwrap_err().to_string();
+    assert!(e.contains("row 2") && e.contains("50 %"), "{e}");
+}
+
+#[test]
+fn drive_cycles_in_both_layouts() {
+    // 10 s standstill, accelerate to 20 m/s at 1 m/s², cruise 100 s on a 2 % grade.
+    let mut fastsim = String::from("cycSecs,cycMps,cycGrade\n");
+    let mut other = String::from("time_seconds,speed_meters_per_second,grade\n");
+    for t in 0..=130 {
+        let v = if t < 10 {
+            0.0
+        } else {
+            ((t - 10) as f64).min(20.0)
+        };
+        let g = if t >= 30 { 0.02 } else { 0.0 };
+        fastsim += &format!("{t},{v},{g}\n");
+        other += &format!("{t},{v},{g}\n");
+    }
+    let a = route_from_drive_cycle(&write("c1.csv", &fastsim), 50.0).unwrap();
+    let b = route_from_drive_cycle(&write("c2.csv", &other), 50.0).unwrap();
+    assert_eq!(a.grade, b.grade);
+    // Distance: ½·20·20 = 200 m accelerating, then 100 s at 20 m/s = 2000 m.
+    assert!((a.length_m() - 2200.0).abs() <= 25.0, "{}", a.length_m());
+    let v = a.recorded_speed_mps.as_ref().unwrap();
+    assert!((v[v.len() - 1] - 20.0).abs() < 1e-9);
+    assert!(
+        (v[2] - (2.0f64 * 100.0).sqrt()).abs() < 0.6,
+        "speed at 100 m {}",
+        v[2]
+    );
+    assert!((a.grade[20] - 0.02).abs() < 1e-9);
+    let plan = SpeedPlan::recorded(&a).unwrap();
+    assert_eq!(plan.target_mps.len(), a.segment_count() + 1);
+    let e = route_from_drive_cycle(
+        &write("c3.csv", "cycSecs,cycMps,cycGrade\n0,0,0\n1,-3,0\n"),
+        50.0,
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("cycMps") && e.to_string().contains("-3"),
+        "{e}"
+    );
+    let e = route_from_drive_cycle(&write("c4.csv", "t,v\n0,0\n1,1\n"), 50.0).unwrap_err();
+    assert!(e.to_string().contains("cycSecs"), "{e}");
+}
+
+#[test]
+fn gpx_with_a_known_climb_keeps_the_climb_and_loses_the_noise() {
+    // 6 km due north: 2 km flat, 2 km at 6 %, 2 km flat, GPS-like ±3 m elevation noise every 20 m.
+    let mut s = String::from(
+        r#"<?xml version="1.0"?><gpx version="1.1" creator="test" xmlns="http://www.topografix.com/GPX/1/1"><trk><name>climb</name><trkseg>"#,
+    );
+    let mut state = 12345u64;
+    for i in 0..=300 {
+        let d = i as f64 * 20.0;
+        let base = if d < 2000.0 {
+            100.0
+        } else if d < 4000.0 {
+            100.0 + 0.06 * (d - 2000.0)
+        } else {
+            220.0
+        };
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let noise = ((state >> 33) as f64 / (1u64 << 31) as f64 - 0.5) * 6.0;
+        let lat = 48.0 + d / 6_371_008.8_f64 * 180.0 / std::f64::consts::PI;
+        s += &format!(
+            r#"<trkpt lat="{lat:.8}" lon="14.0"><ele>{:.2}</ele></trkpt>"#,
+            base + noise
+        );
+    }
+    s += "</trkseg></trk></gpx>";
+    let r = route_from_gpx(&write("climb.gpx", &s), 50.0).unwrap();
+    assert!((r.length_m() - 6000.0).abs() <= 25.0, "{}", r.length_m());
+    // Mid-climb segments keep the 6 % grade; flats stay flat; noise is gone.
+    // Away from the climb's ends (±300 m), the 6 % grade is kept.
+    let mid = &r.grade[46..74];
+    let mean: f64 = mid.iter().sum::<f64>() / mid.len() as f64;
+    assert!((mean - 0.06).abs() < 0.002, "climb {mean}");
+    assert!(
+        mid.iter().all(|g| (g - 0.06).abs() < 0.012),
+        "climb {mid:?}"
+    );
+    // On the flats the noise is gone to about 0.4 % rms.
+    let flat: Vec<f64> = r.grade[2..34]
+        .iter()
+        .chain(&r.grade[86..118])
+        .cloned()
+        .collect();
+    let rms = (flat.iter().map(|g| g * g).sum::<f64>() / flat.len() as f64).sqrt();
+    assert!(rms < 0.005, "flat rms {rms}");
+    assert!(flat.iter().all(|g| g.abs() < 0.012), "flat {flat:?}");
+    let gain = r.altitude_m[r.altitude_m.len() - 1] - r.altitude_m[0];
+    assert!((gain - 120.0).abs() < 4.0, "gain {gain}");
+    assert!(r.coordinates.is_some());
+    let e = route_from_gpx(&write("bad.gpx", "<gpx>nope"), 50.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bad.gpx") && e.contains("GPX"), "{e}");
+}
+
+#[test]
+fn cruise_profile_follows_the_documented_shape() {
+    let route = Scenario::Hill.route(&ScenarioParams::default()).unwrap();
+    let p = CruiseParams::thesis_default();
+    let plan = SpeedPlan::cruise(&route, &p).unwrap();
+    let t = &plan.target_mps;
+    let kmh = |i: usize| t[i] * 3.6;
+    assert!(
+        (kmh(0) - 70.0).abs() < 1e-9 && (kmh(40) - 70.0).abs() < 1e-9,
+        "flat holds v_entry"
+    );
+    assert!((kmh(80) - 50.0).abs() < 1e-9, "climb ends at v_min");
+    assert!((kmh(120) - 90.0).abs() < 1e-9, "descent ends at v_max");
+    assert!((kmh(160) - 70.0).abs() < 1e-9, "last flat ends at v_exit");
+    // Linear in time: constant acceleration over the climb, so v² is linear in distance.
+    let a: Vec<f64> = (41..=80)
+        .map(|i| (t[i] * t[i] - t[i - 1] * t[i - 1]) / 100.0)
+        .collect();
+    assert!(a.iter().all(|x| (x - a[0]).abs() < 1e-9));
+    assert!(SpeedPlan::cruise(
+        &route,
+        &CruiseParams {
+            v_min_mps: 30.0,
+            ..p
+        }
+    )
+    .is_err());
+}
