@@ -30,9 +30,8 @@ fn drive_and_check(route: &Route, cfg: ProviderConfig) -> usize {
         }
         let expect = horizon_segs.min(n - i);
         r.segments_ahead(l, expect + 3, &mut ahead);
-        for k in 0..expect {
-            let g =
-                ahead[k].unwrap_or_else(|| panic!("segment {} unknown at car segment {i}", i + k));
+        for (k, a) in ahead.iter().take(expect).enumerate() {
+            let g = a.unwrap_or_else(|| panic!("segment {} unknown at car segment {i}", i + k));
             let truth = route.grade[i + k];
             assert!(
                 (g - truth).abs() <= 0.0005 + 1e-12,
