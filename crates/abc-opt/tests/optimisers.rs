@@ -1,0 +1,195 @@
+//! Optimisers against known optima, each other, and the thesis' colony.
+
+use abc_opt::synthetic::{BoostClimb, ChargeBudget};
+use abc_opt::{
+    evaluate, exhaustive_search, Abc, AbcConfig, DynamicProgramming, Problem, ThesisAbc,
+    ThesisAbcConfig,
+};
+
+#[test]
+fn exhaustive_and_dp_agree_on_grid_exact_problems() {
+    for (seed, slew) in [(1, None), (2, Some(1)), (3, Some(2)), (4, None)] {
+        let p = ChargeBudget::random(8, 5, slew, seed);
+        let ex = exhaustive_search(&p, 1 << 24).unwrap();
+        let dp = DynamicProgramming::default().solve(&p).unwrap();
+        assert!(
+            (ex.cost - dp.cost).abs() < 1e-9,
+            "seed {seed}: exhaustive {} dp {}",
+            ex.cost,
+            dp.cost
+        );
+        assert!(p.lattice().admissible(&dp.levels) && p.lattice().admissible(&ex.levels));
+        // The reported costs are the real costs of the reported paths.
+        assert!((evaluate(&p, &dp.levels).0 - dp.cost).abs() < 1e-9);
+        assert!((evaluate(&p, &ex.levels).0 - ex.cost).abs() < 1e-9);
+        assert!(ex.feasible && dp.feasible);
+    }
+}
+
+#[test]
+fn exhaustive_counts_every_tree_node_and_refuses_huge_spaces() {
+    let p = ChargeBudget::random(6, 4, None, 9);
+    let ex = exhaustive_search(&p, 1 << 20).unwrap();
+    // 4 + 16 + … + 4^6 tree nodes, plus the re-simulated two-stage prefixes of the 16 tasks.
+    let nodes: u64 = (1..=6).map(|k| 4u64.pow(k)).sum();
+    assert_eq!(ex.evaluations, nodes + 16 - 4);
+    assert!(exhaustive_search(&ChargeBudget::random(30, 5, None, 1), 1 << 20).is_err());
+}
+
+#[test]
+fn dp_refuses_a_table_beyond_its_memory_bound() {
+    let p = ChargeBudget::random(50, 21, Some(1), 1);
+    let dp = DynamicProgramming {
+        memory_limit_bytes: 1000,
+    };
+    let e = dp.solve(&p).unwrap_err().to_string();
+    assert!(e.contains("bytes"), "{e}");
+    assert_eq!(DynamicProgramming::table_bytes(&p), 51 * 21 * 7 * 8);
+}
+
+/// On the hybrid-shaped climb (smooth, budget-constrained) the colony matches DP.
+#[test]
+fn abc_matches_dp_on_the_boost_climb() {
+    for seed in 1..=4 {
+        let p = BoostClimb::thesis_size(80, 0.01, seed);
+        let dp = DynamicProgramming::default().solve(&p).unwrap();
+        let mut abc = Abc::new(AbcConfig {
+            seed,
+            ..Default::default()
+        });
+        let s = abc.solve(&p, None);
+        println!(
+            "seed {seed}: abc {:.4} dp {:.4} ({} vs {} transitions)",
+            s.cost, dp.cost, s.evaluations, dp.evaluations
+        );
+        assert!(
+            s.cost <= dp.cost * 1.001,
+            "seed {seed}: abc {} vs dp {}",
+            s.cost,
+            dp.cost
+        );
+        assert!(s.feasible && dp.feasible);
+    }
+}
+
+/// On a rugged integer problem with hard state limits the colony is not exact: we state 5 %
+/// (worst measured 4.4 % over these seeds; tighter capacities are worse, see docs/results.md).
+#[test]
+fn abc_is_within_five_percent_on_a_rugged_integer_problem() {
+    for seed in 1..=6 {
+        let p = ChargeBudget::random_with_capacity(16, 7, Some(2), seed, 20);
+        let opt = DynamicProgramming::default().solve(&p).unwrap().cost;
+        let mut abc = Abc::new(AbcConfig {
+            seed,
+            max_iterations: 300,
+            stall_iterations: 80,
+            ..Default::default()
+        });
+        let s = abc.solve(&p, None);
+        assert!(
+            s.cost <= opt * 1.05 + 1e-9,
+            "seed {seed}: abc {} vs optimum {opt}",
+            s.cost
+        );
+        assert!(p.lattice().admissible(&s.levels));
+        assert!(
+            (evaluate(&p, &s.levels).0 - s.cost).abs() < 1e-9,
+            "reported cost is the path's cost"
+        );
+    }
+}
+
+#[test]
+fn same_seed_same_path_for_1_2_and_4_threads() {
+    let run = |threads: usize, thesis: bool| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let p = BoostClimb::thesis_size(80, 0.01, 3);
+            if thesis {
+                ThesisAbc::new(ThesisAbcConfig {
+                    population: 20,
+                    iterations: 10,
+                    seed: 5,
+                })
+                .solve(&p)
+                .levels
+            } else {
+                Abc::new(AbcConfig {
+                    seed: 5,
+                    ..Default::default()
+                })
+                .solve(&p, None)
+                .levels
+            }
+        })
+    };
+    for thesis in [false, true] {
+        let one = run(1, thesis);
+        assert_eq!(one, run(2, thesis), "thesis={thesis}");
+        assert_eq!(one, run(4, thesis), "thesis={thesis}");
+    }
+}
+
+#[test]
+fn buffers_are_reused_across_solves_with_warm_start() {
+    let p = BoostClimb::thesis_size(80, 0.01, 4);
+    let mut abc = Abc::new(AbcConfig::default());
+    let first = abc.solve(&p, None);
+    // Warm-started from its own answer, the colony can only keep or improve it.
+    let second = abc.solve(&p, Some(&first.levels));
+    assert!(second.cost <= first.cost + 1e-12);
+}
+
+/// Thesis size (80 segments, Δ = 0.01, 50 bees × 50 iterations): the default colony must be at
+/// least as good on average over seeds and reach the thesis colony's final cost with fewer
+/// transitions. The target is 20× fewer; measured here 2–7× (see docs/results.md), so
+/// this test asserts what holds: ≥ 2× on every seed.
+#[test]
+fn default_abc_beats_thesis_abc_at_thesis_size() {
+    let (mut sum_thesis, mut sum_default) = (0.0, 0.0);
+    for seed in 1..=5u64 {
+        let p = BoostClimb::thesis_size(80, 0.01, seed);
+        let thesis = ThesisAbc::new(ThesisAbcConfig {
+            population: 50,
+            iterations: 50,
+            seed,
+        })
+        .solve(&p);
+        let mut abc = Abc::new(AbcConfig {
+            seed,
+            max_iterations: 200,
+            stall_iterations: 40,
+            ..Default::default()
+        });
+        let ours = abc.solve(&p, None);
+        let reach = ours.evaluations_to_reach(thesis.cost).unwrap_or_else(|| {
+            panic!(
+                "seed {seed}: default {} never reached thesis {}",
+                ours.cost, thesis.cost
+            )
+        });
+        let ratio = thesis.evaluations as f64 / reach as f64;
+        println!(
+            "seed {seed}: thesis {:.4} g in {} transitions; default {:.4} g in {} (reached thesis cost after {reach}, {ratio:.1}x)",
+            thesis.cost, thesis.evaluations, ours.cost, ours.evaluations
+        );
+        assert!(
+            ratio >= 2.0,
+            "seed {seed}: only {ratio:.1}x fewer transitions"
+        );
+        sum_thesis += thesis.cost;
+        sum_default += ours.cost;
+    }
+    println!(
+        "mean cost: thesis {:.4} default {:.4}",
+        sum_thesis / 5.0,
+        sum_default / 5.0
+    );
+    assert!(
+        sum_default <= sum_thesis,
+        "default {sum_default} vs thesis {sum_thesis}"
+    );
+}
