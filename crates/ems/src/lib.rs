@@ -1,2 +1,20 @@
 //! Energy-management controllers and the closed loop that joins the vehicle model (`hev-model`),
 //! the electronic horizon (`ehorizon`) and the optimisers (`abc-opt`).
+//!
+//! Every controller implements [`Controller`]: it observes the vehicle state and the horizon the
+//! car has rebuilt from the message stream, and decides the motor demand for the next segment.
+
+pub mod closed_loop;
+pub mod controller;
+pub mod dp_controller;
+pub mod ecms;
+pub mod equivalence;
+pub mod hev_problem;
+pub mod receding_abc;
+pub mod rule_based;
+pub mod summary;
+
+pub use closed_loop::{run_closed_loop, LoopConfig, LoopResult, TraceRow};
+pub use controller::{Controller, Decision, Observation};
+pub use hev_problem::{DemandLattice, HevProblem};
+pub use summary::Summary;

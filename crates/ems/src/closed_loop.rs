@@ -1,0 +1,212 @@
+//! The closed loop: plant (the model step, optionally sub-stepped finer than the controller's
+//! segments) and horizon provider on one side; reconstructor and controller on the other. The
+//! controller sees the road only through the rebuilt horizon; the plant drives the true route.
+
+use ehorizon::{
+    Message, Provider, ProviderConfig, Reconstructor, ReconstructorConfig, Route, SpeedPlan,
+};
+use hev_model::{Mode, Segment, Vehicle, VehicleState};
+use serde::{Deserialize, Serialize};
+
+use crate::controller::{Controller, Observation};
+use crate::summary::Summary;
+
+/// Loop settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopConfig {
+    pub soc_init: f64,
+    /// SoC the trip must end at (default: the initial SoC).
+    pub soc_target: Option<f64>,
+    /// Horizon segments offered to the controller.
+    pub horizon_segments: usize,
+    /// Plant sub-steps per controller segment (1 = same resolution as the controller's model).
+    pub substeps: usize,
+    pub provider: ProviderConfig,
+}
+
+impl Default for LoopConfig {
+    fn default() -> Self {
+        LoopConfig {
+            soc_init: 0.6,
+            soc_target: None,
+            horizon_segments: 160,
+            substeps: 1,
+            provider: ProviderConfig::default(),
+        }
+    }
+}
+
+/// One segment of the trace (SI units).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TraceRow {
+    pub segment: usize,
+    /// Position at the end of the segment, m.
+    pub position_m: f64,
+    pub altitude_m: f64,
+    pub grade: f64,
+    pub time_s: f64,
+    pub speed_mps: f64,
+    pub target_speed_mps: f64,
+    pub soc: f64,
+    pub gear: u8,
+    pub mode: Mode,
+    pub demand: f64,
+    pub fuel_g: f64,
+    pub cumulative_fuel_g: f64,
+    pub engine_speed_rad_s: f64,
+    pub engine_torque_nm: f64,
+    pub motor_speed_rad_s: f64,
+    pub motor_torque_nm: f64,
+    pub battery_power_w: f64,
+    pub brake_force_n: f64,
+    pub plan_length: usize,
+    pub plan_cost_g: f64,
+    pub solve_time_s: f64,
+    pub deadline_s: f64,
+    pub deadline_missed: bool,
+    pub evaluations: u64,
+    pub known_ahead_m: f64,
+    pub clipped: u16,
+}
+
+/// A finished run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoopResult {
+    pub controller: String,
+    pub trace: Vec<TraceRow>,
+    /// Horizon messages in arrival order, with the segment before which they arrived.
+    pub messages: Vec<(usize, Message)>,
+    /// The last plan of every segment (for recording), same length as `trace`.
+    pub plans: Vec<Vec<f64>>,
+    pub summary: Summary,
+}
+
+/// Drives `route` with `controller`; `on_segment` is called after every segment (progress).
+pub fn run_closed_loop(
+    vehicle: &Vehicle,
+    route: &Route,
+    speed: &SpeedPlan,
+    controller: &mut dyn Controller,
+    cfg: &LoopConfig,
+) -> Result<LoopResult, ehorizon::RouteError> {
+    let n = route.segment_count();
+    let l = route.segment_length_m;
+    let soc_target = cfg.soc_target.unwrap_or(cfg.soc_init);
+    let mut provider = Provider::new(route, cfg.provider)?;
+    let mut recon = Reconstructor::new(ReconstructorConfig {
+        trailing_m: cfg.provider.trailing_m,
+        ..Default::default()
+    });
+    let mut state = VehicleState {
+        speed_mps: speed.target_mps[0],
+        soc: cfg.soc_init,
+        gear: 1,
+    };
+    // Start in the gear the model would choose at the initial speed.
+    state.gear = vehicle
+        .step(
+            &state,
+            0.0,
+            &Segment {
+                length_m: l,
+                grade: route.grade[0],
+                target_speed_mps: speed.target_mps[0],
+                max_speed_mps: speed.max_mps,
+                coast: false,
+            },
+        )
+        .next
+        .gear;
+    let mut msgs = Vec::new();
+    let mut all_msgs = Vec::new();
+    let mut horizon = Vec::with_capacity(cfg.horizon_segments);
+    let mut trace = Vec::with_capacity(n);
+    let mut plans = Vec::with_capacity(n);
+    let (mut time, mut fuel) = (0.0, 0.0);
+    let k = cfg.substeps.max(1);
+    for i in 0..n {
+        let pos = i as f64 * l;
+        msgs.clear();
+        provider.advance(pos, state.speed_mps, &mut msgs);
+        for m in &msgs {
+            let _ = recon.push(m);
+            all_msgs.push((i, *m));
+        }
+        let count = cfg.horizon_segments.min(n - i);
+        recon.segments_ahead(l, count, &mut horizon);
+        let obs = Observation {
+            state,
+            segment: i,
+            position_m: pos,
+            segment_length_m: l,
+            horizon: &horizon,
+            targets_mps: &speed.target_mps[i + 1..i + 1 + count],
+            max_speed_mps: speed.max_mps,
+            coast: speed.coast,
+            soc_target,
+        };
+        let d = controller.decide(&obs);
+        // Plant: the true route grade, sub-stepped; targets interpolated in v² (constant acceleration).
+        let (v0, v1) = (speed.target_mps[i], speed.target_mps[i + 1]);
+        let mut seg_fuel = 0.0;
+        let mut seg_time = 0.0;
+        let mut last = None;
+        for j in 1..=k {
+            let f = j as f64 / k as f64;
+            let target = (v0 * v0 + (v1 * v1 - v0 * v0) * f).sqrt();
+            let seg = Segment {
+                length_m: l / k as f64,
+                grade: route.grade[i],
+                target_speed_mps: target,
+                max_speed_mps: speed.max_mps.max(target),
+                coast: speed.coast,
+            };
+            let o = vehicle.step(&state, d.demand, &seg);
+            seg_fuel += o.fuel_g;
+            seg_time += o.time_s;
+            state = o.next;
+            last = Some(o);
+        }
+        let o = last.expect("at least one sub-step");
+        time += seg_time;
+        fuel += seg_fuel;
+        trace.push(TraceRow {
+            segment: i,
+            position_m: pos + l,
+            altitude_m: route.altitude_m[i + 1],
+            grade: route.grade[i],
+            time_s: time,
+            speed_mps: state.speed_mps,
+            target_speed_mps: v1,
+            soc: state.soc,
+            gear: state.gear,
+            mode: o.mode,
+            demand: d.demand,
+            fuel_g: seg_fuel,
+            cumulative_fuel_g: fuel,
+            engine_speed_rad_s: o.diag.engine_speed_rad_s,
+            engine_torque_nm: o.diag.engine_torque_nm,
+            motor_speed_rad_s: o.diag.motor_speed_rad_s,
+            motor_torque_nm: o.diag.motor_torque_nm,
+            battery_power_w: o.diag.motor_electrical_power_w,
+            brake_force_n: o.diag.brake_force_n,
+            plan_length: d.plan.len(),
+            plan_cost_g: d.plan_cost_g,
+            solve_time_s: d.solve_time_s,
+            deadline_s: d.deadline_s,
+            deadline_missed: d.deadline_missed,
+            evaluations: d.evaluations,
+            known_ahead_m: recon.known_ahead_m(),
+            clipped: o.diag.clipped.0,
+        });
+        plans.push(d.plan);
+    }
+    let summary = Summary::from_trace(vehicle, controller.name(), cfg.soc_init, &trace);
+    Ok(LoopResult {
+        controller: controller.name().to_string(),
+        trace,
+        messages: all_msgs,
+        plans,
+        summary,
+    })
+}

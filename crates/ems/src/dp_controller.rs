@@ -1,0 +1,56 @@
+//! Dynamic programming over the whole route (known in advance): the global optimum on the same
+//! model and lattice, within SoC-grid resolution — the yardstick for every other controller.
+
+use abc_opt::{DynamicProgramming, Solution};
+use hev_model::{Segment, Vehicle, VehicleState};
+
+use crate::controller::{Controller, Decision, Observation};
+use crate::hev_problem::{DemandLattice, HevProblem};
+
+/// SoC grid points DP uses by default (0.3 %-point spacing over a 20–80 % window).
+pub const DEFAULT_DP_GRID: usize = 201;
+
+pub struct DpController {
+    plan: Vec<f64>,
+    pub solution: Solution,
+}
+
+impl DpController {
+    /// Solves the whole route before driving it.
+    pub fn plan(
+        vehicle: &Vehicle,
+        segments: Vec<Segment>,
+        initial: VehicleState,
+        soc_target: f64,
+        lattice: DemandLattice,
+        grid: usize,
+    ) -> Result<Self, abc_opt::dp::DpError> {
+        let problem = HevProblem::new(vehicle, segments, initial, soc_target, lattice.lattice())
+            .with_dp_grid(grid);
+        let solution = DynamicProgramming::default().solve(&problem)?;
+        Ok(DpController {
+            plan: solution.controls.clone(),
+            solution,
+        })
+    }
+}
+
+impl Controller for DpController {
+    fn name(&self) -> &str {
+        "dp"
+    }
+
+    fn decide(&mut self, obs: &Observation<'_>) -> Decision {
+        let demand = self.plan.get(obs.segment).copied().unwrap_or(0.0);
+        Decision {
+            demand,
+            plan: self
+                .plan
+                .get(obs.segment..)
+                .map(<[f64]>::to_vec)
+                .unwrap_or_default(),
+            plan_cost_g: self.solution.cost,
+            ..Default::default()
+        }
+    }
+}

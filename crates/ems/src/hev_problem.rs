@@ -1,0 +1,174 @@
+//! The hybrid's energy management posed as an `abc-opt` problem.
+//!
+//! - State: the model's [`VehicleState`] (speed, SoC, gear); control: motor demand on a lattice.
+//! - Stage cost: fuel burnt over the segment, g (never negative).
+//! - Terminal treatment (charge-sustaining): the SoC difference to the target is valued in fuel by
+//!   [`crate::equivalence`] (a deficit costs, a surplus earns less), plus a steep quadratic
+//!   term for a deficit beyond a 0.1 %-point tolerance, so plans end at or above the target. A
+//!   constant offset keeps the terminal cost non-negative (the optimum does not move), which lets
+//!   the colony abandon hopeless candidates early.
+//! - Defaults: demand in [−1, 1] with step 0.02 and slew one step per 50 m segment, i.e. the
+//!   thesis' ramp rate (0.01 per 25 m: full boost builds up over 2.5 km) at twice its segment
+//!   length. DP and ABC always take the lattice from here.
+
+use abc_opt::{DpProblem, Lattice, Problem, Transition};
+use hev_model::{Segment, Vehicle, VehicleState};
+use serde::{Deserialize, Serialize};
+
+use crate::equivalence::fuel_value_g;
+
+/// Demand lattice step and slew limit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DemandLattice {
+    pub step: f64,
+    pub slew_steps: usize,
+}
+
+impl Default for DemandLattice {
+    fn default() -> Self {
+        DemandLattice {
+            step: 0.02,
+            slew_steps: 1,
+        }
+    }
+}
+
+impl DemandLattice {
+    pub fn lattice(&self) -> Lattice {
+        Lattice::new(-1.0, 1.0, self.step, Some(self.slew_steps))
+            .expect("demand lattice step must divide 2")
+    }
+}
+
+/// SoC shortfall tolerated before the steep terminal term applies.
+pub const SOC_TOLERANCE: f64 = 0.001;
+/// Steep terminal term, g per (unit SoC)².
+pub const SOC_HARD_PENALTY_G: f64 = 2e5;
+
+/// One planning problem: drive `segments` from `initial`, end at `soc_target`.
+#[derive(Debug, Clone)]
+pub struct HevProblem<'a> {
+    pub vehicle: &'a Vehicle,
+    pub segments: Vec<Segment>,
+    pub initial: VehicleState,
+    pub soc_target: f64,
+    pub lattice: Lattice,
+    nominal: Vec<VehicleState>,
+    dp_grid: usize,
+}
+
+impl<'a> HevProblem<'a> {
+    pub fn new(
+        vehicle: &'a Vehicle,
+        segments: Vec<Segment>,
+        initial: VehicleState,
+        soc_target: f64,
+        lattice: Lattice,
+    ) -> Self {
+        HevProblem {
+            vehicle,
+            segments,
+            initial,
+            soc_target,
+            lattice,
+            nominal: Vec::new(),
+            dp_grid: 0,
+        }
+    }
+
+    /// Prepares DP: `grid` SoC points over the vehicle's SoC window; speeds and gears of the grid
+    /// states come from a nominal run at zero demand (speed hardly depends on the demand).
+    pub fn with_dp_grid(mut self, grid: usize) -> Self {
+        let mut s = self.initial;
+        self.nominal = Vec::with_capacity(self.segments.len() + 1);
+        self.nominal.push(s);
+        for seg in &self.segments {
+            s = self.vehicle.step(&s, 0.0, seg).next;
+            self.nominal.push(s);
+        }
+        self.dp_grid = grid.max(2);
+        self
+    }
+
+    /// Terminal cost for ending at `soc`, g (≥ 0; includes the constant offset).
+    pub fn terminal_penalty_g(&self, soc: f64) -> f64 {
+        let deficit = self.soc_target - soc;
+        let beyond = (deficit - SOC_TOLERANCE).max(0.0);
+        let value = fuel_value_g(self.vehicle, -deficit, self.soc_target);
+        (value + self.terminal_offset_g()).max(0.0) + SOC_HARD_PENALTY_G * beyond * beyond
+    }
+
+    /// The constant part of [`Self::terminal_penalty_g`], g: subtract it to get the plan's fuel
+    /// corrected to the target SoC.
+    pub fn terminal_offset_g(&self) -> f64 {
+        let soc_max = self.vehicle.battery.soc_max.max(self.soc_target);
+        -fuel_value_g(self.vehicle, soc_max - self.soc_target, self.soc_target)
+    }
+}
+
+impl Problem for HevProblem<'_> {
+    type State = VehicleState;
+    fn stages(&self) -> usize {
+        self.segments.len()
+    }
+    fn initial_state(&self) -> VehicleState {
+        self.initial
+    }
+    fn lattice(&self) -> &Lattice {
+        &self.lattice
+    }
+    #[inline]
+    fn transition(&self, stage: usize, state: &VehicleState, u: f64) -> Transition<VehicleState> {
+        let o = self.vehicle.step(state, u, &self.segments[stage]);
+        Transition {
+            next: o.next,
+            cost: o.fuel_g,
+            feasible: true,
+        }
+    }
+    fn terminal_cost(&self, state: &VehicleState) -> f64 {
+        self.terminal_penalty_g(state.soc)
+    }
+    fn nonnegative_costs(&self) -> bool {
+        true
+    }
+}
+
+impl DpProblem for HevProblem<'_> {
+    fn grid_len(&self) -> usize {
+        self.dp_grid
+    }
+    fn grid_state(&self, stage: usize, j: usize) -> VehicleState {
+        let b = &self.vehicle.battery;
+        let soc = b.soc_min + (b.soc_max - b.soc_min) * j as f64 / (self.dp_grid - 1) as f64;
+        VehicleState {
+            soc,
+            ..self.nominal[stage.min(self.nominal.len() - 1)]
+        }
+    }
+    fn grid_position(&self, _stage: usize, s: &VehicleState) -> f64 {
+        let b = &self.vehicle.battery;
+        (s.soc - b.soc_min) / (b.soc_max - b.soc_min) * (self.dp_grid - 1) as f64
+    }
+}
+
+/// Segments for `grades` ahead with speed targets at their end nodes.
+pub fn segments_from(
+    grades: &[f64],
+    targets_mps: &[f64],
+    length_m: f64,
+    max_speed_mps: f64,
+    coast: bool,
+) -> Vec<Segment> {
+    grades
+        .iter()
+        .zip(targets_mps)
+        .map(|(&grade, &t)| Segment {
+            length_m,
+            grade,
+            target_speed_mps: t,
+            max_speed_mps: max_speed_mps.max(t),
+            coast,
+        })
+        .collect()
+}

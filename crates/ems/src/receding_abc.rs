@@ -1,0 +1,155 @@
+//! The product: receding-horizon bee colony. Every segment it re-optimises the demand over the
+//! whole known horizon (≤ 160 segments = 8 km, or to the route's end), warm-started from the
+//! previous plan shifted by one segment, applies the first segment, and repeats. The slew limit
+//! also holds across replans (the applied level constrains the next plan's first stage).
+//!
+//! Deadline: by default the time the car needs to cover the segment at its current speed. The
+//! colony stops early when the deadline passes; if the solve still overran, the previous plan's
+//! next action is applied instead and the miss is counted.
+
+use std::time::Instant;
+
+use abc_opt::{Abc, AbcConfig};
+use hev_model::{Vehicle, VehicleState};
+
+use crate::controller::{Controller, Decision, Observation};
+use crate::hev_problem::{segments_from, DemandLattice, HevProblem};
+
+/// Receding-horizon ABC settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecedingAbcConfig {
+    pub abc: AbcConfig,
+    pub lattice: DemandLattice,
+    /// Longest horizon planned, segments.
+    pub max_segments: usize,
+    /// Fixed deadline per replan, s (None: the segment's travel time).
+    pub deadline_s: Option<f64>,
+}
+
+impl Default for RecedingAbcConfig {
+    fn default() -> Self {
+        RecedingAbcConfig {
+            // Measured on the four thesis scenarios: within 0.6 % of DP at ~25 ms p99 per replan on
+            // the 2-core development machine (docs/results.md).
+            abc: AbcConfig {
+                population: 16,
+                max_iterations: 60,
+                stall_iterations: 15,
+                line_search_evaluations: 10,
+                ..AbcConfig::default()
+            },
+            lattice: DemandLattice::default(),
+            max_segments: 160,
+            deadline_s: None,
+        }
+    }
+}
+
+pub struct RecedingAbc {
+    vehicle: Vehicle,
+    cfg: RecedingAbcConfig,
+    abc: Abc<VehicleState>,
+    plan: Vec<u16>,
+    warm: Vec<u16>,
+    applied: Option<usize>,
+    grades: Vec<f64>,
+}
+
+impl RecedingAbc {
+    pub fn new(vehicle: Vehicle, cfg: RecedingAbcConfig) -> Self {
+        RecedingAbc {
+            vehicle,
+            abc: Abc::new(cfg.abc),
+            cfg,
+            plan: Vec::new(),
+            warm: Vec::new(),
+            applied: None,
+            grades: Vec::with_capacity(cfg.max_segments),
+        }
+    }
+}
+
+impl Controller for RecedingAbc {
+    fn name(&self) -> &str {
+        "abc"
+    }
+
+    fn decide(&mut self, obs: &Observation<'_>) -> Decision {
+        let t0 = Instant::now();
+        let lattice_cfg = self.cfg.lattice;
+        let mut lattice = lattice_cfg.lattice();
+        lattice.initial_level = self.applied;
+        let v = obs.state.speed_mps.max(1.0);
+        let deadline = self.cfg.deadline_s.unwrap_or(obs.segment_length_m / v);
+        // The contiguous known part of the horizon.
+        self.grades.clear();
+        self.grades.extend(
+            obs.horizon
+                .iter()
+                .take(self.cfg.max_segments)
+                .map_while(|g| *g),
+        );
+        let fallback = |plan: &[u16], applied: Option<usize>| -> u16 {
+            plan.get(1)
+                .copied()
+                .or(applied.map(|a| a as u16))
+                .unwrap_or(lattice.level_of(0.0) as u16)
+        };
+        if self.grades.is_empty() {
+            // Nothing known ahead: keep to the previous plan.
+            let l = fallback(&self.plan, self.applied);
+            self.plan = self.plan.get(1..).map(<[u16]>::to_vec).unwrap_or_default();
+            self.applied = Some(l as usize);
+            return Decision {
+                demand: lattice.value(l as usize),
+                deadline_s: deadline,
+                solve_time_s: t0.elapsed().as_secs_f64(),
+                ..Default::default()
+            };
+        }
+        let n = self.grades.len();
+        let segments = segments_from(
+            &self.grades,
+            &obs.targets_mps[..n],
+            obs.segment_length_m,
+            obs.max_speed_mps,
+            obs.coast,
+        );
+        let problem = HevProblem::new(&self.vehicle, segments, obs.state, obs.soc_target, lattice);
+        self.warm.clear();
+        self.warm.extend(self.plan.iter().skip(1));
+        self.abc.config = AbcConfig {
+            deadline_s: Some(deadline),
+            ..self.cfg.abc
+        };
+        let warm = if self.warm.is_empty() {
+            None
+        } else {
+            Some(&self.warm[..])
+        };
+        let sol = self.abc.solve(&problem, warm);
+        let elapsed = t0.elapsed().as_secs_f64();
+        let missed = elapsed > deadline;
+        let level = if missed {
+            fallback(&self.plan, self.applied)
+        } else {
+            sol.levels[0]
+        };
+        if !missed {
+            self.plan.clear();
+            self.plan.extend_from_slice(&sol.levels);
+        } else {
+            self.plan = self.plan.get(1..).map(<[u16]>::to_vec).unwrap_or_default();
+        }
+        self.applied = Some(level as usize);
+        Decision {
+            demand: lattice.value(level as usize),
+            plan: sol.controls,
+            plan_cost_g: sol.cost,
+            solve_time_s: elapsed,
+            deadline_s: deadline,
+            deadline_missed: missed,
+            evaluations: sol.evaluations,
+        }
+    }
+}

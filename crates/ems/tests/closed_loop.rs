@@ -1,0 +1,193 @@
+//! The whole loop on shortened scenarios: charge sustenance, ordering against rule-based and DP,
+//! deadlines, and the controller seeing the road only through the horizon.
+
+use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
+use ems::dp_controller::DpController;
+use ems::hev_problem::{segments_from, DemandLattice};
+use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
+use ems::rule_based::{RuleBased, RuleBasedParams};
+use ems::{run_closed_loop, LoopConfig};
+use hev_model::{Vehicle, VehicleState};
+
+fn shortened(s: Scenario) -> (ehorizon::Route, SpeedPlan) {
+    let route = s
+        .route(&ScenarioParams {
+            section_length_m: 800.0,
+            ..Default::default()
+        })
+        .unwrap();
+    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
+    (route, speed)
+}
+
+#[test]
+fn receding_abc_is_charge_sustaining_beats_rule_based_and_meets_deadlines() {
+    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.5, 0.8).unwrap();
+    let (route, speed) = shortened(Scenario::Hill);
+    let cfg = LoopConfig {
+        soc_init: 0.7,
+        ..Default::default()
+    };
+    let abc = run_closed_loop(
+        &vehicle,
+        &route,
+        &speed,
+        &mut RecedingAbc::new(vehicle.clone(), RecedingAbcConfig::default()),
+        &cfg,
+    )
+    .unwrap();
+    let params = RuleBasedParams::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../data/controllers/rule-based.toml"
+    )))
+    .unwrap();
+    let rb = run_closed_loop(
+        &vehicle,
+        &route,
+        &speed,
+        &mut RuleBased::new(vehicle.clone(), params),
+        &cfg,
+    )
+    .unwrap();
+    let (a, r) = (&abc.summary, &rb.summary);
+    assert!(
+        (a.soc_end - a.soc_start).abs() < 0.002,
+        "ABC ΔSoC {}",
+        a.soc_end - a.soc_start
+    );
+    assert!(
+        a.fuel_corrected_g < r.fuel_corrected_g,
+        "abc {} vs rule-based {}",
+        a.fuel_corrected_g,
+        r.fuel_corrected_g
+    );
+    assert_eq!(a.deadline_misses, 0, "no replan may exceed its deadline");
+    assert!(abc.trace.iter().all(|t| t.solve_time_s <= t.deadline_s));
+    assert_eq!(abc.trace.len(), route.segment_count());
+    // The controller planned over the whole remaining route (it is shorter than 8 km).
+    assert_eq!(abc.trace[0].plan_length, route.segment_count());
+}
+
+/// The shipped rule-based tuning keeps each full thesis scenario charge-sustaining (§6.3).
+#[test]
+fn shipped_rule_based_tuning_is_charge_sustaining_on_the_four_scenarios() {
+    let params = RuleBasedParams::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../data/controllers/rule-based.toml"
+    )))
+    .unwrap();
+    for s in Scenario::ALL {
+        let (soc, soc_min) = if s == Scenario::Hill {
+            (0.7, 0.5)
+        } else {
+            (0.6, 0.4)
+        };
+        let vehicle = Vehicle::ioniq()
+            .unwrap()
+            .with_soc_window(soc_min, 0.8)
+            .unwrap();
+        let route = s.route(&ScenarioParams::default()).unwrap();
+        let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
+        let cfg = LoopConfig {
+            soc_init: soc,
+            ..Default::default()
+        };
+        let r = run_closed_loop(
+            &vehicle,
+            &route,
+            &speed,
+            &mut RuleBased::new(vehicle.clone(), params),
+            &cfg,
+        )
+        .unwrap()
+        .summary;
+        assert!(
+            !r.delta_soc_flag,
+            "{}: {} -> {}",
+            s.name(),
+            r.soc_start,
+            r.soc_end
+        );
+    }
+}
+
+#[test]
+fn dp_is_the_lower_bound_of_the_receding_abc() {
+    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.4, 0.8).unwrap();
+    let (route, speed) = shortened(Scenario::Valley);
+    let cfg = LoopConfig {
+        soc_init: 0.6,
+        ..Default::default()
+    };
+    let segs = segments_from(
+        &route.grade,
+        &speed.target_mps[1..],
+        50.0,
+        speed.max_mps,
+        speed.coast,
+    );
+    let init = VehicleState {
+        speed_mps: speed.target_mps[0],
+        soc: 0.6,
+        gear: 5,
+    };
+    let mut dp =
+        DpController::plan(&vehicle, segs, init, 0.6, DemandLattice::default(), 201).unwrap();
+    let d = run_closed_loop(&vehicle, &route, &speed, &mut dp, &cfg)
+        .unwrap()
+        .summary;
+    let a = run_closed_loop(
+        &vehicle,
+        &route,
+        &speed,
+        &mut RecedingAbc::new(vehicle.clone(), RecedingAbcConfig::default()),
+        &cfg,
+    )
+    .unwrap()
+    .summary;
+    // DP is optimal within grid resolution: allow 0.1 % for the grid.
+    assert!(
+        d.fuel_corrected_g <= a.fuel_corrected_g * 1.001,
+        "dp {} abc {}",
+        d.fuel_corrected_g,
+        a.fuel_corrected_g
+    );
+    assert!(
+        a.fuel_corrected_g <= d.fuel_corrected_g * 1.02,
+        "abc within 2 % of dp: {} vs {}",
+        a.fuel_corrected_g,
+        d.fuel_corrected_g
+    );
+}
+
+#[test]
+fn receding_abc_is_deterministic_for_a_seed() {
+    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.4, 0.8).unwrap();
+    let (route, speed) = shortened(Scenario::Descent);
+    let cfg = LoopConfig {
+        soc_init: 0.6,
+        ..Default::default()
+    };
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let mut c = RecedingAbc::new(
+                    vehicle.clone(),
+                    RecedingAbcConfig {
+                        deadline_s: Some(60.0),
+                        ..Default::default()
+                    },
+                );
+                run_closed_loop(&vehicle, &route, &speed, &mut c, &cfg)
+                    .unwrap()
+                    .trace
+                    .iter()
+                    .map(|t| t.demand)
+                    .collect::<Vec<_>>()
+            })
+    };
+    assert_eq!(run(1), run(2));
+}
