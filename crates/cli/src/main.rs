@@ -1,5 +1,484 @@
 //! `hevmpc`: the command-line front end of the predictive energy manager.
 
-fn main() {
-    println!("hevmpc {}", env!("CARGO_PKG_VERSION"));
+mod atomic;
+mod controllers;
+mod mcap_io;
+mod recording;
+mod schemas;
+mod trace;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+use clap::{Args, Parser, Subcommand};
+use ehorizon::{CruiseParams, ProviderConfig, Scenario, ScenarioParams, SpeedPlan};
+use ems::rule_based::RuleBasedParams;
+use ems::{run_closed_loop_with, LoopConfig, LoopResult, Summary};
+use hev_model::Vehicle;
+
+use recording::RouteRecording;
+
+#[derive(Parser)]
+#[command(
+    name = "hevmpc",
+    version,
+    about = "Route-aware energy management for parallel hybrids: record horizons, replay controllers, compare."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Make a route recording (ADASIS-v2-style messages, speed target, metadata) as MCAP.
+    Route(RouteArgs),
+    /// Run a controller on a recorded route; print a summary, write the trace as MCAP.
+    Replay(ReplayArgs),
+    /// Run every controller on one recorded route and print the comparison.
+    Compare(CompareArgs),
+    /// The main job on a shipped default: hill route, receding-horizon ABC vs rule-based.
+    Demo(DemoArgs),
+}
+
+#[derive(Args)]
+struct RouteArgs {
+    /// Thesis scenario: hill, valley, ascent or descent.
+    #[arg(long, conflicts_with_all = ["csv", "cycle", "gpx"])]
+    scenario: Option<String>,
+    /// CSV by distance (distance_m + grade_percent | grade | elevation_m).
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// 1 Hz drive cycle with grade (cycSecs,cycMps,cycGrade or time_seconds,speed_meters_per_second,grade).
+    #[arg(long)]
+    cycle: Option<PathBuf>,
+    /// GPX track.
+    #[arg(long)]
+    gpx: Option<PathBuf>,
+    /// Entry speed, km/h.
+    #[arg(long, default_value_t = 70.0)]
+    v_entry: f64,
+    /// Maximum speed (descents, coasting cap), km/h.
+    #[arg(long, default_value_t = 90.0)]
+    v_max: f64,
+    /// Minimum speed (end of climbs), km/h.
+    #[arg(long, default_value_t = 50.0)]
+    v_min: f64,
+    /// Exit speed, km/h (default: v_entry).
+    #[arg(long)]
+    v_exit: Option<f64>,
+    /// Scenario section length, m.
+    #[arg(long, default_value_t = 2000.0)]
+    section_length: f64,
+    /// Scenario grade, %.
+    #[arg(long, default_value_t = 8.0)]
+    grade: f64,
+    /// Segment length, m.
+    #[arg(long, default_value_t = 50.0)]
+    segment_length: f64,
+    /// Disable free coasting on descents.
+    #[arg(long)]
+    no_coast: bool,
+    /// Output MCAP file.
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+#[derive(Args, Clone)]
+struct RunArgs {
+    /// Vehicle TOML (default: the shipped Ioniq Hybrid 2020).
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+    /// Rule-based parameters TOML (default: data/controllers/rule-based.toml).
+    #[arg(long)]
+    rule_based: Option<PathBuf>,
+    /// Initial SoC, % (the trip must end there).
+    #[arg(long, default_value_t = 60.0)]
+    soc_init: f64,
+    /// Lowest SoC, % (default: the vehicle's).
+    #[arg(long)]
+    soc_min: Option<f64>,
+    /// Highest SoC, % (default: the vehicle's).
+    #[arg(long)]
+    soc_max: Option<f64>,
+    /// Random seed of the bee colony.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Replay the readable part of a damaged recording.
+    #[arg(long)]
+    recover: bool,
+}
+
+#[derive(Args)]
+struct ReplayArgs {
+    /// Route recording (from `hevmpc route`).
+    route: PathBuf,
+    /// abc, rule-based, ecms, ecms-adaptive or dp.
+    #[arg(long, default_value = "abc")]
+    controller: String,
+    #[command(flatten)]
+    run: RunArgs,
+    /// Trace output (MCAP).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Summary output (JSON).
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct CompareArgs {
+    route: PathBuf,
+    #[command(flatten)]
+    run: RunArgs,
+    /// Summaries as a JSON array.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Summaries as CSV.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct DemoArgs {
+    /// Where the route, traces and summaries go.
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+fn repo_path(rel: &str) -> PathBuf {
+    // Installed binaries run from anywhere; the repository's data are next to the sources.
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel)
+}
+
+fn percent(name: &str, v: f64) -> anyhow::Result<f64> {
+    if !(v.is_finite() && (0.0..=100.0).contains(&v)) {
+        bail!("--{name} {v}: SoC is given in %, 0 to 100");
+    }
+    Ok(v / 100.0)
+}
+
+struct Setup {
+    vehicle: Vehicle,
+    rule_based: RuleBasedParams,
+    cfg: LoopConfig,
+}
+
+fn setup(a: &RunArgs) -> anyhow::Result<Setup> {
+    if let Some(t) = a.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .context("cannot set --threads")?;
+    }
+    let path = a.vehicle.clone().unwrap_or_else(Vehicle::default_path);
+    let mut vehicle = Vehicle::load(&path)?;
+    let soc_min = a
+        .soc_min
+        .map(|v| percent("soc-min", v))
+        .transpose()?
+        .unwrap_or(vehicle.battery.soc_min);
+    let soc_max = a
+        .soc_max
+        .map(|v| percent("soc-max", v))
+        .transpose()?
+        .unwrap_or(vehicle.battery.soc_max);
+    vehicle = vehicle.with_soc_window(soc_min, soc_max)?;
+    let soc = percent("soc-init", a.soc_init)?;
+    if soc < soc_min || soc > soc_max {
+        bail!(
+            "--soc-init {} % is outside the SoC window {:.0}–{:.0} %",
+            a.soc_init,
+            soc_min * 100.0,
+            soc_max * 100.0
+        );
+    }
+    let rb_path = a
+        .rule_based
+        .clone()
+        .unwrap_or_else(|| repo_path("data/controllers/rule-based.toml"));
+    let rule_based = RuleBasedParams::load(&rb_path)?;
+    Ok(Setup {
+        vehicle,
+        rule_based,
+        cfg: LoopConfig {
+            soc_init: soc,
+            ..Default::default()
+        },
+    })
+}
+
+fn replay_one(
+    rec: &RouteRecording,
+    s: &Setup,
+    name: &str,
+    seed: u64,
+) -> anyhow::Result<(LoopResult, String)> {
+    let built = controllers::build(
+        name,
+        &s.vehicle,
+        &rec.route,
+        &rec.speed,
+        &s.cfg,
+        seed,
+        &s.rule_based,
+    )?;
+    let mut controller = built.controller;
+    let mut source = |i: usize, _pos: f64, _v: f64, out: &mut Vec<ehorizon::Message>| {
+        out.extend_from_slice(&rec.messages[i])
+    };
+    let result = run_closed_loop_with(
+        &s.vehicle,
+        &rec.route,
+        &rec.speed,
+        controller.as_mut(),
+        &s.cfg,
+        &mut source,
+    );
+    Ok((result, built.parameters))
+}
+
+fn print_summary(s: &Summary) {
+    println!("controller        {}", s.controller);
+    println!(
+        "distance          {:.2} km in {:.1} s",
+        s.distance_m / 1000.0,
+        s.duration_s
+    );
+    println!(
+        "fuel              {:.1} g ({:.2} L/100 km)",
+        s.fuel_g, s.fuel_l_per_100km
+    );
+    println!(
+        "SoC               {:.2} % -> {:.2} %{}",
+        s.soc_start * 100.0,
+        s.soc_end * 100.0,
+        if s.delta_soc_flag {
+            "  (|ΔSoC| > 0.5 %)"
+        } else {
+            ""
+        }
+    );
+    println!("fuel at ΔSoC = 0  {:.1} g", s.fuel_corrected_g);
+    println!(
+        "replan latency    p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms (deadline {:.0} ms), misses {}",
+        s.latency_ms.p50, s.latency_ms.p99, s.latency_ms.max, s.deadline_ms, s.deadline_misses
+    );
+}
+
+fn trace_meta(
+    s: &Setup,
+    route: &Path,
+    controller: &str,
+    params: &str,
+    seed: u64,
+) -> BTreeMap<String, String> {
+    BTreeMap::from([
+        (
+            "hevmpc_version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+        ("route".to_string(), route.display().to_string()),
+        (
+            "vehicle".to_string(),
+            s.vehicle.source.display().to_string(),
+        ),
+        ("controller".to_string(), controller.to_string()),
+        ("controller_parameters".to_string(), params.to_string()),
+        ("seed".to_string(), seed.to_string()),
+        ("soc_init".to_string(), s.cfg.soc_init.to_string()),
+    ])
+}
+
+fn cmd_route(a: &RouteArgs) -> anyhow::Result<()> {
+    let l = a.segment_length;
+    let route = match (&a.scenario, &a.csv, &a.cycle, &a.gpx) {
+        (Some(s), None, None, None) => {
+            let sc = Scenario::parse(s).with_context(|| {
+                format!("--scenario {s}: choose hill, valley, ascent or descent")
+            })?;
+            sc.route(&ScenarioParams {
+                section_length_m: a.section_length,
+                grade: a.grade / 100.0,
+                segment_length_m: l,
+            })?
+        }
+        (None, Some(p), None, None) => ehorizon::import::route_from_distance_csv(p, l)?,
+        (None, None, Some(p), None) => ehorizon::import::route_from_drive_cycle(p, l)?,
+        (None, None, None, Some(p)) => ehorizon::import::route_from_gpx(p, l)?,
+        _ => bail!("give exactly one of --scenario, --csv, --cycle, --gpx"),
+    };
+    let speed = if route.recorded_speed_mps.is_some() {
+        SpeedPlan::recorded(&route)?
+    } else {
+        let mut p =
+            CruiseParams::from_kmh(a.v_entry, a.v_exit.unwrap_or(a.v_entry), a.v_min, a.v_max)?;
+        p.coast = !a.no_coast;
+        SpeedPlan::cruise(&route, &p)?
+    };
+    let rec = RouteRecording::record(route, speed, ProviderConfig::default())?;
+    rec.write(&a.output)?;
+    let msgs: usize = rec.messages.iter().map(Vec::len).sum();
+    println!(
+        "wrote {}: {} ({:.1} km, {} segments of {} m, altitude {:.0}–{:.0} m, {} horizon messages)",
+        a.output.display(),
+        rec.info.name,
+        rec.info.length_m / 1000.0,
+        rec.info.segments,
+        rec.info.segment_length_m,
+        rec.info.altitude_min_m,
+        rec.info.altitude_max_m,
+        msgs
+    );
+    Ok(())
+}
+
+fn read_route(path: &Path, recover: bool) -> anyhow::Result<RouteRecording> {
+    let (rec, note) = RouteRecording::read(path, recover)?;
+    if let Some(n) = note {
+        eprintln!("warning: {n}");
+    }
+    Ok(rec)
+}
+
+fn cmd_replay(a: &ReplayArgs) -> anyhow::Result<()> {
+    let s = setup(&a.run)?;
+    let rec = read_route(&a.route, a.run.recover)?;
+    let (result, params) = replay_one(&rec, &s, &a.controller, a.run.seed)?;
+    print_summary(&result.summary);
+    if let Some(o) = &a.output {
+        trace::write_trace(
+            o,
+            &rec,
+            &result,
+            trace_meta(&s, &a.route, &a.controller, &params, a.run.seed),
+        )?;
+        println!("trace             {}", o.display());
+    }
+    if let Some(j) = &a.json {
+        atomic::write_text(j, &serde_json::to_string_pretty(&result.summary)?)?;
+    }
+    Ok(())
+}
+
+fn csv_of(rows: &[Summary]) -> String {
+    let mut s = String::from("controller,distance_m,duration_s,fuel_g,fuel_l_per_100km,soc_start,soc_end,fuel_corrected_g,latency_p50_ms,latency_p99_ms,latency_max_ms,deadline_misses\n");
+    for r in rows {
+        s += &format!(
+            "{},{:.1},{:.2},{:.3},{:.4},{:.5},{:.5},{:.3},{:.3},{:.3},{:.3},{}\n",
+            r.controller,
+            r.distance_m,
+            r.duration_s,
+            r.fuel_g,
+            r.fuel_l_per_100km,
+            r.soc_start,
+            r.soc_end,
+            r.fuel_corrected_g,
+            r.latency_ms.p50,
+            r.latency_ms.p99,
+            r.latency_ms.max,
+            r.deadline_misses
+        );
+    }
+    s
+}
+
+fn cmd_compare(a: &CompareArgs) -> anyhow::Result<()> {
+    let s = setup(&a.run)?;
+    let rec = read_route(&a.route, a.run.recover)?;
+    let mut rows = Vec::new();
+    for name in controllers::NAMES {
+        rows.push(replay_one(&rec, &s, name, a.run.seed)?.0.summary);
+    }
+    print!("{}", Summary::table(&rows));
+    if let Some(j) = &a.json {
+        atomic::write_text(j, &serde_json::to_string_pretty(&rows)?)?;
+    }
+    if let Some(c) = &a.csv {
+        atomic::write_text(c, &csv_of(&rows))?;
+    }
+    Ok(())
+}
+
+fn cmd_demo(a: &DemoArgs) -> anyhow::Result<()> {
+    let route_path = a.out.join("hill.mcap");
+    cmd_route(&RouteArgs {
+        scenario: Some("hill".into()),
+        csv: None,
+        cycle: None,
+        gpx: None,
+        v_entry: 70.0,
+        v_max: 90.0,
+        v_min: 50.0,
+        v_exit: None,
+        section_length: 2000.0,
+        grade: 8.0,
+        segment_length: 50.0,
+        no_coast: false,
+        output: route_path.clone(),
+    })?;
+    // Thesis Fig. 31: SoC 70 %, minimum 50 %.
+    let run = RunArgs {
+        vehicle: None,
+        rule_based: None,
+        soc_init: 70.0,
+        soc_min: Some(50.0),
+        soc_max: None,
+        seed: a.seed,
+        threads: None,
+        recover: false,
+    };
+    let s = setup(&run)?;
+    let rec = read_route(&route_path, false)?;
+    let mut rows = Vec::new();
+    for name in ["abc", "rule-based"] {
+        let (result, params) = replay_one(&rec, &s, name, a.seed)?;
+        let trace = a.out.join(format!("hill-{name}.mcap"));
+        trace::write_trace(
+            &trace,
+            &rec,
+            &result,
+            trace_meta(&s, &route_path, name, &params, a.seed),
+        )?;
+        atomic::write_text(
+            &a.out.join(format!("hill-{name}.json")),
+            &serde_json::to_string_pretty(&result.summary)?,
+        )?;
+        println!("trace {}", trace.display());
+        rows.push(result.summary);
+    }
+    println!();
+    print!("{}", Summary::table(&rows));
+    let saving = 1.0 - rows[0].fuel_corrected_g / rows[1].fuel_corrected_g;
+    println!(
+        "\nreceding-horizon ABC uses {:.1} % less fuel than rule-based (at ΔSoC = 0)",
+        saving * 100.0
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match &cli.command {
+        Command::Route(a) => cmd_route(a),
+        Command::Replay(a) => cmd_replay(a),
+        Command::Compare(a) => cmd_compare(a),
+        Command::Demo(a) => cmd_demo(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -81,7 +81,36 @@ pub struct LoopResult {
     pub summary: Summary,
 }
 
-/// Drives `route` with `controller`; `on_segment` is called after every segment (progress).
+/// The state a run starts in: the profile's first speed, in the gear the model picks there.
+pub fn initial_state(
+    vehicle: &Vehicle,
+    route: &Route,
+    speed: &SpeedPlan,
+    soc: f64,
+) -> VehicleState {
+    let state = VehicleState {
+        speed_mps: speed.target_mps[0],
+        soc,
+        gear: 1,
+    };
+    let seg = Segment {
+        length_m: route.segment_length_m,
+        grade: route.grade[0],
+        target_speed_mps: speed.target_mps[0],
+        max_speed_mps: speed.max_mps,
+        coast: false,
+    };
+    VehicleState {
+        gear: vehicle.step(&state, 0.0, &seg).next.gear,
+        ..state
+    }
+}
+
+/// Where the horizon messages come from: called before each segment with (segment index,
+/// position m, speed m/s); appends the messages that arrive then.
+pub type MessageSource<'s> = dyn FnMut(usize, f64, f64, &mut Vec<Message>) + 's;
+
+/// Drives `route` with `controller`, with a live horizon provider on the route.
 pub fn run_closed_loop(
     vehicle: &Vehicle,
     route: &Route,
@@ -89,10 +118,32 @@ pub fn run_closed_loop(
     controller: &mut dyn Controller,
     cfg: &LoopConfig,
 ) -> Result<LoopResult, ehorizon::RouteError> {
+    let mut provider = Provider::new(route, cfg.provider)?;
+    let mut source =
+        |_i: usize, pos: f64, v: f64, out: &mut Vec<Message>| provider.advance(pos, v, out);
+    Ok(run_closed_loop_with(
+        vehicle,
+        route,
+        speed,
+        controller,
+        cfg,
+        &mut source,
+    ))
+}
+
+/// Drives `route` (the plant's truth) with `controller`, which sees the road only through the
+/// messages `source` delivers (live provider or a recording).
+pub fn run_closed_loop_with(
+    vehicle: &Vehicle,
+    route: &Route,
+    speed: &SpeedPlan,
+    controller: &mut dyn Controller,
+    cfg: &LoopConfig,
+    source: &mut MessageSource<'_>,
+) -> LoopResult {
     let n = route.segment_count();
     let l = route.segment_length_m;
     let soc_target = cfg.soc_target.unwrap_or(cfg.soc_init);
-    let mut provider = Provider::new(route, cfg.provider)?;
     let mut recon = Reconstructor::new(ReconstructorConfig {
         trailing_m: cfg.provider.trailing_m,
         ..Default::default()
@@ -127,7 +178,7 @@ pub fn run_closed_loop(
     for i in 0..n {
         let pos = i as f64 * l;
         msgs.clear();
-        provider.advance(pos, state.speed_mps, &mut msgs);
+        source(i, pos, state.speed_mps, &mut msgs);
         for m in &msgs {
             let _ = recon.push(m);
             all_msgs.push((i, *m));
@@ -202,11 +253,11 @@ pub fn run_closed_loop(
         plans.push(d.plan);
     }
     let summary = Summary::from_trace(vehicle, controller.name(), cfg.soc_init, &trace);
-    Ok(LoopResult {
+    LoopResult {
         controller: controller.name().to_string(),
         trace,
         messages: all_msgs,
         plans,
         summary,
-    })
+    }
 }

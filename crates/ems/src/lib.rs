@@ -14,7 +14,10 @@ pub mod receding_abc;
 pub mod rule_based;
 pub mod summary;
 
-pub use closed_loop::{run_closed_loop, LoopConfig, LoopResult, TraceRow};
+pub use closed_loop::{
+    initial_state, run_closed_loop, run_closed_loop_with, LoopConfig, LoopResult, MessageSource,
+    TraceRow,
+};
 pub use controller::{Controller, Decision, Observation};
 pub use hev_problem::{DemandLattice, HevProblem};
 pub use summary::Summary;

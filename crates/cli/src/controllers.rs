@@ -1,0 +1,82 @@
+//! Building a controller by name for a recorded route.
+
+use anyhow::bail;
+use ehorizon::{Route, SpeedPlan};
+use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
+use ems::ecms::{tune_lambda, Ecms, Equivalence};
+use ems::hev_problem::{segments_from, DemandLattice};
+use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
+use ems::rule_based::{RuleBased, RuleBasedParams};
+use ems::{Controller, LoopConfig};
+use hev_model::Vehicle;
+
+/// Controller names accepted by `--controller`.
+pub const NAMES: [&str; 5] = ["abc", "rule-based", "ecms", "ecms-adaptive", "dp"];
+
+/// What a controller was built with (for trace metadata).
+pub struct Built {
+    pub controller: Box<dyn Controller>,
+    pub parameters: String,
+}
+
+pub fn build(
+    name: &str,
+    vehicle: &Vehicle,
+    route: &Route,
+    speed: &SpeedPlan,
+    cfg: &LoopConfig,
+    seed: u64,
+    rule_based: &RuleBasedParams,
+) -> anyhow::Result<Built> {
+    let lattice = DemandLattice::default();
+    Ok(match name {
+        "abc" => {
+            let mut c = RecedingAbcConfig::default();
+            c.abc.seed = seed;
+            let parameters = format!("{c:?}");
+            Built {
+                controller: Box::new(RecedingAbc::new(vehicle.clone(), c)),
+                parameters,
+            }
+        }
+        "rule-based" => Built {
+            controller: Box::new(RuleBased::new(vehicle.clone(), *rule_based)),
+            parameters: format!("{rule_based:?}"),
+        },
+        "ecms" => {
+            let (lambda, runs) = tune_lambda(vehicle, route, speed, cfg, lattice)?;
+            Built {
+                controller: Box::new(Ecms::new(
+                    vehicle.clone(),
+                    Equivalence::Fixed(lambda),
+                    lattice,
+                )),
+                parameters: format!("lambda {lambda:.4} (bisection, {runs} runs)"),
+            }
+        }
+        "ecms-adaptive" => Built {
+            controller: Box::new(Ecms::adaptive(vehicle.clone(), lattice)),
+            parameters: "lambda0 2.5, kp 30".into(),
+        },
+        "dp" => {
+            let segs = segments_from(
+                &route.grade,
+                &speed.target_mps[1..],
+                route.segment_length_m,
+                speed.max_mps,
+                speed.coast,
+            );
+            let s0 = ems::initial_state(vehicle, route, speed, cfg.soc_init);
+            let target = cfg.soc_target.unwrap_or(cfg.soc_init);
+            let dp = DpController::plan(vehicle, segs, s0, target, lattice, DEFAULT_DP_GRID)?;
+            Built {
+                controller: Box::new(dp),
+                parameters: format!("SoC grid {DEFAULT_DP_GRID}, lattice {lattice:?}"),
+            }
+        }
+        other => bail!(
+            "unknown controller `{other}`; choose one of {}",
+            NAMES.join(", ")
+        ),
+    })
+}

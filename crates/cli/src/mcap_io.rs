@@ -1,0 +1,133 @@
+//! Thin helpers over the `mcap` crate: a writer with one JSON channel per topic (zstd chunks,
+//! chunk CRCs), and a checked reader that reports how much of a damaged file is readable.
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::{Seek, Write};
+use std::path::Path;
+
+use anyhow::{anyhow, Context};
+use serde::Serialize;
+
+/// MCAP writer with named JSON topics.
+pub struct McapOut<W: Write + Seek> {
+    w: mcap::Writer<W>,
+    channels: HashMap<String, u16>,
+    sequence: u32,
+}
+
+impl<W: Write + Seek> McapOut<W> {
+    pub fn new(w: W) -> anyhow::Result<Self> {
+        let opts = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .calculate_chunk_crcs(true)
+            .profile("")
+            .library(format!("hevmpc {}", env!("CARGO_PKG_VERSION")));
+        Ok(McapOut {
+            w: opts.create(w)?,
+            channels: HashMap::new(),
+            sequence: 0,
+        })
+    }
+
+    /// Declares a topic with its JSON Schema.
+    pub fn topic(&mut self, topic: &str, schema_name: &str, schema: &str) -> anyhow::Result<()> {
+        let sid = self
+            .w
+            .add_schema(schema_name, "jsonschema", schema.as_bytes())?;
+        let cid = self.w.add_channel(sid, topic, "json", &BTreeMap::new())?;
+        self.channels.insert(topic.to_string(), cid);
+        Ok(())
+    }
+
+    /// Writes one message; `time_ns` is the simulated time.
+    pub fn write<T: Serialize>(
+        &mut self,
+        topic: &str,
+        time_ns: u64,
+        msg: &T,
+    ) -> anyhow::Result<()> {
+        let cid = *self
+            .channels
+            .get(topic)
+            .ok_or_else(|| anyhow!("internal: topic {topic} not declared"))?;
+        let data = serde_json::to_vec(msg)?;
+        self.sequence += 1;
+        self.w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: cid,
+                sequence: self.sequence,
+                log_time: time_ns,
+                publish_time: time_ns,
+            },
+            &data,
+        )?;
+        Ok(())
+    }
+
+    pub fn metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> anyhow::Result<()> {
+        self.w.write_metadata(&mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: entries,
+        })?;
+        Ok(())
+    }
+
+    pub fn finish(mut self) -> anyhow::Result<()> {
+        self.w.finish()?;
+        Ok(())
+    }
+}
+
+/// One message read back: topic, schema encoding and JSON body.
+pub struct ReadMessage {
+    pub topic: String,
+    pub schema_encoding: String,
+    pub data: Vec<u8>,
+}
+
+/// What was readable from a file.
+pub struct ReadResult {
+    pub messages: Vec<ReadMessage>,
+    /// Set when the file is damaged: the reason, after `messages.len()` good messages.
+    pub damage: Option<String>,
+}
+
+/// Reads all messages, checking chunk CRCs. A file that is not MCAP is an error; a damaged one
+/// returns what could be read before the damage.
+pub fn read_all(path: &Path) -> anyhow::Result<ReadResult> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
+        return Err(anyhow!("{}: not an MCAP file (bad magic)", path.display()));
+    }
+    let opts = enumset::EnumSet::only(mcap::read::Options::ValidateChunkCrcs);
+    let mut messages = Vec::new();
+    let mut damage = None;
+    match mcap::MessageStream::new_with_options(&bytes, opts) {
+        Err(e) => damage = Some(e.to_string()),
+        Ok(stream) => {
+            for m in stream {
+                match m {
+                    Ok(m) => messages.push(ReadMessage {
+                        topic: m.channel.topic.clone(),
+                        schema_encoding: m
+                            .channel
+                            .schema
+                            .as_ref()
+                            .map(|s| s.encoding.clone())
+                            .unwrap_or_default(),
+                        data: m.data.into_owned(),
+                    }),
+                    Err(e) => {
+                        damage = Some(e.to_string());
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    Ok(ReadResult { messages, damage })
+}

@@ -1,0 +1,345 @@
+//! The route recording (`hevmpc route -o route.mcap`): what a car would have received while
+//! driving the route's speed target — the ADASIS-v2-style messages (`/ehorizon/adasis`), the speed
+//! target (`/route/speed_target`) and route metadata (`/route/info`) — plus the road itself
+//! (`/route/profile`), which only the simulated plant reads in a replay, never the controller.
+
+use std::path::Path;
+
+use anyhow::{anyhow, bail, Context};
+use ehorizon::{Message, Provider, ProviderConfig, Route, SpeedPlan};
+use serde::{Deserialize, Serialize};
+
+use crate::atomic::write_atomic;
+use crate::mcap_io::{read_all, McapOut};
+use crate::schemas::{self, RECORDING_SCHEMA_VERSION};
+
+pub const TOPIC_INFO: &str = "/route/info";
+pub const TOPIC_PROFILE: &str = "/route/profile";
+pub const TOPIC_SPEED: &str = "/route/speed_target";
+pub const TOPIC_ADASIS: &str = "/ehorizon/adasis";
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RouteInfo {
+    pub schema_version: u32,
+    pub name: String,
+    pub source: String,
+    pub segment_length_m: f64,
+    pub segments: usize,
+    pub length_m: f64,
+    pub altitude_min_m: f64,
+    pub altitude_max_m: f64,
+    pub max_speed_mps: f64,
+    pub coast: bool,
+    pub hevmpc_version: String,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ProfileRow {
+    pub segment: usize,
+    pub grade: f64,
+    /// Altitude at the segment's start, m.
+    pub altitude_m: f64,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub lat_deg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub lon_deg: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SpeedRow {
+    pub node: usize,
+    pub distance_m: f64,
+    pub speed_mps: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AdasisRow {
+    /// Segment before which the message arrived.
+    pub segment: usize,
+    pub frame_hex: String,
+    pub message: Message,
+}
+
+/// A route recording in memory.
+#[derive(Debug, Clone)]
+pub struct RouteRecording {
+    pub info: RouteInfo,
+    pub route: Route,
+    pub speed: SpeedPlan,
+    /// Messages per segment (index = segment before which they arrived).
+    pub messages: Vec<Vec<Message>>,
+}
+
+/// Node times along the speed target (constant acceleration per segment), s.
+pub fn node_times(speed: &SpeedPlan, segment_length_m: f64) -> Vec<f64> {
+    let mut t = vec![0.0];
+    for w in speed.target_mps.windows(2) {
+        let v = (w[0] + w[1]).max(1e-3);
+        t.push(t[t.len() - 1] + 2.0 * segment_length_m / v);
+    }
+    t
+}
+
+pub fn hex(frame: &[u8; 8]) -> String {
+    frame.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+impl RouteRecording {
+    /// Records what the provider emits as the car follows the speed target.
+    pub fn record(
+        route: Route,
+        speed: SpeedPlan,
+        provider: ProviderConfig,
+    ) -> anyhow::Result<Self> {
+        let n = route.segment_count();
+        let mut p = Provider::new(&route, provider)?;
+        let mut messages = Vec::with_capacity(n);
+        for i in 0..n {
+            let mut out = Vec::new();
+            p.advance(
+                i as f64 * route.segment_length_m,
+                speed.target_mps[i],
+                &mut out,
+            );
+            messages.push(out);
+        }
+        let (lo, hi) = route.altitude_range_m();
+        let info = RouteInfo {
+            schema_version: RECORDING_SCHEMA_VERSION,
+            name: route.name.clone(),
+            source: route.source.clone(),
+            segment_length_m: route.segment_length_m,
+            segments: n,
+            length_m: route.length_m(),
+            altitude_min_m: lo,
+            altitude_max_m: hi,
+            max_speed_mps: speed.max_mps,
+            coast: speed.coast,
+            hevmpc_version: env!("CARGO_PKG_VERSION").to_string(),
+        };
+        Ok(RouteRecording {
+            info,
+            route,
+            speed,
+            messages,
+        })
+    }
+
+    pub fn write(&self, path: &Path) -> anyhow::Result<()> {
+        write_atomic(path, |w| {
+            let mut out = McapOut::new(w)?;
+            out.topic(TOPIC_INFO, "hevmpc.RouteInfo", &schemas::route_info())?;
+            out.topic(
+                TOPIC_PROFILE,
+                "hevmpc.RouteProfile",
+                &schemas::route_profile(),
+            )?;
+            out.topic(TOPIC_SPEED, "hevmpc.SpeedTarget", &schemas::speed_target())?;
+            out.topic(TOPIC_ADASIS, "hevmpc.AdasisFrame", &schemas::adasis())?;
+            let t = node_times(&self.speed, self.route.segment_length_m);
+            let ns = |s: f64| (s * 1e9).round() as u64;
+            out.write(TOPIC_INFO, 0, &self.info)?;
+            for (i, g) in self.route.grade.iter().enumerate() {
+                let c = self.route.coordinates.as_ref().map(|c| c[i]);
+                out.write(
+                    TOPIC_PROFILE,
+                    ns(t[i]),
+                    &ProfileRow {
+                        segment: i,
+                        grade: *g,
+                        altitude_m: self.route.altitude_m[i],
+                        lat_deg: c.map(|c| c.lat_deg),
+                        lon_deg: c.map(|c| c.lon_deg),
+                    },
+                )?;
+            }
+            for (i, v) in self.speed.target_mps.iter().enumerate() {
+                out.write(
+                    TOPIC_SPEED,
+                    ns(t[i]),
+                    &SpeedRow {
+                        node: i,
+                        distance_m: i as f64 * self.route.segment_length_m,
+                        speed_mps: *v,
+                    },
+                )?;
+            }
+            for (i, msgs) in self.messages.iter().enumerate() {
+                for m in msgs {
+                    out.write(
+                        TOPIC_ADASIS,
+                        ns(t[i]),
+                        &AdasisRow {
+                            segment: i,
+                            frame_hex: hex(&m.encode()),
+                            message: *m,
+                        },
+                    )?;
+                }
+            }
+            out.finish()
+        })
+    }
+
+    /// Reads a route recording. With `recover`, a damaged file yields the readable prefix of the
+    /// route; without it, damage is an error that says how much is readable.
+    pub fn read(path: &Path, recover: bool) -> anyhow::Result<(Self, Option<String>)> {
+        let file = path.display().to_string();
+        let r = read_all(path)?;
+        if let Some(d) = &r.damage {
+            if !recover {
+                bail!(
+                    "{file}: damaged MCAP ({d}); {} messages are readable before the damage — use --recover to replay the readable part",
+                    r.messages.len()
+                );
+            }
+        }
+        let mut info: Option<RouteInfo> = None;
+        let mut profile: Vec<ProfileRow> = Vec::new();
+        let mut speeds: Vec<SpeedRow> = Vec::new();
+        let mut adasis: Vec<AdasisRow> = Vec::new();
+        for (k, m) in r.messages.iter().enumerate() {
+            let ctx = || format!("{file}: message {} on {}", k + 1, m.topic);
+            if m.schema_encoding != "jsonschema"
+                && [TOPIC_INFO, TOPIC_PROFILE, TOPIC_SPEED, TOPIC_ADASIS]
+                    .contains(&m.topic.as_str())
+            {
+                bail!(
+                    "{}: schema encoding {:?}, expected jsonschema",
+                    ctx(),
+                    m.schema_encoding
+                );
+            }
+            match m.topic.as_str() {
+                TOPIC_INFO => info = Some(serde_json::from_slice(&m.data).with_context(ctx)?),
+                TOPIC_PROFILE => profile.push(serde_json::from_slice(&m.data).with_context(ctx)?),
+                TOPIC_SPEED => speeds.push(serde_json::from_slice(&m.data).with_context(ctx)?),
+                TOPIC_ADASIS => adasis.push(serde_json::from_slice(&m.data).with_context(ctx)?),
+                _ => {}
+            }
+        }
+        let info = info.ok_or_else(|| {
+            anyhow!("{file}: missing topic {TOPIC_INFO} (not a hevmpc route recording?)")
+        })?;
+        if info.schema_version != RECORDING_SCHEMA_VERSION {
+            bail!("{file}: {TOPIC_INFO} schema_version {} is not supported (this hevmpc reads {RECORDING_SCHEMA_VERSION})", info.schema_version);
+        }
+        for (topic, n) in [
+            (TOPIC_PROFILE, profile.len()),
+            (TOPIC_SPEED, speeds.len()),
+            (TOPIC_ADASIS, adasis.len()),
+        ] {
+            if n == 0 {
+                bail!("{file}: missing topic {topic}");
+            }
+        }
+        profile.sort_by_key(|p| p.segment);
+        speeds.sort_by_key(|s| s.node);
+        // The readable route: contiguous segments with both their profile and both speed nodes.
+        let mut n = 0;
+        while n < profile.len()
+            && profile[n].segment == n
+            && n + 1 < speeds.len()
+            && speeds[n].node == n
+            && speeds[n + 1].node == n + 1
+        {
+            n += 1;
+        }
+        if n < info.segments {
+            if !recover {
+                bail!(
+                    "{file}: only {n} of {} segments are present; use --recover to replay them",
+                    info.segments
+                );
+            }
+        } else {
+            n = info.segments;
+        }
+        if n == 0 {
+            bail!("{file}: the route is empty");
+        }
+        let l = info.segment_length_m;
+        if !(l.is_finite() && l > 0.0) {
+            bail!("{file}: {TOPIC_INFO} segment_length_m = {l} is not a positive length");
+        }
+        for p in &profile[..n] {
+            if !(p.grade.is_finite() && p.grade.abs() <= 0.5) {
+                bail!(
+                    "{file}: {TOPIC_PROFILE} segment {} grade = {} is out of range (±0.5)",
+                    p.segment,
+                    p.grade
+                );
+            }
+            if !p.altitude_m.is_finite() {
+                bail!(
+                    "{file}: {TOPIC_PROFILE} segment {} altitude_m = {} is not finite",
+                    p.segment,
+                    p.altitude_m
+                );
+            }
+        }
+        for s in &speeds[..=n] {
+            if !(s.speed_mps.is_finite() && s.speed_mps > 0.0 && s.speed_mps <= 100.0) {
+                bail!(
+                    "{file}: {TOPIC_SPEED} node {} speed_mps = {} is out of range (0, 100]",
+                    s.node,
+                    s.speed_mps
+                );
+            }
+        }
+        let grade: Vec<f64> = profile[..n].iter().map(|p| p.grade).collect();
+        let mut altitude: Vec<f64> = profile[..n].iter().map(|p| p.altitude_m).collect();
+        altitude.push(altitude[n - 1] + grade[n - 1] * l);
+        let coordinates = if profile[..n]
+            .iter()
+            .all(|p| p.lat_deg.is_some() && p.lon_deg.is_some())
+        {
+            let mut c: Vec<ehorizon::LatLon> = profile[..n]
+                .iter()
+                .map(|p| ehorizon::LatLon {
+                    lat_deg: p.lat_deg.unwrap_or(0.0),
+                    lon_deg: p.lon_deg.unwrap_or(0.0),
+                })
+                .collect();
+            c.push(c[n - 1]);
+            Some(c)
+        } else {
+            None
+        };
+        let route = Route {
+            name: info.name.clone(),
+            source: format!("{file} ({})", info.source),
+            segment_length_m: l,
+            grade,
+            altitude_m: altitude,
+            coordinates,
+            recorded_speed_mps: None,
+        };
+        let speed = SpeedPlan {
+            target_mps: speeds[..=n].iter().map(|s| s.speed_mps).collect(),
+            max_mps: info.max_speed_mps,
+            coast: info.coast,
+        };
+        let mut messages = vec![Vec::new(); n];
+        for a in adasis {
+            if a.segment < n {
+                messages[a.segment].push(a.message);
+            }
+        }
+        let note = r.damage.map(|d| {
+            format!(
+                "{file}: damaged ({d}); replaying the readable {n} of {} segments",
+                info.segments
+            )
+        });
+        Ok((
+            RouteRecording {
+                info,
+                route,
+                speed,
+                messages,
+            },
+            note,
+        ))
+    }
+}

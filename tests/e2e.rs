@@ -1,0 +1,321 @@
+//! End-to-end tests: run the `hevmpc` binary as a user would.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hevmpc"))
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hevmpc-e2e-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(cmd: &mut Command) -> Output {
+    cmd.output().expect("binary runs")
+}
+
+fn ok(cmd: &mut Command) -> String {
+    let out = run(cmd);
+    assert!(
+        out.status.success(),
+        "failed: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+fn fails(cmd: &mut Command) -> String {
+    let out = run(cmd);
+    assert!(
+        !out.status.success(),
+        "should fail: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+fn no_leftovers(d: &Path) {
+    for e in std::fs::read_dir(d).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().to_string();
+        assert!(
+            !name.ends_with(".tmp"),
+            "temporary file left behind: {name}"
+        );
+    }
+}
+
+fn short_route(d: &Path, scenario: &str) -> PathBuf {
+    let p = d.join(format!("{scenario}.mcap"));
+    ok(bin()
+        .args([
+            "route",
+            "--scenario",
+            scenario,
+            "--section-length",
+            "600",
+            "-o",
+        ])
+        .arg(&p));
+    p
+}
+
+#[test]
+fn route_then_replay_for_each_scenario() {
+    let d = dir("scenarios");
+    for s in ["hill", "valley", "ascent", "descent"] {
+        let route = short_route(&d, s);
+        let trace = d.join(format!("{s}-trace.mcap"));
+        let json = d.join(format!("{s}.json"));
+        let out = ok(bin()
+            .arg("replay")
+            .arg(&route)
+            .args(["--soc-init", "60", "--soc-min", "40", "-o"])
+            .arg(&trace)
+            .arg("--json")
+            .arg(&json));
+        assert!(
+            out.contains("fuel at ΔSoC = 0") && out.contains("p99"),
+            "{out}"
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        for key in [
+            "controller",
+            "distance_m",
+            "duration_s",
+            "fuel_g",
+            "fuel_l_per_100km",
+            "soc_start",
+            "soc_end",
+            "fuel_corrected_g",
+            "deadline_misses",
+        ] {
+            assert!(v.get(key).is_some(), "{s}: summary lacks {key}");
+        }
+        for key in ["p50", "p99", "max"] {
+            assert!(v["latency_ms"].get(key).is_some());
+        }
+        assert_eq!(v["controller"], "abc");
+        assert!((v["distance_m"].as_f64().unwrap() - 2400.0).abs() < 1e-6);
+        assert!(
+            (v["soc_end"].as_f64().unwrap() - 0.6).abs() < 0.005,
+            "{s}: charge-sustaining"
+        );
+        assert!(trace.exists());
+    }
+    no_leftovers(&d);
+}
+
+#[test]
+fn the_same_seed_replays_identically() {
+    let d = dir("seed");
+    let route = short_route(&d, "hill");
+    let a = ok(bin()
+        .arg("replay")
+        .arg(&route)
+        .args(["--seed", "7", "--threads", "1", "--json"])
+        .arg(d.join("a.json")));
+    let b = ok(bin()
+        .arg("replay")
+        .arg(&route)
+        .args(["--seed", "7", "--threads", "2", "--json"])
+        .arg(d.join("b.json")));
+    let fuel = |p: &str| -> f64 {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(p)).unwrap()).unwrap();
+        v["fuel_g"].as_f64().unwrap()
+    };
+    assert_eq!(fuel("a.json"), fuel("b.json"), "{a}\n{b}");
+}
+
+#[test]
+fn compare_runs_every_controller() {
+    let d = dir("compare");
+    let route = short_route(&d, "valley");
+    let json = d.join("cmp.json");
+    let csv = d.join("cmp.csv");
+    let out = ok(bin()
+        .arg("compare")
+        .arg(&route)
+        .args(["--soc-min", "40", "--json"])
+        .arg(&json)
+        .arg("--csv")
+        .arg(&csv));
+    for name in ["abc", "rule-based", "ecms", "ecms-adaptive", "dp"] {
+        assert!(out.contains(name), "{out}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v.as_array().unwrap().len(), 5);
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 6);
+    // DP is the yardstick: nothing beats it by more than its grid resolution.
+    let corrected: Vec<f64> = v
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["fuel_corrected_g"].as_f64().unwrap())
+        .collect();
+    let dp = corrected[4];
+    assert!(corrected.iter().all(|&c| c >= dp * 0.995), "{corrected:?}");
+}
+
+#[test]
+fn a_file_that_is_not_mcap_is_refused_without_output() {
+    let d = dir("notmcap");
+    let bogus = d.join("bogus.mcap");
+    std::fs::write(&bogus, "hello, not an mcap file").unwrap();
+    let trace = d.join("t.mcap");
+    let err = fails(bin().arg("replay").arg(&bogus).arg("-o").arg(&trace));
+    assert!(
+        err.contains("bogus.mcap") && err.contains("not an MCAP"),
+        "{err}"
+    );
+    assert!(!trace.exists());
+    no_leftovers(&d);
+}
+
+#[test]
+fn a_truncated_recording_says_how_much_is_readable_and_recovers() {
+    let d = dir("truncated");
+    let route = short_route(&d, "hill");
+    let bytes = std::fs::read(&route).unwrap();
+    let cut = d.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let trace = d.join("t.mcap");
+    let err = fails(bin().arg("replay").arg(&cut).arg("-o").arg(&trace));
+    assert!(
+        err.contains("cut.mcap") && err.contains("--recover") && err.contains("readable"),
+        "{err}"
+    );
+    assert!(!trace.exists(), "no partial output");
+    let out = run(bin()
+        .arg("replay")
+        .arg(&cut)
+        .args(["--recover", "--controller", "rule-based", "-o"])
+        .arg(&trace));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if out.status.success() {
+        assert!(stderr.contains("readable"), "{stderr}");
+        assert!(trace.exists());
+    } else {
+        // Cut before any complete segment: still a clear message.
+        assert!(stderr.contains("cut.mcap"), "{stderr}");
+    }
+    no_leftovers(&d);
+}
+
+/// Writes an MCAP with hand-made route topics (for the bad-content cases).
+fn custom_recording(path: &Path, info: serde_json::Value, grade: f64, with_profile: bool) {
+    let f = std::fs::File::create(path).unwrap();
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(f)).unwrap();
+    let sid = w.add_schema("s", "jsonschema", b"{}").unwrap();
+    let put = |w: &mut mcap::Writer<_>, topic: &str, seq: u32, v: serde_json::Value| {
+        let cid = w
+            .add_channel(sid, topic, "json", &Default::default())
+            .unwrap();
+        let data = serde_json::to_vec(&v).unwrap();
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: cid,
+                sequence: seq,
+                log_time: 0,
+                publish_time: 0,
+            },
+            &data,
+        )
+        .unwrap();
+    };
+    put(&mut w, "/route/info", 1, info);
+    if with_profile {
+        put(
+            &mut w,
+            "/route/profile",
+            2,
+            serde_json::json!({"segment": 0, "grade": grade, "altitude_m": 0.0}),
+        );
+    }
+    put(
+        &mut w,
+        "/route/speed_target",
+        3,
+        serde_json::json!({"node": 0, "distance_m": 0.0, "speed_mps": 20.0}),
+    );
+    put(
+        &mut w,
+        "/route/speed_target",
+        4,
+        serde_json::json!({"node": 1, "distance_m": 50.0, "speed_mps": 20.0}),
+    );
+    put(
+        &mut w,
+        "/ehorizon/adasis",
+        5,
+        serde_json::json!({"segment": 0, "frame_hex": "", "message": {"message": "META_DATA", "cyclic_counter": 0, "country_code": 0, "region_code": 0, "driving_side_right": true, "speed_units_mph": false, "protocol_major": 2, "protocol_minor": 0, "protocol_sub": 0, "hardware_version": 0, "map_provider": 0, "map_version_year": 26, "map_version_quarter": 0}}),
+    );
+    w.finish().unwrap();
+}
+
+fn info(version: u32) -> serde_json::Value {
+    serde_json::json!({"schema_version": version, "name": "x", "source": "test", "segment_length_m": 50.0, "segments": 1,
+        "length_m": 50.0, "altitude_min_m": 0.0, "altitude_max_m": 0.0, "max_speed_mps": 25.0, "coast": true, "hevmpc_version": "0"})
+}
+
+#[test]
+fn bad_recording_contents_are_named() {
+    let d = dir("contents");
+    let p = d.join("missing.mcap");
+    custom_recording(&p, info(1), 0.0, false);
+    let err = fails(bin().arg("replay").arg(&p));
+    assert!(
+        err.contains("missing.mcap") && err.contains("/route/profile"),
+        "{err}"
+    );
+    let p = d.join("version.mcap");
+    custom_recording(&p, info(99), 0.0, true);
+    let err = fails(bin().arg("replay").arg(&p));
+    assert!(err.contains("schema_version 99"), "{err}");
+    let p = d.join("grade.mcap");
+    custom_recording(&p, info(1), 0.9, true);
+    let err = fails(bin().arg("replay").arg(&p));
+    assert!(err.contains("grade") && err.contains("0.9"), "{err}");
+    let mut empty = info(1);
+    empty["segments"] = 0.into();
+    let p = d.join("empty.mcap");
+    custom_recording(&p, empty, 0.0, true);
+    let err = fails(bin().arg("replay").arg(&p));
+    assert!(err.contains("empty"), "{err}");
+}
+
+#[test]
+fn bad_flags_are_refused_clearly() {
+    let d = dir("flags");
+    let route = short_route(&d, "descent");
+    let err = fails(bin().arg("replay").arg(&route).args(["--soc-init", "150"]));
+    assert!(err.contains("soc-init") && err.contains("150"), "{err}");
+    let err = fails(
+        bin()
+            .arg("replay")
+            .arg(&route)
+            .args(["--controller", "magic"]),
+    );
+    assert!(err.contains("magic") && err.contains("rule-based"), "{err}");
+    let err = fails(
+        bin()
+            .args(["route", "--scenario", "mountain", "-o"])
+            .arg(d.join("x.mcap")),
+    );
+    assert!(err.contains("mountain"), "{err}");
+    let err = fails(
+        bin()
+            .arg("replay")
+            .arg(&route)
+            .arg("--vehicle")
+            .arg(d.join("nope.toml")),
+    );
+    assert!(err.contains("nope.toml"), "{err}");
+}
