@@ -146,13 +146,13 @@ fn compare_runs_every_controller() {
         .arg(&json)
         .arg("--csv")
         .arg(&csv));
-    for name in ["abc", "rule-based", "ecms", "ecms-adaptive", "dp"] {
+    for name in ["abc", "thesis", "rule-based", "ecms", "ecms-adaptive", "dp"] {
         assert!(out.contains(name), "{out}");
     }
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert_eq!(v.as_array().unwrap().len(), 5);
-    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 6);
+    assert_eq!(v.as_array().unwrap().len(), 6);
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 7);
     // DP is the yardstick: nothing beats it by more than its grid resolution.
     let corrected: Vec<f64> = v
         .as_array()
@@ -160,7 +160,7 @@ fn compare_runs_every_controller() {
         .iter()
         .map(|r| r["fuel_corrected_g"].as_f64().unwrap())
         .collect();
-    let dp = corrected[4];
+    let dp = corrected[5];
     assert!(corrected.iter().all(|&c| c >= dp * 0.995), "{corrected:?}");
 }
 

@@ -7,11 +7,12 @@ use ems::ecms::{tune_lambda, Ecms, Equivalence};
 use ems::hev_problem::{segments_from, DemandLattice};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::rule_based::{RuleBased, RuleBasedParams};
+use ems::thesis_strategy::ThesisStrategy;
 use ems::{Controller, LoopConfig};
 use hev_model::Vehicle;
 
 /// Controller names accepted by `--controller`.
-pub const NAMES: [&str; 5] = ["abc", "rule-based", "ecms", "ecms-adaptive", "dp"];
+pub const NAMES: [&str; 6] = ["abc", "thesis", "rule-based", "ecms", "ecms-adaptive", "dp"];
 
 /// What a controller was built with (for trace metadata).
 pub struct Built {
@@ -36,6 +37,31 @@ pub fn build(
             let parameters = format!("{c:?}");
             Built {
                 controller: Box::new(RecedingAbc::new(vehicle.clone(), c)),
+                parameters,
+            }
+        }
+        "thesis" => {
+            let segs = segments_from(
+                &route.grade,
+                &speed.target_mps[1..],
+                route.segment_length_m,
+                speed.max_mps,
+                speed.coast,
+            );
+            let s0 = ems::initial_state(vehicle, route, speed, cfg.soc_init);
+            let t = ThesisStrategy::plan(
+                vehicle,
+                &segs,
+                s0,
+                cfg.soc_target.unwrap_or(cfg.soc_init),
+                seed,
+            );
+            let parameters = format!(
+                "thesis Fig. 23: nPop 50/20, maxIt 50, step 0.01; {} transitions",
+                t.evaluations
+            );
+            Built {
+                controller: Box::new(t),
                 parameters,
             }
         }

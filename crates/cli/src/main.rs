@@ -118,7 +118,7 @@ struct RunArgs {
 struct ReplayArgs {
     /// Route recording (from `hevmpc route`).
     route: PathBuf,
-    /// abc, rule-based, ecms, ecms-adaptive or dp.
+    /// abc, thesis, rule-based, ecms, ecms-adaptive or dp.
     #[arg(long, default_value = "abc")]
     controller: String,
     #[command(flatten)]

@@ -1,5 +1,6 @@
-//! Runs every controller on the four thesis scenarios (v_entry 70, v_max 90, v_min 50 km/h) and
-//! prints the comparison: `cargo run --release -p ems --example compare_scenarios`.
+//! Reproduces thesis Table 15: every controller on the four scenarios with the thesis' best
+//! combination (v_entry 70, v_max 90, v_min 50 km/h) and SoC settings of Figs. 31–34, printed as a
+//! Markdown table: `cargo run --release -p ems --example compare_scenarios`.
 
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
@@ -7,18 +8,27 @@ use ems::ecms::{tune_lambda, Ecms, Equivalence};
 use ems::hev_problem::{segments_from, DemandLattice};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::rule_based::{RuleBased, RuleBasedParams};
-use ems::{run_closed_loop, Controller, LoopConfig, Summary};
-use hev_model::{Vehicle, VehicleState};
+use ems::thesis_strategy::ThesisStrategy;
+use ems::{initial_state, run_closed_loop, Controller, LoopConfig, Summary};
+use hev_model::Vehicle;
 
 fn main() {
     let vehicle = Vehicle::ioniq().unwrap();
-    for scenario in Scenario::ALL {
-        // Thesis Figs. 31–34: SoC 70 % (hill, min 50 %) or 60 % (others).
-        let (soc, soc_min) = match scenario {
-            Scenario::Hill => (0.7, 0.5),
-            Scenario::Ascent => (0.6, 0.4),
-            _ => (0.6, 0.4),
-        };
+    let rb = RuleBasedParams::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../data/controllers/rule-based.toml"
+    )))
+    .unwrap();
+    // (scenario, SoC_init, SoC_min, thesis MATLAB new controller g, thesis rule-based g)
+    let cases = [
+        (Scenario::Hill, 0.7, 0.5, 254.9, 295.0),
+        (Scenario::Valley, 0.6, 0.6, 257.0, 291.8),
+        (Scenario::Ascent, 0.6, 0.4, 364.5, 403.4),
+        (Scenario::Descent, 0.6, 0.6, 128.2, 150.0),
+    ];
+    println!("| scenario | controller | fuel g | SoC end % | fuel at ΔSoC=0 g | vs DP | vs rule-based | replan p99 ms | thesis g |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|");
+    for (scenario, soc, soc_min, thesis_new, thesis_rb) in cases {
         let v = vehicle.with_soc_window(soc_min, 0.8).unwrap();
         let route = scenario.route(&ScenarioParams::default()).unwrap();
         let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
@@ -27,26 +37,6 @@ fn main() {
             ..Default::default()
         };
         let lattice = DemandLattice::default();
-        let mut rows = Vec::new();
-        let mut run = |c: &mut dyn Controller| {
-            let t = std::time::Instant::now();
-            let r = run_closed_loop(&v, &route, &speed, c, &cfg).unwrap();
-            eprintln!("  {} took {:.2} s", r.controller, t.elapsed().as_secs_f64());
-            rows.push(r.summary);
-        };
-        run(&mut RuleBased::new(v.clone(), RuleBasedParams::default()));
-        let (lambda, runs) = tune_lambda(&v, &route, &speed, &cfg, lattice).unwrap();
-        eprintln!("  ecms lambda {lambda:.3} after {runs} runs");
-        run(&mut Ecms::new(
-            v.clone(),
-            Equivalence::Fixed(lambda),
-            lattice,
-        ));
-        run(&mut Ecms::adaptive(v.clone(), lattice));
-        run(&mut RecedingAbc::new(
-            v.clone(),
-            RecedingAbcConfig::default(),
-        ));
         let segs = segments_from(
             &route.grade,
             &speed.target_mps[1..],
@@ -54,19 +44,47 @@ fn main() {
             speed.max_mps,
             speed.coast,
         );
-        let init = VehicleState {
-            speed_mps: speed.target_mps[0],
-            soc,
-            gear: 5,
-        };
-        let t = std::time::Instant::now();
-        let mut dp = DpController::plan(&v, segs, init, soc, lattice, DEFAULT_DP_GRID).unwrap();
-        eprintln!(
-            "  dp solve {:.2} s, planned {:.1} g",
-            t.elapsed().as_secs_f64(),
-            dp.solution.cost
-        );
-        run(&mut dp);
-        println!("== {}\n{}", scenario.name(), Summary::table(&rows));
+        let s0 = initial_state(&v, &route, &speed, soc);
+        let (lambda, _) = tune_lambda(&v, &route, &speed, &cfg, lattice).unwrap();
+        let mut controllers: Vec<Box<dyn Controller>> = vec![
+            Box::new(ThesisStrategy::plan(&v, &segs, s0, soc, 1)),
+            Box::new(RuleBased::new(v.clone(), rb)),
+            Box::new(Ecms::new(v.clone(), Equivalence::Fixed(lambda), lattice)),
+            Box::new(Ecms::adaptive(v.clone(), lattice)),
+            Box::new(RecedingAbc::new(v.clone(), RecedingAbcConfig::default())),
+            Box::new(
+                DpController::plan(&v, segs.clone(), s0, soc, lattice, DEFAULT_DP_GRID).unwrap(),
+            ),
+        ];
+        let rows: Vec<Summary> = controllers
+            .iter_mut()
+            .map(|c| {
+                run_closed_loop(&v, &route, &speed, c.as_mut(), &cfg)
+                    .unwrap()
+                    .summary
+            })
+            .collect();
+        let dp = rows[5].fuel_corrected_g;
+        let rbc = rows[1].fuel_corrected_g;
+        for r in &rows {
+            let thesis = match r.controller.as_str() {
+                "thesis" => format!("{thesis_new}"),
+                "rule-based" => format!("{thesis_rb}"),
+                _ => String::new(),
+            };
+            println!(
+                "| {} | {} | {:.1} | {:.2} | {:.1} | {:+.2} % | {:+.2} % | {:.1} | {} |",
+                scenario.name(),
+                r.controller,
+                r.fuel_g,
+                r.soc_end * 100.0,
+                r.fuel_corrected_g,
+                (r.fuel_corrected_g / dp - 1.0) * 100.0,
+                (r.fuel_corrected_g / rbc - 1.0) * 100.0,
+                r.latency_ms.p99,
+                thesis
+            );
+        }
+        eprintln!("{}: ecms λ = {lambda:.3}", scenario.name());
     }
 }

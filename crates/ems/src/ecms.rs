@@ -1,7 +1,8 @@
 //! Equivalent consumption minimisation (thesis eq. 1): each segment, the demand on the lattice
 //! that minimises fuel + λ · (battery chemical energy used) / Q_LHV, evaluated with one model step
 //! per candidate. λ (dimensionless equivalence factor) is either fixed — found per route by
-//! bisection so that ΔSoC = 0, the offline-tuned best case — or adapted online from the SoC error
+//! bisection so that ΔSoC = 0 (or, where that leaves λ open, for least corrected fuel), the
+//! offline-tuned best case — or adapted online from the SoC error
 //! (λ = λ₀ + k_p·(SoC_target − SoC)), which needs no route knowledge. ECMS uses the demand lattice
 //! but not its slew limit: it is instantaneous by design.
 
@@ -96,8 +97,10 @@ impl Controller for Ecms {
     }
 }
 
-/// The fixed λ that makes a route charge-sustaining (ΔSoC = 0), by bisection on closed-loop runs
-/// (the offline-tuned best case). Returns λ and the number of runs it took.
+/// The fixed λ for a route (the offline-tuned best case): by bisection on closed-loop runs, the λ
+/// that ends at the target SoC. Where that does not pin λ down — the SoC window's edge makes every
+/// λ below some value end at the target, as with SoC_min = SoC_init — a golden-section search picks
+/// the λ with the least fuel corrected to ΔSoC = 0 instead. Returns λ and the runs it took.
 pub fn tune_lambda(
     vehicle: &Vehicle,
     route: &ehorizon::Route,
@@ -106,26 +109,50 @@ pub fn tune_lambda(
     lattice: DemandLattice,
 ) -> Result<(f64, usize), ehorizon::RouteError> {
     let target = cfg.soc_target.unwrap_or(cfg.soc_init);
-    let end_soc = |lambda: f64| -> Result<f64, ehorizon::RouteError> {
+    let run = |lambda: f64| -> Result<crate::Summary, ehorizon::RouteError> {
         let mut c = Ecms::new(vehicle.clone(), Equivalence::Fixed(lambda), lattice);
-        Ok(crate::run_closed_loop(vehicle, route, speed, &mut c, cfg)?
-            .summary
-            .soc_end)
+        Ok(crate::run_closed_loop(vehicle, route, speed, &mut c, cfg)?.summary)
     };
+    const LO: f64 = 0.5;
+    const HI: f64 = 8.0;
     // Higher λ makes battery energy dearer: end SoC rises with λ.
-    let (mut lo, mut hi) = (0.5, 8.0);
+    let (mut lo, mut hi) = (LO, HI);
     let mut runs = 0;
-    for _ in 0..30 {
+    while hi - lo > 1e-3 && runs < 30 {
         let mid = 0.5 * (lo + hi);
         runs += 1;
-        if end_soc(mid)? < target {
+        if run(mid)?.soc_end < target - 1e-4 {
             lo = mid;
         } else {
             hi = mid;
         }
-        if hi - lo < 1e-3 {
-            break;
-        }
     }
-    Ok((0.5 * (lo + hi), runs))
+    let lambda = 0.5 * (lo + hi);
+    if lambda > LO + 0.01 && lambda < HI - 0.01 {
+        return Ok((lambda, runs));
+    }
+    // Not pinned by ΔSoC = 0: least corrected fuel over [LO, 4].
+    let phi = 0.618_033_988_75;
+    let (mut a, mut b) = (LO, 4.0);
+    let mut x1 = b - phi * (b - a);
+    let mut x2 = a + phi * (b - a);
+    let (mut f1, mut f2) = (run(x1)?.fuel_corrected_g, run(x2)?.fuel_corrected_g);
+    runs += 2;
+    while b - a > 0.01 {
+        if f1 <= f2 {
+            b = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = b - phi * (b - a);
+            f1 = run(x1)?.fuel_corrected_g;
+        } else {
+            a = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = a + phi * (b - a);
+            f2 = run(x2)?.fuel_corrected_g;
+        }
+        runs += 1;
+    }
+    Ok((0.5 * (a + b), runs))
 }

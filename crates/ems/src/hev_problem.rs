@@ -53,6 +53,8 @@ pub struct HevProblem<'a> {
     pub initial: VehicleState,
     pub soc_target: f64,
     pub lattice: Lattice,
+    /// False: fuel only, no terminal SoC treatment (the thesis' brute-force experiment).
+    pub charge_sustaining: bool,
     nominal: Vec<VehicleState>,
     dp_grid: usize,
 }
@@ -71,9 +73,16 @@ impl<'a> HevProblem<'a> {
             initial,
             soc_target,
             lattice,
+            charge_sustaining: true,
             nominal: Vec::new(),
             dp_grid: 0,
         }
+    }
+
+    /// The same problem costing fuel only (SoC_min is still enforced by the model).
+    pub fn fuel_only(mut self) -> Self {
+        self.charge_sustaining = false;
+        self
     }
 
     /// Prepares DP: `grid` SoC points over the vehicle's SoC window; speeds and gears of the grid
@@ -127,7 +136,11 @@ impl Problem for HevProblem<'_> {
         }
     }
     fn terminal_cost(&self, state: &VehicleState) -> f64 {
-        self.terminal_penalty_g(state.soc)
+        if self.charge_sustaining {
+            self.terminal_penalty_g(state.soc)
+        } else {
+            0.0
+        }
     }
     fn nonnegative_costs(&self) -> bool {
         true

@@ -13,6 +13,8 @@ pub mod hev_problem;
 pub mod receding_abc;
 pub mod rule_based;
 pub mod summary;
+pub mod table11;
+pub mod thesis_strategy;
 
 pub use closed_loop::{
     initial_state, run_closed_loop, run_closed_loop_with, LoopConfig, LoopResult, MessageSource,

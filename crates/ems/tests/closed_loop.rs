@@ -191,3 +191,37 @@ fn receding_abc_is_deterministic_for_a_seed() {
     };
     assert_eq!(run(1), run(2));
 }
+
+/// Thesis Table 11: 6⁸ trajectories of the 2 km climb; the default colony finds the same optimum.
+#[test]
+fn table11_brute_force_and_the_colony_agree() {
+    let (v, route, speed) = ems::table11::problem(&Vehicle::ioniq().unwrap());
+    let p = ems::table11::hev_problem(&v, &route, &speed);
+    assert_eq!(abc_opt::Problem::lattice(&p).path_count(8), 1_679_616);
+    let ex = abc_opt::exhaustive_search(&p, 2_000_000).unwrap();
+    println!(
+        "Table 11: FC_min {:.2} g (thesis 58.19 g), {} transitions, {:.2} s",
+        ex.cost, ex.evaluations, ex.wall_time_s
+    );
+    for seed in 1..=3 {
+        let cfg = abc_opt::AbcConfig {
+            seed,
+            population: 16,
+            max_iterations: 200,
+            stall_iterations: 50,
+            ..Default::default()
+        };
+        let s = abc_opt::Abc::new(cfg).solve(&p, None);
+        assert!(
+            s.cost <= ex.cost * (1.0 + 1e-9),
+            "seed {seed}: abc {} vs exhaustive {}",
+            s.cost,
+            ex.cost
+        );
+        assert!(
+            s.evaluations < ex.evaluations / 100,
+            "{} transitions",
+            s.evaluations
+        );
+    }
+}

@@ -1,0 +1,106 @@
+//! Real-time figures (issue 7): one steady-state 160-segment replan of the receding-horizon ABC,
+//! the whole 8 km closed loop, DP over 8 km, and the thesis' Table 11 brute force (6⁸ paths).
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use ehorizon::{
+    CruiseParams, Provider, ProviderConfig, Reconstructor, ReconstructorConfig, Scenario,
+    ScenarioParams, SpeedPlan,
+};
+use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
+use ems::hev_problem::{segments_from, DemandLattice};
+use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
+use ems::{initial_state, run_closed_loop, Controller, LoopConfig, Observation};
+use hev_model::Vehicle;
+
+fn bench(c: &mut Criterion) {
+    let v = Vehicle::ioniq().unwrap().with_soc_window(0.5, 0.8).unwrap();
+    let route = Scenario::Hill.route(&ScenarioParams::default()).unwrap();
+    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
+    let mut g = c.benchmark_group("realtime");
+    g.sample_size(20);
+
+    // One replan over the full 8 km horizon at the route start, warm-started (steady state).
+    let mut msgs = Vec::new();
+    Provider::new(&route, ProviderConfig::default())
+        .unwrap()
+        .advance(0.0, speed.target_mps[0], &mut msgs);
+    let mut recon = Reconstructor::new(ReconstructorConfig::default());
+    for m in &msgs {
+        let _ = recon.push(m);
+    }
+    let mut horizon = Vec::new();
+    recon.segments_ahead(50.0, 160, &mut horizon);
+    let obs = Observation {
+        state: initial_state(&v, &route, &speed, 0.7),
+        segment: 0,
+        position_m: 0.0,
+        segment_length_m: 50.0,
+        horizon: &horizon,
+        targets_mps: &speed.target_mps[1..161],
+        max_speed_mps: speed.max_mps,
+        coast: true,
+        soc_target: 0.7,
+    };
+    let mut abc = RecedingAbc::new(
+        v.clone(),
+        RecedingAbcConfig {
+            deadline_s: Some(10.0),
+            ..Default::default()
+        },
+    );
+    abc.decide(&obs);
+    g.bench_function("replan_160_segments", |b| {
+        b.iter(|| black_box(abc.decide(&obs).demand))
+    });
+
+    let cfg = LoopConfig {
+        soc_init: 0.7,
+        ..Default::default()
+    };
+    g.sample_size(10);
+    g.bench_function("closed_loop_8km_abc", |b| {
+        b.iter(|| {
+            let mut c = RecedingAbc::new(v.clone(), RecedingAbcConfig::default());
+            black_box(
+                run_closed_loop(&v, &route, &speed, &mut c, &cfg)
+                    .unwrap()
+                    .summary
+                    .fuel_g,
+            )
+        })
+    });
+    let segs = segments_from(
+        &route.grade,
+        &speed.target_mps[1..],
+        50.0,
+        speed.max_mps,
+        speed.coast,
+    );
+    let s0 = initial_state(&v, &route, &speed, 0.7);
+    g.bench_function("dp_8km_201_soc_points", |b| {
+        b.iter(|| {
+            black_box(
+                DpController::plan(
+                    &v,
+                    segs.clone(),
+                    s0,
+                    0.7,
+                    DemandLattice::default(),
+                    DEFAULT_DP_GRID,
+                )
+                .unwrap()
+                .solution
+                .cost,
+            )
+        })
+    });
+    let (tv, troute, tspeed) = ems::table11::problem(&v);
+    let p = ems::table11::hev_problem(&tv, &troute, &tspeed);
+    g.bench_function("table11_brute_force_6pow8", |b| {
+        b.iter(|| black_box(abc_opt::exhaustive_search(&p, 2_000_000).unwrap().cost))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

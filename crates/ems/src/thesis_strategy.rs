@@ -1,0 +1,219 @@
+//! The thesis' offline strategy (Fig. 23, §5.4), to reproduce its results. The whole route is known.
+//!
+//! 1. Sections by grade (climb > +1 %, descent < −1 %, else flat), as the speed profile does.
+//! 2. Climbs: the thesis' bee colony ([`abc_opt::ThesisAbc`], nPop 50, maxIt 50, Δ 0.01) chooses
+//!    the boost demand in [0, 1] minimising the climb's fuel; its repair lowers the demand until
+//!    SoC stays above SoC_min.
+//! 3. Descents: no demand — the model coasts freely to v_max, then regenerates.
+//! 4. Flats: engine only; then, on the last flat, either a generation colony (nPop 20, demand in
+//!    [−1, 0], cost |SoC_init − SoC_end|) restores the initial SoC, or — where the trip would end
+//!    above it (a descent-only route) — a boost colony spends the surplus down to SoC_init (§6.1).
+
+use abc_opt::{Lattice, Problem, ThesisAbc, ThesisAbcConfig, Transition};
+use hev_model::{Segment, Vehicle, VehicleState};
+
+use crate::controller::{Controller, Decision, Observation};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Objective {
+    /// Minimise fuel, keep SoC above the floor.
+    Fuel { soc_floor: f64 },
+    /// Reach the SoC target at the end.
+    SocTarget(f64),
+}
+
+struct SectionProblem<'a> {
+    vehicle: &'a Vehicle,
+    segments: &'a [Segment],
+    initial: VehicleState,
+    lattice: Lattice,
+    objective: Objective,
+}
+
+impl Problem for SectionProblem<'_> {
+    type State = VehicleState;
+    fn stages(&self) -> usize {
+        self.segments.len()
+    }
+    fn initial_state(&self) -> VehicleState {
+        self.initial
+    }
+    fn lattice(&self) -> &Lattice {
+        &self.lattice
+    }
+    fn transition(&self, stage: usize, s: &VehicleState, u: f64) -> Transition<VehicleState> {
+        let o = self.vehicle.step(s, u, &self.segments[stage]);
+        let cost = match self.objective {
+            Objective::Fuel { .. } => o.fuel_g,
+            Objective::SocTarget(_) => 0.0,
+        };
+        Transition {
+            next: o.next,
+            cost,
+            feasible: true,
+        }
+    }
+    fn terminal_cost(&self, s: &VehicleState) -> f64 {
+        match self.objective {
+            Objective::Fuel { .. } => 0.0,
+            // The thesis' generation cost SoC_init − SoC_end, as a magnitude (in %-points).
+            Objective::SocTarget(t) => (t - s.soc).abs() * 100.0,
+        }
+    }
+    fn repair(&self, stage: usize, s: &VehicleState, mut level: usize) -> usize {
+        if let Objective::Fuel { soc_floor } = self.objective {
+            while level > 0
+                && self
+                    .vehicle
+                    .step(s, self.lattice.value(level), &self.segments[stage])
+                    .next
+                    .soc
+                    < soc_floor
+            {
+                level -= 1;
+            }
+        }
+        level
+    }
+}
+
+/// The thesis strategy as a pre-planned controller.
+pub struct ThesisStrategy {
+    plan: Vec<f64>,
+    /// Transitions the colonies evaluated.
+    pub evaluations: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Flat,
+    Climb,
+    Descent,
+}
+
+impl ThesisStrategy {
+    /// Plans the route `segments` from `initial`, ending at `soc_target`.
+    pub fn plan(
+        vehicle: &Vehicle,
+        segments: &[Segment],
+        initial: VehicleState,
+        soc_target: f64,
+        seed: u64,
+    ) -> Self {
+        let kind = |g: f64| {
+            if g > ehorizon::speed::SECTION_GRADE_THRESHOLD {
+                Kind::Climb
+            } else if g < -ehorizon::speed::SECTION_GRADE_THRESHOLD {
+                Kind::Descent
+            } else {
+                Kind::Flat
+            }
+        };
+        let n = segments.len();
+        let mut sections = Vec::new();
+        let mut i = 0;
+        while i < n {
+            let k = kind(segments[i].grade);
+            let mut j = i;
+            while j < n && kind(segments[j].grade) == k {
+                j += 1;
+            }
+            sections.push((k, i, j));
+            i = j;
+        }
+        let boost = Lattice::new(0.0, 1.0, 0.01, Some(1)).expect("valid");
+        let gen = Lattice::new(-1.0, 0.0, 0.01, Some(1)).expect("valid");
+        let mut plan = vec![0.0; n];
+        let mut evaluations = 0;
+        let simulate = |plan: &[f64], upto: usize| {
+            let mut s = initial;
+            for (seg, &u) in segments.iter().zip(plan).take(upto) {
+                s = vehicle.step(&s, u, seg).next;
+            }
+            s
+        };
+        let colony = |plan: &mut [f64],
+                      a: usize,
+                      b: usize,
+                      lattice: Lattice,
+                      objective: Objective,
+                      npop: usize,
+                      evals: &mut u64| {
+            let p = SectionProblem {
+                vehicle,
+                segments: &segments[a..b],
+                initial: simulate(plan, a),
+                lattice,
+                objective,
+            };
+            let sol = ThesisAbc::new(ThesisAbcConfig {
+                population: npop,
+                iterations: 50,
+                seed,
+            })
+            .solve(&p);
+            *evals += sol.evaluations;
+            plan[a..b].copy_from_slice(&sol.controls);
+        };
+        for &(k, a, b) in &sections {
+            if k == Kind::Climb {
+                colony(
+                    &mut plan,
+                    a,
+                    b,
+                    boost,
+                    Objective::Fuel {
+                        soc_floor: vehicle.battery.soc_min,
+                    },
+                    50,
+                    &mut evaluations,
+                );
+            }
+        }
+        if let Some(&(Kind::Flat, a, b)) = sections.last() {
+            let end = simulate(&plan, n).soc;
+            if end < soc_target - 1e-4 {
+                colony(
+                    &mut plan,
+                    a,
+                    b,
+                    gen,
+                    Objective::SocTarget(soc_target),
+                    20,
+                    &mut evaluations,
+                );
+            } else if end > soc_target + 1e-4 {
+                colony(
+                    &mut plan,
+                    a,
+                    b,
+                    boost,
+                    Objective::Fuel {
+                        soc_floor: soc_target,
+                    },
+                    50,
+                    &mut evaluations,
+                );
+            }
+        }
+        ThesisStrategy { plan, evaluations }
+    }
+}
+
+impl Controller for ThesisStrategy {
+    fn name(&self) -> &str {
+        "thesis"
+    }
+
+    fn decide(&mut self, obs: &Observation<'_>) -> Decision {
+        Decision {
+            demand: self.plan.get(obs.segment).copied().unwrap_or(0.0),
+            plan: self
+                .plan
+                .get(obs.segment..)
+                .map(<[f64]>::to_vec)
+                .unwrap_or_default(),
+            ..Default::default()
+        }
+    }
+}
