@@ -319,3 +319,109 @@ fn bad_flags_are_refused_clearly() {
     );
     assert!(err.contains("nope.toml"), "{err}");
 }
+
+fn tiny_grid(d: &Path) -> PathBuf {
+    let p = d.join("grid.toml");
+    std::fs::write(
+        &p,
+        r#"controller = "rule-based"
+seed = 1
+[[scenario]]
+name = "hill"
+v_entry_kmh = [70, 80]
+v_max_kmh = [90, 100]
+v_min_kmh = 50
+soc_init_pct = [60, 70]
+soc_min_below_init_pct = 20
+section_length_m = 400
+"#,
+    )
+    .unwrap();
+    p
+}
+
+fn result_keys(p: &Path) -> Vec<String> {
+    let mut k: Vec<String> = std::fs::read_to_string(p)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().to_string())
+        .collect();
+    k.sort();
+    k
+}
+
+#[test]
+fn an_interrupted_sweep_resumes_where_it_stopped() {
+    let d = dir("sweep-resume");
+    let grid = tiny_grid(&d);
+    let out = d.join("out");
+    let first = ok(bin()
+        .args(["sweep", "--quiet", "--max-cells", "3", "--grid"])
+        .arg(&grid)
+        .arg("--out")
+        .arg(&out));
+    assert!(first.contains("3 cells run, 0 already finished"), "{first}");
+    let shard = out.join("results.shard-1-of-1.csv");
+    assert_eq!(result_keys(&shard).len(), 3);
+    // A torn last line, as a kill mid-write leaves, is ignored and its cell rerun.
+    let mut text = std::fs::read_to_string(&shard).unwrap();
+    text.push_str("hill_ve80_vmax100_vmin50_soc70_min50_sec400,hill,80,10");
+    std::fs::write(&shard, text).unwrap();
+    let second = ok(bin()
+        .args(["sweep", "--quiet", "--grid"])
+        .arg(&grid)
+        .arg("--out")
+        .arg(&out));
+    assert!(
+        second.contains("5 cells run, 3 already finished"),
+        "{second}"
+    );
+    let third = ok(bin()
+        .args(["sweep", "--quiet", "--grid"])
+        .arg(&grid)
+        .arg("--out")
+        .arg(&out));
+    assert!(third.contains("0 cells run, 8 already finished"), "{third}");
+    ok(bin().args(["sweep", "--merge", "--out"]).arg(&out));
+    assert_eq!(result_keys(&out.join("results.csv")).len(), 8);
+}
+
+#[test]
+fn shards_run_separately_merge_into_the_whole_sweep() {
+    let d = dir("sweep-shards");
+    let grid = tiny_grid(&d);
+    let whole = d.join("whole");
+    ok(bin()
+        .args(["sweep", "--quiet", "--grid"])
+        .arg(&grid)
+        .arg("--out")
+        .arg(&whole));
+    ok(bin().args(["sweep", "--merge", "--out"]).arg(&whole));
+    let parts = d.join("parts");
+    for k in 1..=3 {
+        ok(bin()
+            .args(["sweep", "--quiet", "--shard", &format!("{k}/3"), "--grid"])
+            .arg(&grid)
+            .arg("--out")
+            .arg(&parts));
+    }
+    ok(bin().args(["sweep", "--merge", "--out"]).arg(&parts));
+    // Same cells, same numbers, whichever way the sweep was split.
+    assert_eq!(
+        std::fs::read_to_string(whole.join("results.csv")).unwrap(),
+        std::fs::read_to_string(parts.join("results.csv")).unwrap()
+    );
+    let shard_sizes: Vec<usize> = (1..=3)
+        .map(|k| result_keys(&parts.join(format!("results.shard-{k}-of-3.csv"))).len())
+        .collect();
+    assert_eq!(shard_sizes, vec![3, 3, 2]);
+    let err = fails(
+        bin()
+            .args(["sweep", "--shard", "4/3", "--grid"])
+            .arg(&grid)
+            .arg("--out")
+            .arg(&parts),
+    );
+    assert!(err.contains("4/3"), "{err}");
+}

@@ -5,6 +5,7 @@ mod controllers;
 mod mcap_io;
 mod recording;
 mod schemas;
+mod sweep;
 mod trace;
 
 use std::collections::BTreeMap;
@@ -41,6 +42,39 @@ enum Command {
     Compare(CompareArgs),
     /// The main job on a shipped default: hill route, receding-horizon ABC vs rule-based.
     Demo(DemoArgs),
+    /// Run a grid of scenarios × speed profiles × SoC (default: thesis Table 14); resumable, shardable.
+    Sweep(SweepArgs),
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    /// Grid TOML (default: thesis Table 14, 72 cells).
+    #[arg(long)]
+    grid: Option<PathBuf>,
+    /// Controller for the default grid.
+    #[arg(long, default_value = "abc")]
+    controller: String,
+    /// Results directory (shard files, merged results).
+    #[arg(long, default_value = "out/sweep")]
+    out: PathBuf,
+    /// Run the K-th of N parts (1-based), e.g. 3/8.
+    #[arg(long, default_value = "1/1")]
+    shard: String,
+    /// Join the shards' results into results.csv and results.json instead of running.
+    #[arg(long)]
+    merge: bool,
+    /// Stop after this many new cells (the rest stays for a rerun).
+    #[arg(long)]
+    max_cells: Option<usize>,
+    /// Vehicle TOML (default: the shipped Ioniq).
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Args)]
@@ -466,6 +500,45 @@ fn cmd_demo(a: &DemoArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn cmd_sweep(a: &SweepArgs) -> anyhow::Result<()> {
+    if a.merge {
+        let n = sweep::merge(&a.out)?;
+        println!(
+            "merged {n} cells into {}",
+            a.out.join("results.csv").display()
+        );
+        return Ok(());
+    }
+    if let Some(t) = a.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .context("cannot set --threads")?;
+    }
+    let grid = match &a.grid {
+        Some(p) => sweep::Grid::load(p)?,
+        None => sweep::Grid::table14(&a.controller),
+    };
+    if !controllers::NAMES.contains(&grid.controller.as_str()) {
+        bail!(
+            "controller `{}` is not one of {}",
+            grid.controller,
+            controllers::NAMES.join(", ")
+        );
+    }
+    let shard = sweep::parse_shard(&a.shard)?;
+    let vehicle = Vehicle::load(a.vehicle.clone().unwrap_or_else(Vehicle::default_path))?;
+    let rb = RuleBasedParams::load(&repo_path("data/controllers/rule-based.toml"))?;
+    let (done, skipped) = sweep::run(&grid, &vehicle, &rb, &a.out, shard, a.max_cells, !a.quiet)?;
+    println!(
+        "shard {}/{}: {done} cells run, {skipped} already finished; results in {}",
+        shard.0,
+        shard.1,
+        sweep::shard_file(&a.out, shard.0, shard.1).display()
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.command {
@@ -473,6 +546,7 @@ fn main() -> ExitCode {
         Command::Replay(a) => cmd_replay(a),
         Command::Compare(a) => cmd_compare(a),
         Command::Demo(a) => cmd_demo(a),
+        Command::Sweep(a) => cmd_sweep(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,387 @@
+//! `hevmpc sweep`: a grid of scenarios × speed profiles × SoC settings (default: thesis Table 14),
+//! run in parallel with a progress bar. Each finished cell is appended (and flushed) to the shard's
+//! results file at once, so an interrupted sweep keeps what it finished and a rerun skips it.
+//! `--shard K/N` runs every N-th cell (so a batch scheduler can spread a sweep); `--merge` joins the
+//! shards' results into `results.csv` and `results.json`.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use anyhow::{bail, Context};
+use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
+use ems::{run_closed_loop, LoopConfig};
+use hev_model::Vehicle;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::atomic::write_text;
+
+/// One scenario's axes.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioAxes {
+    pub name: String,
+    pub v_entry_kmh: Vec<f64>,
+    pub v_max_kmh: Vec<f64>,
+    pub v_min_kmh: f64,
+    pub soc_init_pct: Vec<f64>,
+    /// SoC_min = SoC_init − this, %.
+    pub soc_min_below_init_pct: f64,
+    #[serde(default = "default_section")]
+    pub section_length_m: f64,
+}
+
+fn default_section() -> f64 {
+    2000.0
+}
+
+/// A sweep grid (TOML).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Grid {
+    pub controller: String,
+    #[serde(default)]
+    pub seed: u64,
+    pub scenario: Vec<ScenarioAxes>,
+}
+
+impl Grid {
+    /// Thesis Table 14, with SoC_min as in the thesis' result figures (Figs. 31–34): 20 %-points
+    /// below SoC_init on hill and ascent, equal to it on valley and descent. 72 cells.
+    pub fn table14(controller: &str) -> Self {
+        let axes = |name: &str, socs: [f64; 3], below: f64| ScenarioAxes {
+            name: name.into(),
+            v_entry_kmh: vec![70.0, 80.0, 90.0],
+            v_max_kmh: vec![90.0, 100.0],
+            v_min_kmh: 50.0,
+            soc_init_pct: socs.to_vec(),
+            soc_min_below_init_pct: below,
+            section_length_m: 2000.0,
+        };
+        Grid {
+            controller: controller.into(),
+            seed: 1,
+            scenario: vec![
+                axes("hill", [60.0, 70.0, 80.0], 20.0),
+                axes("valley", [40.0, 50.0, 60.0], 0.0),
+                axes("ascent", [40.0, 50.0, 60.0], 20.0),
+                axes("descent", [40.0, 50.0, 60.0], 0.0),
+            ],
+        }
+    }
+
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read", path.display()))?;
+        let g: Grid = toml::from_str(&text)
+            .with_context(|| format!("{}: not a valid sweep grid", path.display()))?;
+        for s in &g.scenario {
+            if Scenario::parse(&s.name).is_none() {
+                bail!(
+                    "{}: scenario `{}` is not hill, valley, ascent or descent",
+                    path.display(),
+                    s.name
+                );
+            }
+        }
+        Ok(g)
+    }
+
+    pub fn cells(&self) -> Vec<Cell> {
+        let mut out = Vec::new();
+        for s in &self.scenario {
+            for &ve in &s.v_entry_kmh {
+                for &vm in &s.v_max_kmh {
+                    for &soc in &s.soc_init_pct {
+                        out.push(Cell {
+                            scenario: s.name.clone(),
+                            v_entry_kmh: ve,
+                            v_max_kmh: vm,
+                            v_min_kmh: s.v_min_kmh,
+                            soc_init_pct: soc,
+                            soc_min_pct: soc - s.soc_min_below_init_pct,
+                            section_length_m: s.section_length_m,
+                        });
+                    }
+                }
+            }
+        }
+        out.sort_by_key(Cell::key);
+        out
+    }
+}
+
+/// One grid cell.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    pub scenario: String,
+    pub v_entry_kmh: f64,
+    pub v_max_kmh: f64,
+    pub v_min_kmh: f64,
+    pub soc_init_pct: f64,
+    pub soc_min_pct: f64,
+    pub section_length_m: f64,
+}
+
+impl Cell {
+    pub fn key(&self) -> String {
+        format!(
+            "{}_ve{}_vmax{}_vmin{}_soc{}_min{}_sec{}",
+            self.scenario,
+            self.v_entry_kmh,
+            self.v_max_kmh,
+            self.v_min_kmh,
+            self.soc_init_pct,
+            self.soc_min_pct,
+            self.section_length_m
+        )
+    }
+}
+
+/// One finished cell.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CellResult {
+    pub key: String,
+    pub scenario: String,
+    pub v_entry_kmh: f64,
+    pub v_max_kmh: f64,
+    pub soc_init_pct: f64,
+    pub soc_min_pct: f64,
+    pub controller: String,
+    pub fuel_g: f64,
+    pub soc_end_pct: f64,
+    pub fuel_corrected_g: f64,
+    pub duration_s: f64,
+    pub latency_p99_ms: f64,
+    pub deadline_misses: usize,
+}
+
+const HEADER: &str = "key,scenario,v_entry_kmh,v_max_kmh,soc_init_pct,soc_min_pct,controller,fuel_g,soc_end_pct,fuel_corrected_g,duration_s,latency_p99_ms,deadline_misses";
+
+fn to_line(r: &CellResult) -> String {
+    format!(
+        "{},{},{},{},{},{},{},{:.3},{:.4},{:.3},{:.2},{:.3},{}",
+        r.key,
+        r.scenario,
+        r.v_entry_kmh,
+        r.v_max_kmh,
+        r.soc_init_pct,
+        r.soc_min_pct,
+        r.controller,
+        r.fuel_g,
+        r.soc_end_pct,
+        r.fuel_corrected_g,
+        r.duration_s,
+        r.latency_p99_ms,
+        r.deadline_misses
+    )
+}
+
+fn from_line(line: &str) -> Option<CellResult> {
+    let f: Vec<&str> = line.split(',').collect();
+    if f.len() != 13 {
+        return None;
+    }
+    let n = |i: usize| f[i].parse::<f64>().ok();
+    Some(CellResult {
+        key: f[0].into(),
+        scenario: f[1].into(),
+        v_entry_kmh: n(2)?,
+        v_max_kmh: n(3)?,
+        soc_init_pct: n(4)?,
+        soc_min_pct: n(5)?,
+        controller: f[6].into(),
+        fuel_g: n(7)?,
+        soc_end_pct: n(8)?,
+        fuel_corrected_g: n(9)?,
+        duration_s: n(10)?,
+        latency_p99_ms: n(11)?,
+        deadline_misses: f[12].parse().ok()?,
+    })
+}
+
+/// Finished cells in a results file; a torn last line (interrupted write) is ignored.
+pub fn read_results(path: &Path) -> anyhow::Result<Vec<CellResult>> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    Ok(text.lines().skip(1).filter_map(from_line).collect())
+}
+
+/// Parses `K/N` (1 ≤ K ≤ N).
+pub fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
+    let (k, n) = s
+        .split_once('/')
+        .with_context(|| format!("--shard {s}: expected K/N, e.g. 2/8"))?;
+    let (k, n): (usize, usize) = (
+        k.parse()
+            .with_context(|| format!("--shard {s}: K is not a number"))?,
+        n.parse()
+            .with_context(|| format!("--shard {s}: N is not a number"))?,
+    );
+    if n == 0 || k == 0 || k > n {
+        bail!("--shard {s}: need 1 ≤ K ≤ N");
+    }
+    Ok((k, n))
+}
+
+pub fn shard_file(dir: &Path, k: usize, n: usize) -> PathBuf {
+    dir.join(format!("results.shard-{k}-of-{n}.csv"))
+}
+
+fn run_cell(
+    vehicle: &Vehicle,
+    rb: &ems::rule_based::RuleBasedParams,
+    controller: &str,
+    seed: u64,
+    c: &Cell,
+) -> anyhow::Result<CellResult> {
+    let scenario =
+        Scenario::parse(&c.scenario).with_context(|| format!("unknown scenario {}", c.scenario))?;
+    let v = vehicle.with_soc_window(c.soc_min_pct / 100.0, vehicle.battery.soc_max)?;
+    let route = scenario.route(&ScenarioParams {
+        section_length_m: c.section_length_m,
+        ..Default::default()
+    })?;
+    let speed = SpeedPlan::cruise(
+        &route,
+        &CruiseParams::from_kmh(c.v_entry_kmh, c.v_entry_kmh, c.v_min_kmh, c.v_max_kmh)?,
+    )?;
+    let cfg = LoopConfig {
+        soc_init: c.soc_init_pct / 100.0,
+        ..Default::default()
+    };
+    let mut built = crate::controllers::build(controller, &v, &route, &speed, &cfg, seed, rb)?;
+    let s = run_closed_loop(&v, &route, &speed, built.controller.as_mut(), &cfg)?.summary;
+    Ok(CellResult {
+        key: c.key(),
+        scenario: c.scenario.clone(),
+        v_entry_kmh: c.v_entry_kmh,
+        v_max_kmh: c.v_max_kmh,
+        soc_init_pct: c.soc_init_pct,
+        soc_min_pct: c.soc_min_pct,
+        controller: controller.into(),
+        fuel_g: s.fuel_g,
+        soc_end_pct: s.soc_end * 100.0,
+        fuel_corrected_g: s.fuel_corrected_g,
+        duration_s: s.duration_s,
+        latency_p99_ms: s.latency_ms.p99,
+        deadline_misses: s.deadline_misses,
+    })
+}
+
+/// Runs this shard's unfinished cells (at most `max_cells` of them); returns (done now, skipped).
+pub fn run(
+    grid: &Grid,
+    vehicle: &Vehicle,
+    rb: &ems::rule_based::RuleBasedParams,
+    dir: &Path,
+    shard: (usize, usize),
+    max_cells: Option<usize>,
+    progress: bool,
+) -> anyhow::Result<(usize, usize)> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let (k, n) = shard;
+    let file = shard_file(dir, k, n);
+    let done: std::collections::HashSet<String> =
+        read_results(&file)?.into_iter().map(|r| r.key).collect();
+    let mine: Vec<Cell> = grid
+        .cells()
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| i % n == k - 1)
+        .map(|(_, c)| c)
+        .collect();
+    let skipped = mine.iter().filter(|c| done.contains(&c.key())).count();
+    let mut todo: Vec<Cell> = mine
+        .into_iter()
+        .filter(|c| !done.contains(&c.key()))
+        .collect();
+    if let Some(m) = max_cells {
+        todo.truncate(m);
+    }
+    let fresh = !file.exists()
+        || std::fs::metadata(&file)
+            .map(|m| m.len() == 0)
+            .unwrap_or(true);
+    // A line torn by an interrupted write must be terminated, or the next row would be glued to it.
+    let torn = !fresh
+        && std::fs::read(&file)
+            .map(|b| b.last() != Some(&b'\n'))
+            .unwrap_or(false);
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&file)
+        .with_context(|| format!("cannot open {}", file.display()))?;
+    if fresh {
+        writeln!(f, "{HEADER}")?;
+    } else if torn {
+        writeln!(f)?;
+    }
+    let out = Mutex::new(f);
+    let bar = indicatif::ProgressBar::new(todo.len() as u64);
+    if progress {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} cells, {elapsed} elapsed, ETA {eta} {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    todo.par_iter().try_for_each(|c| -> anyhow::Result<()> {
+        let r = run_cell(vehicle, rb, &grid.controller, grid.seed, c)
+            .with_context(|| format!("cell {}", c.key()))?;
+        let mut f = out
+            .lock()
+            .map_err(|_| anyhow::anyhow!("results file lock poisoned"))?;
+        writeln!(f, "{}", to_line(&r))?;
+        f.flush()?;
+        bar.inc(1);
+        bar.set_message(c.key());
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    Ok((todo.len(), skipped))
+}
+
+/// Joins every shard file in `dir` into results.csv and results.json (sorted by key, one row per
+/// cell). Returns the number of cells.
+pub fn merge(dir: &Path) -> anyhow::Result<usize> {
+    let mut rows: BTreeMap<String, CellResult> = BTreeMap::new();
+    let mut files = 0;
+    for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
+        let p = e?.path();
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
+        if name.starts_with("results.shard-") && name.ends_with(".csv") {
+            files += 1;
+            for r in read_results(&p)? {
+                rows.insert(r.key.clone(), r);
+            }
+        }
+    }
+    if files == 0 {
+        bail!("{}: no results.shard-*.csv files to merge", dir.display());
+    }
+    let mut csv = format!("{HEADER}\n");
+    for r in rows.values() {
+        csv += &to_line(r);
+        csv.push('\n');
+    }
+    write_text(&dir.join("results.csv"), &csv)?;
+    let all: Vec<&CellResult> = rows.values().collect();
+    write_text(
+        &dir.join("results.json"),
+        &serde_json::to_string_pretty(&all)?,
+    )?;
+    Ok(rows.len())
+}
