@@ -425,3 +425,37 @@ fn shards_run_separately_merge_into_the_whole_sweep() {
     );
     assert!(err.contains("4/3"), "{err}");
 }
+
+#[test]
+fn plot_writes_svg_and_png_and_refuses_other_types() {
+    let d = dir("plot");
+    let route = short_route(&d, "hill");
+    let trace = d.join("t.mcap");
+    ok(bin()
+        .arg("replay")
+        .arg(&route)
+        .args(["--controller", "rule-based", "-o"])
+        .arg(&trace));
+    for ext in ["svg", "png"] {
+        let out = d.join(format!("p.{ext}"));
+        ok(bin().arg("plot").arg(&trace).arg("-o").arg(&out));
+        let bytes = std::fs::read(&out).unwrap();
+        assert!(bytes.len() > 10_000, "{ext}: {} bytes", bytes.len());
+        if ext == "svg" {
+            let text = String::from_utf8(bytes).unwrap();
+            assert!(
+                text.contains("<svg")
+                    && text.contains("SoC")
+                    && text.contains("engine operating points")
+            );
+        } else {
+            assert_eq!(&bytes[1..4], b"PNG");
+        }
+    }
+    let err = fails(bin().arg("plot").arg(&trace).arg("-o").arg(d.join("p.gif")));
+    assert!(err.contains(".gif"), "{err}");
+    let err = fails(bin().arg("plot").arg(&route).arg("-o").arg(d.join("q.svg")));
+    assert!(err.contains("replay trace"), "{err}");
+    assert!(!d.join("q.svg").exists());
+    no_leftovers(&d);
+}

@@ -3,6 +3,7 @@
 mod atomic;
 mod controllers;
 mod mcap_io;
+mod plot;
 mod recording;
 mod schemas;
 mod sweep;
@@ -44,6 +45,20 @@ enum Command {
     Demo(DemoArgs),
     /// Run a grid of scenarios × speed profiles × SoC (default: thesis Table 14); resumable, shardable.
     Sweep(SweepArgs),
+    /// Plot a replay trace: road, speed, SoC, demand, gear, fuel, engine operating points.
+    Plot(PlotArgs),
+}
+
+#[derive(Args)]
+struct PlotArgs {
+    /// Replay trace (from `hevmpc replay -o`).
+    trace: PathBuf,
+    /// Picture to write: .svg or .png.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Vehicle whose engine map is drawn (default: the shipped Ioniq).
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -488,6 +503,9 @@ fn cmd_demo(a: &DemoArgs) -> anyhow::Result<()> {
             &serde_json::to_string_pretty(&result.summary)?,
         )?;
         println!("trace {}", trace.display());
+        let svg = a.out.join(format!("hill-{name}.svg"));
+        plot::plot(&trace, &svg, &s.vehicle)?;
+        println!("plot  {}", svg.display());
         rows.push(result.summary);
     }
     println!();
@@ -547,6 +565,12 @@ fn main() -> ExitCode {
         Command::Compare(a) => cmd_compare(a),
         Command::Demo(a) => cmd_demo(a),
         Command::Sweep(a) => cmd_sweep(a),
+        Command::Plot(a) => Vehicle::load(a.vehicle.clone().unwrap_or_else(Vehicle::default_path))
+            .map_err(anyhow::Error::from)
+            .and_then(|v| {
+                plot::plot(&a.trace, &a.output, &v)
+                    .map(|_| println!("wrote {}", a.output.display()))
+            }),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
