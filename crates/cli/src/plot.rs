@@ -69,7 +69,7 @@ where
             hi = hi.max(*v);
         }
     }
-    if !(hi > lo) {
+    if hi.is_nan() || hi <= lo {
         hi = lo + 1.0;
     }
     let pad = 0.05 * (hi - lo);
