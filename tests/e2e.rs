@@ -459,3 +459,30 @@ fn plot_writes_svg_and_png_and_refuses_other_types() {
     assert!(!d.join("q.svg").exists());
     no_leftovers(&d);
 }
+
+#[test]
+fn bench_reports_latency_gap_to_dp_and_memory() {
+    let d = dir("bench");
+    let route = short_route(&d, "hill");
+    let json = d.join("bench.json");
+    let out = ok(bin()
+        .arg("bench")
+        .arg(&route)
+        .args(["--dp-every", "12", "--json"])
+        .arg(&json));
+    assert!(
+        out.contains("gap to DP") && out.contains("peak memory"),
+        "{out}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["replans"], 48);
+    assert_eq!(v["deadline_misses"], 0);
+    assert!(v["dp_gap_samples"].as_u64().unwrap() >= 3);
+    // The plan is within 0.5 % of the DP optimum of the same horizon.
+    assert!(v["dp_gap_percent_max"].as_f64().unwrap() < 0.5, "{v}");
+    assert!(v["peak_memory_mb"].as_f64().unwrap() > 0.0);
+    for k in ["p50", "p99", "max"] {
+        assert!(v["latency_ms"][k].as_f64().unwrap() > 0.0);
+    }
+}

@@ -1,6 +1,7 @@
 //! `hevmpc`: the command-line front end of the predictive energy manager.
 
 mod atomic;
+mod bench;
 mod controllers;
 mod mcap_io;
 mod plot;
@@ -47,6 +48,22 @@ enum Command {
     Sweep(SweepArgs),
     /// Plot a replay trace: road, speed, SoC, demand, gear, fuel, engine operating points.
     Plot(PlotArgs),
+    /// Replay a route (default: the hill) and report replan latency, misses, gap to DP, memory.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Route recording (default: the thesis hill scenario, made in memory).
+    route: Option<PathBuf>,
+    #[command(flatten)]
+    run: RunArgs,
+    /// Solve the same horizon with DP every N replans to measure the plan's gap.
+    #[arg(long, default_value_t = 20)]
+    dp_every: usize,
+    /// Report as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -557,6 +574,42 @@ fn cmd_sweep(a: &SweepArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn cmd_bench(a: &BenchArgs) -> anyhow::Result<()> {
+    let s = setup(&a.run)?;
+    let (rec, name) = match &a.route {
+        Some(p) => (read_route(p, a.run.recover)?, p.display().to_string()),
+        None => {
+            let route = Scenario::Hill.route(&ScenarioParams::default())?;
+            let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default())?;
+            (
+                RouteRecording::record(route, speed, ProviderConfig::default())?,
+                "scenario:hill (70/90/50 km/h)".to_string(),
+            )
+        }
+    };
+    let r = bench::run(&rec, &name, &s.vehicle, &s.cfg, a.run.seed, a.dp_every);
+    println!("route               {}", r.route);
+    println!("replans             {} ({} threads)", r.replans, r.threads);
+    println!(
+        "deadline            {:.0} ms per segment (median)",
+        r.deadline_ms
+    );
+    println!(
+        "replan latency      p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; misses {}",
+        r.latency_ms.p50, r.latency_ms.p99, r.latency_ms.max, r.deadline_misses
+    );
+    println!("evaluations/replan  {:.0}", r.evaluations_per_replan);
+    println!(
+        "gap to DP           mean {:.3} %, max {:.3} % over {} sampled horizons",
+        r.dp_gap_percent_mean, r.dp_gap_percent_max, r.dp_gap_samples
+    );
+    println!("peak memory         {:.1} MB", r.peak_memory_mb);
+    if let Some(j) = &a.json {
+        atomic::write_text(j, &serde_json::to_string_pretty(&r)?)?;
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.command {
@@ -565,6 +618,7 @@ fn main() -> ExitCode {
         Command::Compare(a) => cmd_compare(a),
         Command::Demo(a) => cmd_demo(a),
         Command::Sweep(a) => cmd_sweep(a),
+        Command::Bench(a) => cmd_bench(a),
         Command::Plot(a) => Vehicle::load(a.vehicle.clone().unwrap_or_else(Vehicle::default_path))
             .map_err(anyhow::Error::from)
             .and_then(|v| {

@@ -1,0 +1,139 @@
+//! `hevmpc bench [ROUTE.mcap]`: replays a route with the receding-horizon ABC and reports replan
+//! latency against the deadline, misses, evaluations per replan, the plan's gap to the DP optimum
+//! of the same horizon (sampled every N replans: DP takes ~0.5 s per 8 km horizon), and peak memory.
+
+use abc_opt::{DynamicProgramming, Problem};
+use ems::dp_controller::DEFAULT_DP_GRID;
+use ems::hev_problem::{segments_from, DemandLattice, HevProblem};
+use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
+use ems::{run_closed_loop_with, Controller, Decision, LoopConfig, Observation};
+use hev_model::Vehicle;
+use serde::Serialize;
+
+use crate::recording::RouteRecording;
+
+/// Delegates to the ABC and, every `every` replans, solves the same horizon with DP.
+struct Probe<'a> {
+    inner: RecedingAbc,
+    vehicle: &'a Vehicle,
+    every: usize,
+    gaps: Vec<f64>,
+    applied: Option<usize>,
+}
+
+impl Controller for Probe<'_> {
+    fn name(&self) -> &str {
+        "abc"
+    }
+    fn decide(&mut self, obs: &Observation<'_>) -> Decision {
+        let lattice_cfg = DemandLattice::default();
+        let initial_level = self.applied;
+        let d = self.inner.decide(obs);
+        self.applied = Some(lattice_cfg.lattice().level_of(d.demand));
+        if obs.segment.is_multiple_of(self.every) && !d.deadline_missed && !d.plan.is_empty() {
+            let grades: Vec<f64> = obs
+                .horizon
+                .iter()
+                .take(d.plan.len())
+                .map_while(|g| *g)
+                .collect();
+            let n = grades.len();
+            let segs = segments_from(
+                &grades,
+                &obs.targets_mps[..n],
+                obs.segment_length_m,
+                obs.max_speed_mps,
+                obs.coast,
+            );
+            let mut lattice = lattice_cfg.lattice();
+            lattice.initial_level = initial_level;
+            let p = HevProblem::new(self.vehicle, segs, obs.state, obs.soc_target, lattice)
+                .with_dp_grid(DEFAULT_DP_GRID);
+            if let Ok(dp) = DynamicProgramming::default().solve(&p) {
+                let offset = p.terminal_offset_g();
+                let (a, b) = (d.plan_cost_g - offset, dp.cost - offset);
+                if b > 0.0 && p.stages() > 0 {
+                    self.gaps.push((a / b - 1.0) * 100.0);
+                }
+            }
+        }
+        d
+    }
+}
+
+#[derive(Serialize)]
+pub struct BenchReport {
+    pub route: String,
+    pub replans: usize,
+    pub deadline_ms: f64,
+    pub latency_ms: ems::summary::Latency,
+    pub deadline_misses: usize,
+    pub evaluations_per_replan: f64,
+    pub dp_gap_percent_mean: f64,
+    pub dp_gap_percent_max: f64,
+    pub dp_gap_samples: usize,
+    pub peak_memory_mb: f64,
+    pub threads: usize,
+}
+
+/// Peak resident memory of this process, MB (Linux VmHWM; 0 where unavailable).
+fn peak_memory_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(0.0, |kb| kb / 1024.0)
+}
+
+pub fn run(
+    rec: &RouteRecording,
+    route_name: &str,
+    vehicle: &Vehicle,
+    cfg: &LoopConfig,
+    seed: u64,
+    every: usize,
+) -> BenchReport {
+    let mut c = RecedingAbcConfig::default();
+    c.abc.seed = seed;
+    let mut probe = Probe {
+        inner: RecedingAbc::new(vehicle.clone(), c),
+        vehicle,
+        every: every.max(1),
+        gaps: Vec::new(),
+        applied: None,
+    };
+    let mut source = |i: usize, _p: f64, _v: f64, out: &mut Vec<ehorizon::Message>| {
+        out.extend_from_slice(&rec.messages[i])
+    };
+    let r = run_closed_loop_with(
+        vehicle,
+        &rec.route,
+        &rec.speed,
+        &mut probe,
+        cfg,
+        &mut source,
+    );
+    let s = r.summary;
+    let n = probe.gaps.len().max(1) as f64;
+    BenchReport {
+        route: route_name.to_string(),
+        replans: r.trace.len(),
+        deadline_ms: s.deadline_ms,
+        latency_ms: s.latency_ms,
+        deadline_misses: s.deadline_misses,
+        evaluations_per_replan: s.evaluations_per_replan,
+        dp_gap_percent_mean: probe.gaps.iter().sum::<f64>() / n,
+        dp_gap_percent_max: probe
+            .gaps
+            .iter()
+            .cloned()
+            .fold(f64::NEG_INFINITY, f64::max)
+            .max(0.0),
+        dp_gap_samples: probe.gaps.len(),
+        peak_memory_mb: peak_memory_mb(),
+        threads: rayon::current_num_threads(),
+    }
+}
