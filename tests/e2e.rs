@@ -486,3 +486,188 @@ fn bench_reports_latency_gap_to_dp_and_memory() {
         assert!(v["latency_ms"][k].as_f64().unwrap() > 0.0);
     }
 }
+
+/// Topic rows of an MCAP file as JSON values.
+fn topic_rows(path: &Path, topic: &str) -> Vec<serde_json::Value> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect()
+}
+
+/// The live input a car would have produced for the replayed drive: per segment the frames that
+/// arrived, then the vehicle state at the segment's start (from the replay's own trace).
+fn live_input(route_mcap: &Path, trace: &Path) -> (Vec<String>, Vec<f64>) {
+    let route = ehorizon::Scenario::Hill
+        .route(&ehorizon::ScenarioParams {
+            section_length_m: 600.0,
+            ..Default::default()
+        })
+        .unwrap();
+    let speed =
+        ehorizon::SpeedPlan::cruise(&route, &ehorizon::CruiseParams::thesis_default()).unwrap();
+    let vehicle = hev_model::Vehicle::ioniq().unwrap();
+    let s0 = ems::initial_state(&vehicle, &route, &speed, 0.6);
+    let frames = topic_rows(route_mcap, "/ehorizon/adasis");
+    let states = topic_rows(trace, "/vehicle/state");
+    let demands: Vec<f64> = topic_rows(trace, "/powertrain")
+        .iter()
+        .map(|p| p["demand"].as_f64().unwrap())
+        .collect();
+    let mut segments = Vec::new();
+    for i in 0..states.len() {
+        let mut text = String::new();
+        for f in frames
+            .iter()
+            .filter(|f| f["segment"].as_u64() == Some(i as u64))
+        {
+            text += &format!(
+                "{{\"t\": {i}, \"frame\": \"{}\"}}\n",
+                f["frame_hex"].as_str().unwrap()
+            );
+        }
+        let (v, soc, gear) = if i == 0 {
+            (s0.speed_mps, s0.soc, s0.gear as u64)
+        } else {
+            let s = &states[i - 1];
+            (
+                s["speed_mps"].as_f64().unwrap(),
+                s["soc"].as_f64().unwrap(),
+                s["gear"].as_u64().unwrap(),
+            )
+        };
+        text += &format!("{{\"t\": {i}, \"state\": {{\"position_m\": {}, \"speed_mps\": {v}, \"soc\": {soc}, \"gear\": {gear}}}}}\n", i as f64 * 50.0);
+        segments.push(text);
+    }
+    (segments, demands)
+}
+
+fn demands_of(stdout: &str) -> Vec<f64> {
+    stdout
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["demand"]
+                .as_f64()
+                .unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn live_mode_over_stdin_and_udp_matches_replay() {
+    use std::io::{BufRead, BufReader, Write};
+    let d = dir("live");
+    let route = short_route(&d, "hill");
+    let trace = d.join("trace.mcap");
+    ok(bin()
+        .arg("replay")
+        .arg(&route)
+        .args(["--seed", "3", "-o"])
+        .arg(&trace));
+    let (segments, replayed) = live_input(&route, &trace);
+    assert_eq!(segments.len(), 48);
+
+    // stdin, with garbage mixed in: it is counted and skipped.
+    let mut child = bin()
+        .arg("run")
+        .arg("--speed-from")
+        .arg(&route)
+        .args(["--seed", "3"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        let mut stdin = child.stdin.take().unwrap();
+        stdin
+            .write_all(b"this is not json\n{\"t\": 0, \"frame\": \"zz\"}\n")
+            .unwrap();
+        for s in &segments {
+            stdin.write_all(s.as_bytes()).unwrap();
+        }
+        stdin.write_all(b"{\"end\": true}\n").unwrap();
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("\"bad_lines\":1") && stderr.contains("\"bad_frames\":1"),
+        "{stderr}"
+    );
+    assert_eq!(
+        demands_of(&String::from_utf8_lossy(&out.stdout)),
+        replayed,
+        "stdin commands differ from replay"
+    );
+
+    // UDP on loopback: one datagram per segment, waiting for each command.
+    let mut child = bin()
+        .arg("run")
+        .args(["--udp", "127.0.0.1:0", "--seed", "3", "--speed-from"])
+        .arg(&route)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut first = String::new();
+    err.read_line(&mut first).unwrap();
+    let addr = first
+        .trim()
+        .strip_prefix("listening on ")
+        .expect("listening line")
+        .to_string();
+    let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let mut got = Vec::new();
+    for s in &segments {
+        sock.send_to(s.as_bytes(), &addr).unwrap();
+        let l = lines.next().unwrap().unwrap();
+        got.push(
+            serde_json::from_str::<serde_json::Value>(&l).unwrap()["demand"]
+                .as_f64()
+                .unwrap(),
+        );
+    }
+    sock.send_to(b"{\"end\": true}\n", &addr).unwrap();
+    assert!(child.wait().unwrap().success());
+    assert_eq!(got, replayed, "UDP commands differ from replay");
+}
+
+#[test]
+fn live_mode_falls_back_to_rule_based_while_the_horizon_is_stalled() {
+    // No frames at all: every segment is decided by the rule-based fallback, nothing crashes.
+    let mut input = String::new();
+    for i in 0..5 {
+        input += &format!("{{\"t\": {i}, \"state\": {{\"position_m\": {}, \"speed_mps\": 20.0, \"soc\": 0.6, \"gear\": 5}}}}\n", i as f64 * 50.0);
+    }
+    let mut child = bin()
+        .args(["run", "--set-speed", "72"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(stdout.lines().count(), 5);
+    assert!(
+        stdout
+            .lines()
+            .all(|l| l.contains("\"controller\":\"rule-based\"")),
+        "{stdout}"
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("\"fallback_segments\":5"));
+}

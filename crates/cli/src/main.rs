@@ -3,6 +3,7 @@
 mod atomic;
 mod bench;
 mod controllers;
+mod live;
 mod mcap_io;
 mod plot;
 mod recording;
@@ -50,6 +51,35 @@ enum Command {
     Plot(PlotArgs),
     /// Replay a route (default: the hill) and report replan latency, misses, gap to DP, memory.
     Bench(BenchArgs),
+    /// The deployable loop: ADASIS frames and vehicle states in (stdin or UDP), demand commands out.
+    Run(LiveArgs),
+}
+
+#[derive(Args)]
+struct LiveArgs {
+    /// Listen for JSON-line datagrams on this UDP address (default: read stdin).
+    #[arg(long)]
+    udp: Option<String>,
+    /// Take the speed targets from a route recording.
+    #[arg(long, conflicts_with = "set_speed")]
+    speed_from: Option<PathBuf>,
+    /// Constant set speed, km/h.
+    #[arg(long)]
+    set_speed: Option<f64>,
+    /// Segment length, m (default: the recording's, else 50).
+    #[arg(long)]
+    segment_length: Option<f64>,
+    /// SoC the trip must end at, % (default: the first state's).
+    #[arg(long)]
+    soc_target: Option<f64>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Vehicle TOML (default: the shipped Ioniq).
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+    /// Lowest SoC, % (default: the vehicle's).
+    #[arg(long)]
+    soc_min: Option<f64>,
 }
 
 #[derive(Args)]
@@ -574,6 +604,66 @@ fn cmd_sweep(a: &SweepArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
+    let mut vehicle = Vehicle::load(a.vehicle.clone().unwrap_or_else(Vehicle::default_path))?;
+    if let Some(m) = a.soc_min {
+        vehicle = vehicle.with_soc_window(percent("soc-min", m)?, vehicle.battery.soc_max)?;
+    }
+    let rb = RuleBasedParams::load(&repo_path("data/controllers/rule-based.toml"))?;
+    let (targets, rec_len) = match (&a.speed_from, a.set_speed) {
+        (Some(p), None) => {
+            let (rec, _) = RouteRecording::read(p, false)?;
+            (
+                live::Targets::Profile {
+                    target_mps: rec.speed.target_mps.clone(),
+                    max_mps: rec.speed.max_mps,
+                    coast: rec.speed.coast,
+                },
+                Some(rec.route.segment_length_m),
+            )
+        }
+        (None, Some(v)) if v.is_finite() && v > 0.0 && v <= 250.0 => {
+            (live::Targets::Constant(v / 3.6), None)
+        }
+        (None, Some(v)) => bail!("--set-speed {v}: must be in (0, 250] km/h"),
+        _ => bail!("give --speed-from ROUTE.mcap or --set-speed KMH"),
+    };
+    let l = a.segment_length.or(rec_len).unwrap_or(50.0);
+    let soc_target = a.soc_target.map(|v| percent("soc-target", v)).transpose()?;
+    let mut live = live::Live::new(&vehicle, rb, targets, l, a.seed, soc_target);
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    match &a.udp {
+        None => {
+            let stdin = std::io::stdin();
+            let mut buf = String::new();
+            loop {
+                buf.clear();
+                use std::io::BufRead;
+                if stdin.lock().read_line(&mut buf)? == 0 || !live.line(&buf, &mut out)? {
+                    break;
+                }
+            }
+        }
+        Some(addr) => {
+            let sock = std::net::UdpSocket::bind(addr)
+                .with_context(|| format!("--udp {addr}: cannot bind"))?;
+            eprintln!("listening on {}", sock.local_addr()?);
+            let mut buf = vec![0u8; 65536];
+            'recv: loop {
+                let (n, _) = sock.recv_from(&mut buf)?;
+                for line in String::from_utf8_lossy(&buf[..n]).lines() {
+                    if !live.line(line, &mut out)? {
+                        break 'recv;
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("stats: {}", serde_json::to_string(&live.stats)?);
+    Ok(())
+}
+
 fn cmd_bench(a: &BenchArgs) -> anyhow::Result<()> {
     let s = setup(&a.run)?;
     let (rec, name) = match &a.route {
@@ -619,6 +709,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => cmd_demo(a),
         Command::Sweep(a) => cmd_sweep(a),
         Command::Bench(a) => cmd_bench(a),
+        Command::Run(a) => cmd_run(a),
         Command::Plot(a) => Vehicle::load(a.vehicle.clone().unwrap_or_else(Vehicle::default_path))
             .map_err(anyhow::Error::from)
             .and_then(|v| {

@@ -1,0 +1,274 @@
+//! `hevmpc run`: the deployable loop. Reads JSON lines (from stdin or UDP datagrams):
+//!
+//! - `{"t": 12.5, "frame": "8a0b…"}` — one ADASIS v2 8-byte CAN frame as 16 hex digits, with its
+//!   timestamp in s;
+//! - `{"t": 12.6, "state": {"position_m": 1050.0, "speed_mps": 19.4, "soc": 0.61, "gear": 5}}` —
+//!   the vehicle state; on each new segment (position / segment length) the controller replans;
+//! - `{"end": true}` — stop.
+//!
+//! For every new segment it writes one JSON line: `{"segment", "t", "demand", "controller",
+//! "solve_time_ms", "deadline_ms", "deadline_missed", "known_ahead_m"}`. It keeps running through
+//! bad lines and frames (counted, logged to stderr), a stalled horizon (less than one segment known
+//! ahead: the charge-sustaining rule-based controller decides until the horizon is valid again) and
+//! deadline misses (the previous plan's next action, counted). Speed targets come from a route
+//! recording (`--speed-from`) or a constant set speed.
+
+use std::io::Write;
+
+use ehorizon::{Message, Reconstructor, ReconstructorConfig};
+use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
+use ems::rule_based::{RuleBased, RuleBasedParams};
+use ems::{Controller, Observation};
+use hev_model::{Vehicle, VehicleState};
+use serde::{Deserialize, Serialize};
+
+/// Where the speed targets come from.
+pub enum Targets {
+    /// Per node, m/s (from a route recording), with the coasting cap and flag.
+    Profile {
+        target_mps: Vec<f64>,
+        max_mps: f64,
+        coast: bool,
+    },
+    /// A constant set speed, m/s.
+    Constant(f64),
+}
+
+impl Targets {
+    fn ahead(&self, segment: usize, count: usize, out: &mut Vec<f64>) -> (f64, bool) {
+        out.clear();
+        match self {
+            Targets::Profile {
+                target_mps,
+                max_mps,
+                coast,
+            } => {
+                let last = *target_mps.last().unwrap_or(&20.0);
+                out.extend(
+                    (0..count).map(|k| target_mps.get(segment + 1 + k).copied().unwrap_or(last)),
+                );
+                (*max_mps, *coast)
+            }
+            Targets::Constant(v) => {
+                out.resize(count, *v);
+                (*v, false)
+            }
+        }
+    }
+
+    fn remaining(&self, segment: usize) -> usize {
+        match self {
+            Targets::Profile { target_mps, .. } => target_mps.len().saturating_sub(segment + 1),
+            Targets::Constant(_) => usize::MAX,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+struct StateIn {
+    position_m: f64,
+    speed_mps: f64,
+    soc: f64,
+    gear: u8,
+}
+
+#[derive(Deserialize)]
+struct Line {
+    t: Option<f64>,
+    frame: Option<String>,
+    state: Option<StateIn>,
+    #[serde(default)]
+    end: bool,
+}
+
+#[derive(Serialize)]
+struct Command<'a> {
+    segment: usize,
+    t: f64,
+    demand: f64,
+    controller: &'a str,
+    solve_time_ms: f64,
+    deadline_ms: f64,
+    deadline_missed: bool,
+    known_ahead_m: f64,
+}
+
+/// Counters of a live run.
+#[derive(Debug, Default, Serialize)]
+pub struct LiveStats {
+    pub lines: u64,
+    pub frames: u64,
+    pub bad_lines: u64,
+    pub bad_frames: u64,
+    pub replans: u64,
+    pub fallback_segments: u64,
+    pub deadline_misses: u64,
+}
+
+fn parse_hex(s: &str) -> Option<[u8; 8]> {
+    if s.len() != 16 {
+        return None;
+    }
+    let mut f = [0u8; 8];
+    for (i, b) in f.iter_mut().enumerate() {
+        *b = u8::from_str_radix(s.get(2 * i..2 * i + 2)?, 16).ok()?;
+    }
+    Some(f)
+}
+
+pub struct Live {
+    abc: RecedingAbc,
+    fallback: RuleBased,
+    recon: Reconstructor,
+    targets: Targets,
+    segment_length_m: f64,
+    soc_target: Option<f64>,
+    last_segment: Option<usize>,
+    horizon: Vec<Option<f64>>,
+    ahead: Vec<f64>,
+    pub stats: LiveStats,
+}
+
+impl Live {
+    pub fn new(
+        vehicle: &Vehicle,
+        rule_based: RuleBasedParams,
+        targets: Targets,
+        segment_length_m: f64,
+        seed: u64,
+        soc_target: Option<f64>,
+    ) -> Self {
+        let mut c = RecedingAbcConfig::default();
+        c.abc.seed = seed;
+        Live {
+            abc: RecedingAbc::new(vehicle.clone(), c),
+            fallback: RuleBased::new(vehicle.clone(), rule_based),
+            recon: Reconstructor::new(ReconstructorConfig::default()),
+            targets,
+            segment_length_m,
+            soc_target,
+            last_segment: None,
+            horizon: Vec::with_capacity(160),
+            ahead: Vec::with_capacity(160),
+            stats: LiveStats::default(),
+        }
+    }
+
+    /// Handles one input line; returns false on `end`.
+    pub fn line(&mut self, text: &str, out: &mut dyn Write) -> std::io::Result<bool> {
+        let text = text.trim();
+        if text.is_empty() {
+            return Ok(true);
+        }
+        self.stats.lines += 1;
+        let line: Line = match serde_json::from_str(text) {
+            Ok(l) => l,
+            Err(e) => {
+                self.stats.bad_lines += 1;
+                eprintln!(
+                    "warning: line {}: not a valid input line ({e}); skipped",
+                    self.stats.lines
+                );
+                return Ok(true);
+            }
+        };
+        if line.end {
+            return Ok(false);
+        }
+        let t = line.t.unwrap_or(0.0);
+        if let Some(hex) = &line.frame {
+            self.stats.frames += 1;
+            match parse_hex(hex)
+                .ok_or("not 16 hex digits")
+                .and_then(|f| Message::decode(f).map_err(|_| "not a known ADASIS v2 frame"))
+            {
+                Ok(m) => {
+                    let _ = self.recon.push(&m);
+                }
+                Err(why) => {
+                    self.stats.bad_frames += 1;
+                    eprintln!(
+                        "warning: line {}: frame {hex:?} {why}; skipped",
+                        self.stats.lines
+                    );
+                }
+            }
+        }
+        if let Some(s) = line.state {
+            if !(s.position_m.is_finite()
+                && s.position_m >= 0.0
+                && s.speed_mps.is_finite()
+                && s.soc.is_finite())
+            {
+                self.stats.bad_lines += 1;
+                eprintln!(
+                    "warning: line {}: state with non-finite or negative values; skipped",
+                    self.stats.lines
+                );
+                return Ok(true);
+            }
+            let segment = (s.position_m / self.segment_length_m + 1e-6).floor() as usize;
+            if self.last_segment != Some(segment) {
+                self.last_segment = Some(segment);
+                self.replan(
+                    segment,
+                    t,
+                    VehicleState {
+                        speed_mps: s.speed_mps,
+                        soc: s.soc,
+                        gear: s.gear,
+                    },
+                    out,
+                )?;
+            }
+        }
+        Ok(true)
+    }
+
+    fn replan(
+        &mut self,
+        segment: usize,
+        t: f64,
+        state: VehicleState,
+        out: &mut dyn Write,
+    ) -> std::io::Result<()> {
+        let soc_target = *self.soc_target.get_or_insert(state.soc);
+        let count = 160.min(self.targets.remaining(segment)).max(1);
+        self.recon
+            .segments_ahead(self.segment_length_m, count, &mut self.horizon);
+        let (max_mps, coast) = self.targets.ahead(segment, count, &mut self.ahead);
+        let obs = Observation {
+            state,
+            segment,
+            position_m: segment as f64 * self.segment_length_m,
+            segment_length_m: self.segment_length_m,
+            horizon: &self.horizon,
+            targets_mps: &self.ahead,
+            max_speed_mps: max_mps,
+            coast,
+            soc_target,
+        };
+        let known = self.recon.known_ahead_m();
+        let stalled = known < self.segment_length_m - 1e-6;
+        let (d, name) = if stalled {
+            self.stats.fallback_segments += 1;
+            (self.fallback.decide(&obs), "rule-based")
+        } else {
+            (self.abc.decide(&obs), "abc")
+        };
+        self.stats.replans += 1;
+        self.stats.deadline_misses += d.deadline_missed as u64;
+        let cmd = Command {
+            segment,
+            t,
+            demand: d.demand,
+            controller: name,
+            solve_time_ms: d.solve_time_s * 1e3,
+            deadline_ms: d.deadline_s * 1e3,
+            deadline_missed: d.deadline_missed,
+            known_ahead_m: known,
+        };
+        writeln!(out, "{}", serde_json::to_string(&cmd).unwrap_or_default())?;
+        out.flush()
+    }
+}
