@@ -671,3 +671,87 @@ fn live_mode_falls_back_to_rule_based_while_the_horizon_is_stalled() {
     );
     assert!(String::from_utf8_lossy(&out.stderr).contains("\"fallback_segments\":5"));
 }
+
+#[test]
+fn a_corrupted_chunk_fails_its_crc_and_is_reported() {
+    let d = dir("corrupt");
+    let route = short_route(&d, "valley");
+    let mut bytes = std::fs::read(&route).unwrap();
+    // Flip one byte at several places of the data section: chunk payloads fail their CRC (or
+    // their decompression), damaged record framing fails to parse — either way the file is damaged.
+    let n = bytes.len();
+    for k in 1..=6 {
+        bytes[n * k / 10] ^= 0xA5;
+    }
+    let bad = d.join("corrupt.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let err = fails(
+        bin()
+            .arg("replay")
+            .arg(&bad)
+            .arg("-o")
+            .arg(d.join("t.mcap")),
+    );
+    assert!(
+        err.contains("corrupt.mcap") && err.contains("damaged") && err.contains("--recover"),
+        "{err}"
+    );
+    assert!(!d.join("t.mcap").exists());
+}
+
+#[test]
+fn gpx_routes_carry_location_fixes_into_the_trace() {
+    let d = dir("gpx");
+    let mut s = String::from(
+        r#"<?xml version="1.0"?><gpx version="1.1" creator="t" xmlns="http://www.topografix.com/GPX/1/1"><trk><trkseg>"#,
+    );
+    for i in 0..=150 {
+        let dist = i as f64 * 20.0;
+        let lat = 50.0 + dist / 6_371_008.8_f64 * 180.0 / std::f64::consts::PI;
+        s += &format!(
+            r#"<trkpt lat="{lat:.8}" lon="14.4"><ele>{:.1}</ele></trkpt>"#,
+            200.0 + 0.03 * dist.min(1500.0)
+        );
+    }
+    s += "</trkseg></trk></gpx>";
+    let gpx = d.join("t.gpx");
+    std::fs::write(&gpx, s).unwrap();
+    let route = d.join("gpx.mcap");
+    ok(bin()
+        .args(["route", "--gpx"])
+        .arg(&gpx)
+        .arg("-o")
+        .arg(&route));
+    let trace = d.join("trace.mcap");
+    ok(bin()
+        .arg("replay")
+        .arg(&route)
+        .args(["--controller", "rule-based", "-o"])
+        .arg(&trace));
+    let fixes = topic_rows(&trace, "/vehicle/location");
+    assert_eq!(fixes.len(), 60);
+    let lat = fixes[30]["latitude"].as_f64().unwrap();
+    assert!((lat - 50.0135).abs() < 0.001, "{lat}");
+}
+
+#[test]
+fn a_finer_plant_than_the_plan_stays_close() {
+    let d = dir("substeps");
+    let route = short_route(&d, "hill");
+    let fuel = |extra: &[&str], name: &str| -> f64 {
+        let j = d.join(name);
+        ok(bin()
+            .arg("replay")
+            .arg(&route)
+            .args(extra)
+            .arg("--json")
+            .arg(&j));
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&j).unwrap()).unwrap();
+        v["fuel_corrected_g"].as_f64().unwrap()
+    };
+    let coarse = fuel(&[], "a.json");
+    let fine = fuel(&["--substeps", "5"], "b.json");
+    // Model mismatch (the plant integrates 10 m steps, the plan 50 m) costs well under 2 %.
+    assert!((fine / coarse - 1.0).abs() < 0.02, "{coarse} vs {fine}");
+}

@@ -20,6 +20,7 @@ pub struct Built {
     pub parameters: String,
 }
 
+#[allow(clippy::too_many_arguments)]
 pub fn build(
     name: &str,
     vehicle: &Vehicle,
@@ -28,11 +29,15 @@ pub fn build(
     cfg: &LoopConfig,
     seed: u64,
     rule_based: &RuleBasedParams,
+    deadline_s: Option<f64>,
 ) -> anyhow::Result<Built> {
     let lattice = DemandLattice::default();
     Ok(match name {
         "abc" => {
-            let mut c = RecedingAbcConfig::default();
+            let mut c = RecedingAbcConfig {
+                deadline_s,
+                ..Default::default()
+            };
             c.abc.seed = seed;
             let parameters = format!("{c:?}");
             Built {

@@ -208,6 +208,12 @@ struct RunArgs {
     /// Replay the readable part of a damaged recording.
     #[arg(long)]
     recover: bool,
+    /// Fixed replan deadline, ms (default: the time the car needs to cover the segment).
+    #[arg(long)]
+    deadline_ms: Option<f64>,
+    /// Plant sub-steps per 50 m segment (model mismatch: the plant integrates finer than the plan).
+    #[arg(long, default_value_t = 1)]
+    substeps: usize,
 }
 
 #[derive(Args)]
@@ -267,6 +273,7 @@ struct Setup {
     vehicle: Vehicle,
     rule_based: RuleBasedParams,
     cfg: LoopConfig,
+    deadline_s: Option<f64>,
 }
 
 fn setup(a: &RunArgs) -> anyhow::Result<Setup> {
@@ -303,11 +310,18 @@ fn setup(a: &RunArgs) -> anyhow::Result<Setup> {
         .clone()
         .unwrap_or_else(|| repo_path("data/controllers/rule-based.toml"));
     let rule_based = RuleBasedParams::load(&rb_path)?;
+    let deadline_s = match a.deadline_ms {
+        Some(d) if d.is_finite() && d > 0.0 => Some(d / 1000.0),
+        Some(d) => bail!("--deadline-ms {d}: must be a positive number of milliseconds"),
+        None => None,
+    };
     Ok(Setup {
         vehicle,
         rule_based,
+        deadline_s,
         cfg: LoopConfig {
             soc_init: soc,
+            substeps: a.substeps.clamp(1, 100),
             ..Default::default()
         },
     })
@@ -327,6 +341,7 @@ fn replay_one(
         &s.cfg,
         seed,
         &s.rule_based,
+        s.deadline_s,
     )?;
     let mut controller = built.controller;
     let mut source = |i: usize, _pos: f64, _v: f64, out: &mut Vec<ehorizon::Message>| {
@@ -532,6 +547,8 @@ fn cmd_demo(a: &DemoArgs) -> anyhow::Result<()> {
         seed: a.seed,
         threads: None,
         recover: false,
+        deadline_ms: None,
+        substeps: 1,
     };
     let s = setup(&run)?;
     let rec = read_route(&route_path, false)?;

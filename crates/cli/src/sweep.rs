@@ -255,7 +255,8 @@ fn run_cell(
         soc_init: c.soc_init_pct / 100.0,
         ..Default::default()
     };
-    let mut built = crate::controllers::build(controller, &v, &route, &speed, &cfg, seed, rb)?;
+    let mut built =
+        crate::controllers::build(controller, &v, &route, &speed, &cfg, seed, rb, None)?;
     let s = run_closed_loop(&v, &route, &speed, built.controller.as_mut(), &cfg)?.summary;
     Ok(CellResult {
         key: c.key(),
