@@ -2,14 +2,11 @@
 //! the whole 8 km closed loop, DP over 8 km, and the thesis' Table 11 brute force (6⁸ paths).
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use ehorizon::{
-    CruiseParams, Provider, ProviderConfig, Reconstructor, ReconstructorConfig, Scenario,
-    ScenarioParams, SpeedPlan,
-};
+use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
-use ems::hev_problem::{segments_from, DemandLattice};
+use ems::hev_problem::{route_segments, DemandLattice};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
-use ems::{initial_state, run_closed_loop, Controller, LoopConfig, Observation};
+use ems::{initial_state, run_closed_loop, Controller, LoopConfig, ReplanSnapshot};
 use hev_model::Vehicle;
 
 fn bench(c: &mut Criterion) {
@@ -20,27 +17,8 @@ fn bench(c: &mut Criterion) {
     g.sample_size(20);
 
     // One replan over the full 8 km horizon at the route start, warm-started (steady state).
-    let mut msgs = Vec::new();
-    Provider::new(&route, ProviderConfig::default())
-        .unwrap()
-        .advance(0.0, speed.target_mps[0], &mut msgs);
-    let mut recon = Reconstructor::new(ReconstructorConfig::default());
-    for m in &msgs {
-        let _ = recon.push(m);
-    }
-    let mut horizon = Vec::new();
-    recon.segments_ahead(50.0, 160, &mut horizon);
-    let obs = Observation {
-        state: initial_state(&v, &route, &speed, 0.7),
-        segment: 0,
-        position_m: 0.0,
-        segment_length_m: 50.0,
-        horizon: &horizon,
-        targets_mps: &speed.target_mps[1..161],
-        max_speed_mps: speed.max_mps,
-        coast: true,
-        soc_target: 0.7,
-    };
+    let snap = ReplanSnapshot::at_start(&v, &route, &speed, 0.7, 160).unwrap();
+    let obs = snap.observation();
     let mut abc = RecedingAbc::new(
         v.clone(),
         RecedingAbcConfig {
@@ -69,13 +47,7 @@ fn bench(c: &mut Criterion) {
             )
         })
     });
-    let segs = segments_from(
-        &route.grade,
-        &speed.target_mps[1..],
-        50.0,
-        speed.max_mps,
-        speed.coast,
-    );
+    let segs = route_segments(&route, &speed);
     let s0 = initial_state(&v, &route, &speed, 0.7);
     g.bench_function("dp_8km_201_soc_points", |b| {
         b.iter(|| {

@@ -4,7 +4,7 @@ use anyhow::bail;
 use ehorizon::{Route, SpeedPlan};
 use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
 use ems::ecms::{tune_lambda, Ecms, Equivalence};
-use ems::hev_problem::{segments_from, DemandLattice};
+use ems::hev_problem::{route_segments, DemandLattice};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::rule_based::{RuleBased, RuleBasedParams};
 use ems::thesis_strategy::ThesisStrategy;
@@ -46,13 +46,7 @@ pub fn build(
             }
         }
         "thesis" => {
-            let segs = segments_from(
-                &route.grade,
-                &speed.target_mps[1..],
-                route.segment_length_m,
-                speed.max_mps,
-                speed.coast,
-            );
+            let segs = route_segments(route, speed);
             let s0 = ems::initial_state(vehicle, route, speed, cfg.soc_init);
             let t = ThesisStrategy::plan(
                 vehicle,
@@ -90,13 +84,7 @@ pub fn build(
             parameters: "lambda0 2.5, kp 30".into(),
         },
         "dp" => {
-            let segs = segments_from(
-                &route.grade,
-                &speed.target_mps[1..],
-                route.segment_length_m,
-                speed.max_mps,
-                speed.coast,
-            );
+            let segs = route_segments(route, speed);
             let s0 = ems::initial_state(vehicle, route, speed, cfg.soc_init);
             let target = cfg.soc_target.unwrap_or(cfg.soc_init);
             let dp = DpController::plan(vehicle, segs, s0, target, lattice, DEFAULT_DP_GRID)?;

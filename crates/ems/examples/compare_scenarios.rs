@@ -5,7 +5,7 @@
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
 use ems::ecms::{tune_lambda, Ecms, Equivalence};
-use ems::hev_problem::{segments_from, DemandLattice};
+use ems::hev_problem::{route_segments, DemandLattice};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::rule_based::{RuleBased, RuleBasedParams};
 use ems::thesis_strategy::ThesisStrategy;
@@ -37,13 +37,7 @@ fn main() {
             ..Default::default()
         };
         let lattice = DemandLattice::default();
-        let segs = segments_from(
-            &route.grade,
-            &speed.target_mps[1..],
-            50.0,
-            speed.max_mps,
-            speed.coast,
-        );
+        let segs = route_segments(&route, &speed);
         let s0 = initial_state(&v, &route, &speed, soc);
         let (lambda, _) = tune_lambda(&v, &route, &speed, &cfg, lattice).unwrap();
         let mut controllers: Vec<Box<dyn Controller>> = vec![

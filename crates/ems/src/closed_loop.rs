@@ -261,3 +261,63 @@ pub fn run_closed_loop_with(
         summary,
     }
 }
+
+/// What a controller observes at the start of a route, with the horizon rebuilt from the
+/// provider's first messages: one replan, reproducible outside the loop (benchmarks, tests).
+#[derive(Debug, Clone)]
+pub struct ReplanSnapshot {
+    pub state: VehicleState,
+    pub horizon: Vec<Option<f64>>,
+    pub targets_mps: Vec<f64>,
+    pub segment_length_m: f64,
+    pub max_speed_mps: f64,
+    pub coast: bool,
+    pub soc_target: f64,
+}
+
+impl ReplanSnapshot {
+    pub fn at_start(
+        vehicle: &Vehicle,
+        route: &Route,
+        speed: &SpeedPlan,
+        soc: f64,
+        segments: usize,
+    ) -> Result<Self, ehorizon::RouteError> {
+        let mut msgs = Vec::new();
+        Provider::new(route, ProviderConfig::default())?.advance(
+            0.0,
+            speed.target_mps[0],
+            &mut msgs,
+        );
+        let mut recon = Reconstructor::new(ReconstructorConfig::default());
+        for m in &msgs {
+            let _ = recon.push(m);
+        }
+        let n = segments.min(route.segment_count());
+        let mut horizon = Vec::new();
+        recon.segments_ahead(route.segment_length_m, n, &mut horizon);
+        Ok(ReplanSnapshot {
+            state: initial_state(vehicle, route, speed, soc),
+            horizon,
+            targets_mps: speed.target_mps[1..=n].to_vec(),
+            segment_length_m: route.segment_length_m,
+            max_speed_mps: speed.max_mps,
+            coast: speed.coast,
+            soc_target: soc,
+        })
+    }
+
+    pub fn observation(&self) -> Observation<'_> {
+        Observation {
+            state: self.state,
+            segment: 0,
+            position_m: 0.0,
+            segment_length_m: self.segment_length_m,
+            horizon: &self.horizon,
+            targets_mps: &self.targets_mps,
+            max_speed_mps: self.max_speed_mps,
+            coast: self.coast,
+            soc_target: self.soc_target,
+        }
+    }
+}

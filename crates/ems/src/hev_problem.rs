@@ -185,3 +185,15 @@ pub fn segments_from(
         })
         .collect()
 }
+
+/// The whole route's segments with the speed plan's targets (the plant's and the planners' view
+/// when the route is known in advance).
+pub fn route_segments(route: &ehorizon::Route, speed: &ehorizon::SpeedPlan) -> Vec<Segment> {
+    segments_from(
+        &route.grade,
+        &speed.target_mps[1..],
+        route.segment_length_m,
+        speed.max_mps,
+        speed.coast,
+    )
+}

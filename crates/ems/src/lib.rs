@@ -18,7 +18,7 @@ pub mod thesis_strategy;
 
 pub use closed_loop::{
     initial_state, run_closed_loop, run_closed_loop_with, LoopConfig, LoopResult, MessageSource,
-    TraceRow,
+    ReplanSnapshot, TraceRow,
 };
 pub use controller::{Controller, Decision, Observation};
 pub use hev_problem::{DemandLattice, HevProblem};

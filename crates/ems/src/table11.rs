@@ -5,7 +5,7 @@
 use ehorizon::{CruiseParams, Route, SpeedPlan};
 use hev_model::Vehicle;
 
-use crate::hev_problem::{segments_from, HevProblem};
+use crate::hev_problem::{route_segments, HevProblem};
 
 /// The climb route and its speed plan.
 pub fn climb() -> (Route, SpeedPlan) {
@@ -28,13 +28,7 @@ pub fn problem(vehicle: &Vehicle) -> (Vehicle, Route, SpeedPlan) {
 
 /// Builds the `HevProblem` for a vehicle prepared by [`problem`].
 pub fn hev_problem<'a>(v: &'a Vehicle, route: &Route, speed: &SpeedPlan) -> HevProblem<'a> {
-    let segs = segments_from(
-        &route.grade,
-        &speed.target_mps[1..],
-        route.segment_length_m,
-        speed.max_mps,
-        speed.coast,
-    );
+    let segs = route_segments(route, speed);
     let s0 = crate::initial_state(v, route, speed, 0.8);
     let lattice = abc_opt::Lattice::new(0.0, 1.0, 0.2, None).expect("valid");
     HevProblem::new(v, segs, s0, 0.8, lattice).fuel_only()

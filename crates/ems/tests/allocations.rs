@@ -6,12 +6,9 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use ehorizon::{
-    CruiseParams, Provider, ProviderConfig, Reconstructor, ReconstructorConfig, Scenario,
-    ScenarioParams, SpeedPlan,
-};
+use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
-use ems::{initial_state, Controller, Observation};
+use ems::{Controller, ReplanSnapshot};
 use hev_model::Vehicle;
 
 struct Counting;
@@ -51,27 +48,8 @@ fn steady_state_replans_allocate_a_small_fixed_amount() {
         let v = Vehicle::ioniq().unwrap().with_soc_window(0.5, 0.8).unwrap();
         let route = Scenario::Hill.route(&ScenarioParams::default()).unwrap();
         let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
-        let mut msgs = Vec::new();
-        Provider::new(&route, ProviderConfig::default())
-            .unwrap()
-            .advance(0.0, speed.target_mps[0], &mut msgs);
-        let mut recon = Reconstructor::new(ReconstructorConfig::default());
-        for m in &msgs {
-            let _ = recon.push(m);
-        }
-        let mut horizon = Vec::new();
-        recon.segments_ahead(50.0, 160, &mut horizon);
-        let obs = Observation {
-            state: initial_state(&v, &route, &speed, 0.7),
-            segment: 0,
-            position_m: 0.0,
-            segment_length_m: 50.0,
-            horizon: &horizon,
-            targets_mps: &speed.target_mps[1..161],
-            max_speed_mps: speed.max_mps,
-            coast: true,
-            soc_target: 0.7,
-        };
+        let snap = ReplanSnapshot::at_start(&v, &route, &speed, 0.7, 160).unwrap();
+        let obs = snap.observation();
         let mut abc = RecedingAbc::new(
             v.clone(),
             RecedingAbcConfig {

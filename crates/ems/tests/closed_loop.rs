@@ -3,7 +3,7 @@
 
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::DpController;
-use ems::hev_problem::{segments_from, DemandLattice};
+use ems::hev_problem::{route_segments, DemandLattice};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::rule_based::{RuleBased, RuleBasedParams};
 use ems::{run_closed_loop, LoopConfig};
@@ -119,13 +119,7 @@ fn dp_is_the_lower_bound_of_the_receding_abc() {
         soc_init: 0.6,
         ..Default::default()
     };
-    let segs = segments_from(
-        &route.grade,
-        &speed.target_mps[1..],
-        50.0,
-        speed.max_mps,
-        speed.coast,
-    );
+    let segs = route_segments(&route, &speed);
     let init = VehicleState {
         speed_mps: speed.target_mps[0],
         soc: 0.6,
