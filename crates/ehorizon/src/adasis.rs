@@ -332,11 +332,6 @@ impl Message {
     }
 }
 
-/// Masks every field of a message to its bit width, so that encode/decode round-trips it.
-pub fn masked(m: &Message) -> Message {
-    Message::decode(m.encode()).expect("an encoded message always decodes")
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

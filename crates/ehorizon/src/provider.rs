@@ -240,9 +240,4 @@ impl<'r> Provider<'r> {
             self.next_retransmit_m = position_m + self.cfg.retransmit_every_m;
         }
     }
-
-    /// Segments sent so far (the provider's own view of the horizon end).
-    pub fn sent_segments(&self) -> usize {
-        self.sent
-    }
 }
