@@ -51,16 +51,22 @@ impl<P: Problem> Dfs<'_, P> {
         };
         let (lo, hi) = lat.window(prev);
         for l in lo..=hi {
-            self.levels[stage] = l as u16;
-            let t = self.p.transition(stage, &self.states[stage], lat.value(l));
-            self.evals += 1;
-            let bad = !t.feasible;
-            self.cost[stage + 1] =
-                self.cost[stage] + t.cost + if bad { INFEASIBLE_PENALTY } else { 0.0 };
-            self.infeasible[stage + 1] = self.infeasible[stage] + bad as u32;
-            self.states[stage + 1] = t.next;
+            self.apply(stage, l as u16);
             self.go(stage + 1);
         }
+    }
+
+    /// Sets `stage` to `level` and simulates it from the state before it.
+    fn apply(&mut self, stage: usize, level: u16) {
+        self.levels[stage] = level;
+        let u = self.p.lattice().value(level as usize);
+        let t = self.p.transition(stage, &self.states[stage], u);
+        self.evals += 1;
+        let bad = !t.feasible;
+        self.cost[stage + 1] =
+            self.cost[stage] + t.cost + if bad { INFEASIBLE_PENALTY } else { 0.0 };
+        self.infeasible[stage + 1] = self.infeasible[stage] + bad as u32;
+        self.states[stage + 1] = t.next;
     }
 }
 
@@ -112,14 +118,7 @@ pub fn exhaustive_search<P: Problem>(p: &P, max_paths: u128) -> Result<Solution,
             };
             // Simulate the prefix, then search below it.
             for (stage, &l) in pre.iter().enumerate() {
-                d.levels[stage] = l;
-                let t = p.transition(stage, &d.states[stage], lat.value(l as usize));
-                d.evals += 1;
-                let bad = !t.feasible;
-                d.cost[stage + 1] =
-                    d.cost[stage] + t.cost + if bad { INFEASIBLE_PENALTY } else { 0.0 };
-                d.infeasible[stage + 1] = d.infeasible[stage] + bad as u32;
-                d.states[stage + 1] = t.next;
+                d.apply(stage, l);
             }
             d.go(pre.len());
             (d.best_cost, d.best, d.best_feasible, d.evals)
