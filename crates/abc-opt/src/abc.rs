@@ -27,6 +27,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::lagrangian::{LagrangianConfig, LagrangianSeeder};
 use crate::lattice::Lattice;
 use crate::path::Path;
 use crate::problem::Problem;
@@ -50,6 +51,8 @@ pub struct AbcConfig {
     pub max_window: usize,
     /// Constant-level paths tried by the seeding line search.
     pub line_search_evaluations: usize,
+    /// Lagrangian seeding for problems with a scalar resource (band 0: off).
+    pub lagrangian: LagrangianConfig,
     pub seed: u64,
 }
 
@@ -63,7 +66,8 @@ impl Default for AbcConfig {
             stall_iterations: 12,
             trial_limit: 6,
             max_window: 0,
-            line_search_evaluations: 10,
+            line_search_evaluations: 6,
+            lagrangian: LagrangianConfig::default(),
             seed: 1,
         }
     }
@@ -81,6 +85,9 @@ pub struct Abc<S> {
     pub config: AbcConfig,
     bees: Vec<Bee<S>>,
     best: Option<Path<S>>,
+    /// The seeding's reference path (warm start or best constant, then the Lagrangian seed).
+    reference: Option<Path<S>>,
+    seeder: LagrangianSeeder,
     convergence: Vec<ConvergencePoint>,
     fitness: Vec<f64>,
     order: Vec<usize>,
@@ -166,6 +173,8 @@ impl<S: Copy + Send + Sync> Abc<S> {
             config,
             bees: Vec::new(),
             best: None,
+            reference: None,
+            seeder: LagrangianSeeder::default(),
             convergence: Vec::new(),
             fitness: Vec::new(),
             order: Vec::new(),
@@ -187,6 +196,7 @@ impl<S: Copy + Send + Sync> Abc<S> {
                 })
                 .collect();
             self.best = Some(Path::new(p));
+            self.reference = Some(Path::new(p));
             self.fitness = vec![0.0; npop];
             self.order = (0..npop).collect();
             self.convergence = Vec::with_capacity(self.config.max_iterations + 2);
@@ -270,22 +280,46 @@ impl<S: Copy + Send + Sync> Abc<S> {
                 used += 1;
             }
         }
-        // Seeding 2: bee 0 = warm start (or the best constant); others = seeds, then perturbations.
+        // Seeding 2: the reference path is the warm start (or the best constant), improved by the
+        // Lagrangian surrogate where the problem has a resource.
+        let reference = self.reference.as_mut().expect("buffers");
+        reference.states[0] = p.initial_state();
+        match warm_start {
+            Some(w) if !w.is_empty() => {
+                for (i, l) in reference.levels.iter_mut().enumerate() {
+                    *l = w[i.min(w.len() - 1)].min(lat.top() as u16);
+                }
+            }
+            _ => reference.levels.fill(seeds[0].1 as u16),
+        }
+        lat.clamp_forward(&mut reference.levels, 0);
+        evals += reference.simulate_from(p, 0);
+        let lagrangian = self
+            .seeder
+            .improve(p, cfg.lagrangian, reference, &mut self.bees[0].cand);
+        evals += lagrangian.transitions;
+        let reference = &*reference;
+        // Seeding 3: bee 0 = the reference; the others, for diversity, what seeded it: the warm
+        // start (or best constant) and the next best constants, perturbed from bee 3 on.
         for (b, bee) in self.bees.iter_mut().enumerate() {
             let levels = &mut bee.path.levels;
-            match (b, warm_start) {
-                (0, Some(w)) if !w.is_empty() => {
+            match (b, b % 3, warm_start) {
+                (0, _, _) => levels.copy_from_slice(&reference.levels),
+                (_, 0, Some(w)) if !w.is_empty() => {
                     for (i, l) in levels.iter_mut().enumerate() {
                         *l = w[i.min(w.len() - 1)].min(lat.top() as u16);
                     }
                 }
-                _ => levels.fill(seeds[b % 3].1 as u16),
+                (_, k, _) => levels.fill(seeds[k].1 as u16),
             }
             lat.clamp_forward(levels, 0);
         }
-        // The perturbation moves below may copy windows from bee 0's path: keep it in `best`.
+        // The perturbation moves below may copy windows from bee 1's path (not the reference, to
+        // keep the colony diverse).
         let snapshot = self.best.as_mut().expect("buffers");
-        snapshot.levels.copy_from_slice(&self.bees[0].path.levels);
+        snapshot
+            .levels
+            .copy_from_slice(&self.bees[1.min(npop - 1)].path.levels);
         let snapshot = &*snapshot;
         evals += self
             .bees
@@ -293,6 +327,10 @@ impl<S: Copy + Send + Sync> Abc<S> {
             .enumerate()
             .map(|(b, bee)| {
                 let mut rng = stream(cfg.seed, 0, 0, b as u64);
+                if b == 0 {
+                    bee.path.copy_from(reference);
+                    return 0;
+                }
                 if b >= 3 {
                     let ctx = MoveCtx {
                         best: snapshot,

@@ -6,6 +6,7 @@
 pub mod abc;
 pub mod dp;
 pub mod exhaustive;
+pub mod lagrangian;
 pub mod lattice;
 pub mod path;
 pub mod problem;

@@ -33,6 +33,12 @@ pub trait Problem: Sync {
     fn nonnegative_costs(&self) -> bool {
         false
     }
+    /// Optional scalar resource carried by the state (e.g. stored charge; more = more left).
+    /// Optimisers may use it to trade stage cost against resource use with a Lagrangian
+    /// surrogate (see [`crate::lagrangian`]). Default: none.
+    fn resource(&self, _state: &Self::State) -> Option<f64> {
+        None
+    }
 }
 
 /// Cost added per infeasible stage, so infeasible paths always rank behind feasible ones.

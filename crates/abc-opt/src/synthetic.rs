@@ -74,6 +74,9 @@ impl Problem for ChargeBudget {
     fn nonnegative_costs(&self) -> bool {
         true
     }
+    fn resource(&self, charge: &i32) -> Option<f64> {
+        Some(*charge as f64)
+    }
 }
 
 impl DpProblem for ChargeBudget {
@@ -169,6 +172,9 @@ impl Problem for BoostClimb {
     }
     fn nonnegative_costs(&self) -> bool {
         true
+    }
+    fn resource(&self, soc: &f64) -> Option<f64> {
+        Some(*soc)
     }
 }
 

@@ -144,9 +144,8 @@ fn buffers_are_reused_across_solves_with_warm_start() {
 }
 
 /// Thesis size (80 segments, Δ = 0.01, 50 bees × 50 iterations): the default colony must be at
-/// least as good on average over seeds and reach the thesis colony's final cost with fewer
-/// transitions. The target is 20× fewer; measured here 2–7× (see docs/results.md), so
-/// this test asserts what holds: ≥ 2× on every seed.
+/// least as good on average over seeds and reach the thesis colony's final cost with at least 20×
+/// fewer transitions (every transition the default colony spends, seeding included, is counted).
 #[test]
 fn default_abc_beats_thesis_abc_at_thesis_size() {
     let (mut sum_thesis, mut sum_default) = (0.0, 0.0);
@@ -177,7 +176,7 @@ fn default_abc_beats_thesis_abc_at_thesis_size() {
             thesis.cost, thesis.evaluations, ours.cost, ours.evaluations
         );
         assert!(
-            ratio >= 2.0,
+            ratio >= 20.0,
             "seed {seed}: only {ratio:.1}x fewer transitions"
         );
         sum_thesis += thesis.cost;

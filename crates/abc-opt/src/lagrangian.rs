@@ -1,0 +1,456 @@
+//! Lagrangian seeding for problems whose state carries one scalar resource (e.g. stored charge).
+//!
+//! Around a reference path, each stage's cost c_i(l) and resource use Δr_i(l) are tabulated for
+//! the levels within a band of the reference level, with the stage starting from the reference
+//! path's state (one transition per cell). For a multiplier λ the separable surrogate
+//! min Σ c_i(l_i) + λ·Δr_i(l_i) under the slew limit is then solved exactly by a DP over
+//! (stage, level) that costs no transitions; λ is chosen by a golden-section search on the *true*
+//! simulated cost of the surrogate's path, so the terminal cost, repairs and feasibility are all
+//! the problem's own. Rounds re-centre the band on the best path found.
+//!
+//! Why: on budgeted paths (spend a battery on a climb) the optimum balances marginal cost against
+//! marginal resource use across all stages; random local moves find that balance slowly, because
+//! each move must be re-simulated to the horizon's end. The surrogate finds it with a few hundred
+//! transitions per stage of band, and the colony refines what the linearisation missed.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::lattice::Lattice;
+use crate::path::Path;
+use crate::problem::Problem;
+
+/// Band and search budget of the seeder.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LagrangianConfig {
+    /// Levels tabulated either side of the reference level (0 disables the seeder).
+    pub band: usize,
+    /// True-cost evaluations of the budget search in the first round (half in later rounds).
+    pub lambda_evaluations: usize,
+    /// Rounds (the band is re-centred on the best path after each).
+    pub rounds: usize,
+}
+
+impl Default for LagrangianConfig {
+    fn default() -> Self {
+        LagrangianConfig {
+            band: 6,
+            lambda_evaluations: 8,
+            rounds: 2,
+        }
+    }
+}
+
+/// Reusable tables of the seeder (no allocation once sized).
+#[derive(Debug, Default)]
+pub struct LagrangianSeeder {
+    width: usize,
+    /// Per cell: lattice level (u16::MAX outside the lattice), cost and resource use.
+    level: Vec<u16>,
+    cost: Vec<f64>,
+    used: Vec<f64>,
+    value: Vec<f64>,
+    back: Vec<u16>,
+    /// The surrogate path: band cell per stage and its lattice levels.
+    cell: Vec<u16>,
+    candidate: Vec<u16>,
+}
+
+/// Result of one seeding: transitions spent and whether `best` was improved.
+pub struct SeedOutcome {
+    pub transitions: u64,
+    pub improved: bool,
+}
+
+impl LagrangianSeeder {
+    fn ensure(&mut self, stages: usize, width: usize) {
+        let cells = stages * width;
+        if self.level.len() != cells || self.width != width {
+            self.width = width;
+            self.level = vec![0; cells];
+            self.cost = vec![0.0; cells];
+            self.used = vec![0.0; cells];
+            self.value = vec![0.0; cells];
+            self.back = vec![0; cells];
+            self.cell = vec![0; stages];
+            self.candidate = vec![0; stages];
+        }
+    }
+
+    /// Tabulates cost and resource use around `reference` (whose states must be simulated).
+    fn tabulate<P: Problem>(&mut self, p: &P, reference: &Path<P::State>, band: usize) -> bool {
+        let w = self.width;
+        let lat = *p.lattice();
+        // Centre the band on the reference made admissible (a repair may have broken the slew
+        // limit, which would disconnect the band).
+        self.candidate.copy_from_slice(&reference.levels);
+        lat.clamp_forward(&mut self.candidate, 0);
+        let centres = &self.candidate;
+        let ok = self
+            .level
+            .par_chunks_mut(w)
+            .zip(self.cost.par_chunks_mut(w))
+            .zip(self.used.par_chunks_mut(w))
+            .enumerate()
+            .map(|(i, ((lev, cost), used))| {
+                let s = reference.states[i];
+                let Some(r0) = p.resource(&s) else {
+                    return false;
+                };
+                let centre = centres[i] as i64;
+                for j in 0..w {
+                    let l = centre - band as i64 + j as i64;
+                    if l < 0 || l > lat.top() as i64 {
+                        lev[j] = u16::MAX;
+                        continue;
+                    }
+                    let t = p.transition(i, &s, lat.value(l as usize));
+                    lev[j] = l as u16;
+                    // Feasibility is left to the true simulation: it depends on the state, which
+                    // the table holds at the reference's.
+                    cost[j] = t.cost;
+                    used[j] = p.resource(&t.next).map_or(f64::NAN, |r1| r0 - r1);
+                }
+                true
+            })
+            .reduce(|| true, |a, b| a && b);
+        ok && self.used.iter().all(|u| u.is_finite())
+    }
+
+    /// The λ at which most stages trade cost for resource: the median slope across the band.
+    fn lambda_scale(&self) -> f64 {
+        let w = self.width;
+        let mut slopes: Vec<f64> = (0..self.level.len() / w)
+            .filter_map(|i| {
+                let cells = i * w..(i + 1) * w;
+                let valid: Vec<usize> = cells.filter(|&c| self.level[c] != u16::MAX).collect();
+                let (&a, &b) = (valid.first()?, valid.last()?);
+                let du = self.used[b] - self.used[a];
+                let dc = self.cost[a] - self.cost[b];
+                (du.abs() > 1e-300 && (dc / du).is_finite()).then(|| (dc / du).abs())
+            })
+            .collect();
+        if slopes.is_empty() {
+            return 1.0;
+        }
+        let mid = slopes.len() / 2;
+        let (_, m, _) = slopes.select_nth_unstable_by(mid, f64::total_cmp);
+        if *m > 0.0 && m.is_finite() {
+            *m
+        } else {
+            1.0
+        }
+    }
+
+    /// Exact minimiser of Σ cost + λ·used over the band under the slew limit, into `candidate`.
+    fn solve_surrogate(&mut self, lat: &Lattice, lambda: f64) -> f64 {
+        let w = self.width;
+        let n = self.level.len() / w;
+        for i in 0..n {
+            for j in 0..w {
+                let c = i * w + j;
+                let l = self.level[c];
+                self.value[c] = f64::INFINITY;
+                if l == u16::MAX {
+                    continue;
+                }
+                let stage = self.cost[c] + lambda * self.used[c];
+                if i == 0 {
+                    let (lo, hi) = lat.window(lat.initial_level);
+                    if (lo..=hi).contains(&(l as usize)) {
+                        self.value[c] = stage;
+                    }
+                    continue;
+                }
+                let mut best = f64::INFINITY;
+                let mut arg = 0u16;
+                for jp in 0..w {
+                    let cp = (i - 1) * w + jp;
+                    let lp = self.level[cp];
+                    if lp == u16::MAX || !self.value[cp].is_finite() {
+                        continue;
+                    }
+                    let (lo, hi) = lat.window(Some(lp as usize));
+                    if (lo..=hi).contains(&(l as usize)) && self.value[cp] < best {
+                        best = self.value[cp];
+                        arg = jp as u16;
+                    }
+                }
+                if best.is_finite() {
+                    self.value[c] = best + stage;
+                    self.back[c] = arg;
+                }
+            }
+        }
+        let last = (n - 1) * w;
+        let mut j = (0..w)
+            .min_by(|&a, &b| self.value[last + a].total_cmp(&self.value[last + b]))
+            .unwrap_or(0);
+        let mut used = 0.0;
+        for i in (0..n).rev() {
+            self.candidate[i] = self.level[i * w + j];
+            self.cell[i] = j as u16;
+            used += self.used[i * w + j];
+            j = self.back[i * w + j] as usize;
+        }
+        used
+    }
+
+    /// The surrogate path whose predicted resource use is closest to `target` (bisection on
+    /// log λ around `scale`; no transitions), into `candidate`.
+    fn path_for_use(&mut self, lat: &Lattice, scale: f64, target: f64) {
+        let (mut lo, mut hi) = (scale.ln() - 14.0, scale.ln() + 14.0);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            // More value on the resource, less of it used.
+            if self.solve_surrogate(lat, mid.exp()) > target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let used = self.solve_surrogate(lat, hi.exp());
+        self.fill_to(lat, used, target);
+    }
+
+    /// Spends what the multiplier left of `target` (a discrete lattice cannot hit every budget)
+    /// greedily: one level at a time where it saves most cost per unit of resource.
+    fn fill_to(&mut self, lat: &Lattice, mut used: f64, target: f64) {
+        let w = self.width;
+        let n = self.cell.len();
+        for _ in 0..4 * n {
+            let mut pick: Option<(f64, usize, usize)> = None;
+            for i in 0..n {
+                let j = self.cell[i] as usize;
+                let c = i * w + j;
+                for nj in [j + 1, j.wrapping_sub(1)] {
+                    if nj >= w || self.level[i * w + nj] == u16::MAX {
+                        continue;
+                    }
+                    let nc = i * w + nj;
+                    let du = self.used[nc] - self.used[c];
+                    let saved = self.cost[c] - self.cost[nc];
+                    if du <= 0.0 || used + du > target || saved <= 0.0 {
+                        continue;
+                    }
+                    let l = self.level[nc] as usize;
+                    let prev = if i == 0 {
+                        lat.initial_level
+                    } else {
+                        Some(self.candidate[i - 1] as usize)
+                    };
+                    let (lo, hi) = lat.window(prev);
+                    let next_ok = i + 1 == n || {
+                        let (lo, hi) = lat.window(Some(l));
+                        (lo..=hi).contains(&(self.candidate[i + 1] as usize))
+                    };
+                    let rate = saved / du;
+                    if (lo..=hi).contains(&l) && next_ok && pick.is_none_or(|(r, _, _)| rate > r) {
+                        pick = Some((rate, i, nj));
+                    }
+                }
+            }
+            let Some((_, i, nj)) = pick else { break };
+            used += self.used[i * w + nj] - self.used[i * w + self.cell[i] as usize];
+            self.cell[i] = nj as u16;
+            self.candidate[i] = self.level[i * w + nj];
+        }
+    }
+
+    /// Predicted resource-use range of the band (each stage at its extremes).
+    fn use_span(&self) -> f64 {
+        let w = self.width;
+        (0..self.level.len() / w)
+            .map(|i| {
+                let cells = i * w..(i + 1) * w;
+                let (lo, hi) = cells
+                    .filter(|&c| self.level[c] != u16::MAX)
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
+                        (lo.min(self.used[c]), hi.max(self.used[c]))
+                    });
+                if hi >= lo {
+                    hi - lo
+                } else {
+                    0.0
+                }
+            })
+            .sum()
+    }
+
+    /// Improves `best` (simulated, admissible) using `scratch` as working space. Returns the
+    /// transitions spent; does nothing when the problem has no resource.
+    ///
+    /// Each round searches (golden section, true costs) over the total resource use the path is
+    /// allowed, around the reference path's own use; for each such budget the surrogate's
+    /// multiplier is found by bisection.
+    pub fn improve<P: Problem>(
+        &mut self,
+        p: &P,
+        cfg: LagrangianConfig,
+        best: &mut Path<P::State>,
+        scratch: &mut Path<P::State>,
+    ) -> SeedOutcome {
+        let mut out = SeedOutcome {
+            transitions: 0,
+            improved: false,
+        };
+        let n = p.stages();
+        let Some(r_start) = p.resource(&p.initial_state()) else {
+            return out;
+        };
+        if cfg.band == 0 || n == 0 {
+            return out;
+        }
+        let lat = *p.lattice();
+        self.ensure(n, 2 * cfg.band + 1);
+        let mut half_width = 0.05;
+        let mut budget = cfg.lambda_evaluations.max(2);
+        for _ in 0..cfg.rounds.max(1) {
+            if !self.tabulate(p, best, cfg.band) {
+                return out;
+            }
+            out.transitions += (n * self.width) as u64;
+            let Some(r_end) = p.resource(&best.states[n]) else {
+                return out;
+            };
+            let centre = r_start - r_end;
+            let half = half_width * self.use_span();
+            let scale = self.lambda_scale();
+            let mut eval = |target: f64, seeder: &mut Self, out: &mut SeedOutcome| -> f64 {
+                seeder.path_for_use(&lat, scale, target);
+                scratch.levels.copy_from_slice(&seeder.candidate);
+                lat.clamp_forward(&mut scratch.levels, 0);
+                out.transitions += scratch.simulate_from(p, 0);
+                let c = scratch.total;
+                if c < best.total {
+                    std::mem::swap(best, scratch);
+                    out.improved = true;
+                }
+                c
+            };
+            let phi = 0.618_033_988_75;
+            let (mut lo, mut hi) = (centre - half, centre + half);
+            let mut x1 = hi - phi * (hi - lo);
+            let mut x2 = lo + phi * (hi - lo);
+            let mut f1 = eval(x1, self, &mut out);
+            let mut f2 = eval(x2, self, &mut out);
+            for _ in 2..budget {
+                if f1 <= f2 {
+                    hi = x2;
+                    x2 = x1;
+                    f2 = f1;
+                    x1 = hi - phi * (hi - lo);
+                    f1 = eval(x1, self, &mut out);
+                } else {
+                    lo = x1;
+                    x1 = x2;
+                    f1 = f2;
+                    x2 = lo + phi * (hi - lo);
+                    f2 = eval(x2, self, &mut out);
+                }
+            }
+            // Later rounds start nearer: a narrower bracket and half the evaluations.
+            half_width *= 0.3;
+            budget = (budget / 2).max(2);
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::{BoostClimb, ChargeBudget};
+
+    fn constant_path<P: Problem>(p: &P, level: u16) -> Path<P::State> {
+        let mut path = Path::new(p);
+        path.levels.fill(level);
+        p.lattice().clamp_forward(&mut path.levels, 0);
+        path.simulate_from(p, 0);
+        path
+    }
+
+    /// On the climb the surrogate is exact but for the SoC floor, so from a constant path it must
+    /// land close to the DP optimum, and it must never return worse than it was given.
+    #[test]
+    fn seeder_moves_a_constant_path_near_the_optimum_of_the_climb() {
+        let p = BoostClimb::thesis_size(80, 0.01, 3);
+        let dp = crate::DynamicProgramming::default().solve(&p).unwrap();
+        let mut best = constant_path(&p, 27);
+        let start = best.total;
+        let mut scratch = Path::new(&p);
+        let out = LagrangianSeeder::default().improve(
+            &p,
+            LagrangianConfig::default(),
+            &mut best,
+            &mut scratch,
+        );
+        assert!(out.improved && best.total < start);
+        // (The climb's repair may cut the last levels faster than the slew limit, as in the thesis.)
+        assert!(best.feasible());
+        assert!(
+            best.total <= dp.cost * (1.0 + 2e-4),
+            "seeded {} vs DP {} (start {start})",
+            best.total,
+            dp.cost
+        );
+        let expected = 2 * 13 * 80 + (8 + 4) * 80;
+        assert_eq!(out.transitions, expected as u64);
+    }
+
+    #[test]
+    fn seeder_never_worsens_and_keeps_paths_admissible_on_integer_problems() {
+        for seed in 0..20 {
+            let p = ChargeBudget::random_with_capacity(24, 7, Some(1), seed, 10);
+            let mut best = constant_path(&p, 3);
+            let start = best.total;
+            let mut scratch = Path::new(&p);
+            LagrangianSeeder::default().improve(
+                &p,
+                LagrangianConfig::default(),
+                &mut best,
+                &mut scratch,
+            );
+            assert!(best.total <= start, "seed {seed}");
+            assert!(p.lattice().admissible(&best.levels), "seed {seed}");
+            let (cost, _, _) = crate::evaluate(&p, &best.levels);
+            assert!((cost - best.total).abs() < 1e-9, "seed {seed}: stale total");
+        }
+    }
+
+    /// A problem without a resource is left alone at no cost.
+    #[test]
+    fn seeder_is_a_no_op_without_a_resource() {
+        struct NoResource(ChargeBudget);
+        impl Problem for NoResource {
+            type State = i32;
+            fn stages(&self) -> usize {
+                self.0.stages()
+            }
+            fn initial_state(&self) -> i32 {
+                self.0.initial_state()
+            }
+            fn lattice(&self) -> &Lattice {
+                self.0.lattice()
+            }
+            fn transition(&self, i: usize, s: &i32, u: f64) -> crate::Transition<i32> {
+                self.0.transition(i, s, u)
+            }
+            fn terminal_cost(&self, s: &i32) -> f64 {
+                self.0.terminal_cost(s)
+            }
+        }
+        let p = NoResource(ChargeBudget::random(12, 5, Some(1), 4));
+        let mut best = constant_path(&p, 2);
+        let before = best.levels.clone();
+        let mut scratch = Path::new(&p);
+        let out = LagrangianSeeder::default().improve(
+            &p,
+            LagrangianConfig::default(),
+            &mut best,
+            &mut scratch,
+        );
+        assert_eq!((out.transitions, out.improved), (0, false));
+        assert_eq!(best.levels, before);
+    }
+}
