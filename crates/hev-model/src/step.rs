@@ -63,6 +63,16 @@ struct Eval {
     clipped: Clipped,
 }
 
+/// The last motor operating point whose efficiency was looked up, so that the final power of a
+/// split does not repeat the lookup its power limit already made.
+#[derive(Debug, Clone, Copy, Default)]
+struct MotorMemo {
+    torque: f64,
+    eff: f64,
+    power: f64,
+    valid: bool,
+}
+
 #[inline]
 fn finite_or(x: f64, fallback: f64, flags: &mut Clipped) -> f64 {
     if x.is_finite() {
@@ -377,6 +387,7 @@ impl Vehicle {
         // Eq. 30: torque at the gearbox input.
         let t_req = force * self.wheel_radius_m / (ratio * eta);
         let mut flags = Clipped::NONE;
+        let mut memo = MotorMemo::default();
         let locked = w_in >= self.input_speed_min_rad_s;
         let (w_e, clutch_if_on) = if locked {
             (w_in, Clutch::Locked)
@@ -403,7 +414,7 @@ impl Vehicle {
                 t_m = t_req;
                 flags |= Clipped::DEMAND_ABOVE_REQUEST;
             }
-            t_m = self.limit_motoring(w_in, t_m, limits.discharge_w, &mut flags);
+            t_m = self.limit_motoring(w_in, t_m, limits.discharge_w, &mut flags, &mut memo);
             t_e = t_req - t_m;
             // No boost with the engine below its minimum boost torque: the motor covers all if it
             // can (§5.3.2.1, §5.3.4); with zero demand the engine drives alone at any torque. Below
@@ -412,7 +423,13 @@ impl Vehicle {
             if t_e > 0.0 && ev_fill {
                 let mut f2 = Clipped::NONE;
                 let full = if boost_ok {
-                    self.limit_motoring(w_in, t_req.min(t_mmax), limits.discharge_w, &mut f2)
+                    self.limit_motoring(
+                        w_in,
+                        t_req.min(t_mmax),
+                        limits.discharge_w,
+                        &mut f2,
+                        &mut memo,
+                    )
                 } else {
                     0.0
                 };
@@ -432,7 +449,7 @@ impl Vehicle {
                 t_m = 0.0;
                 flags |= Clipped::SOC_MAX_CHARGE;
             }
-            t_m = self.limit_generating(w_in, t_m, limits.charge_w, &mut flags);
+            t_m = self.limit_generating(w_in, t_m, limits.charge_w, &mut flags, &mut memo);
             t_e = t_req - t_m;
             if t_e > t_wot {
                 flags |= Clipped::GENERATION_LIMIT;
@@ -445,7 +462,7 @@ impl Vehicle {
         let wheel_force = delivered_in * ratio * eta / self.wheel_radius_m;
         let feasible =
             delivered_in >= t_req - 1e-9 * t_req.abs().max(1.0) && w_e <= eng.max_speed_rad_s;
-        let (eff, p_elec) = self.motor_power(w_in, t_m);
+        let (eff, p_elec) = self.motor_power_memo(w_in, t_m, &memo);
         let clutch = if t_e > 0.0 {
             clutch_if_on
         } else {
@@ -495,6 +512,7 @@ impl Vehicle {
         let ratio = self.overall[g];
         let eta = self.driveline_eta[g];
         let mut flags = Clipped::NONE;
+        let mut memo = MotorMemo::default();
         // Eq. 32: braking torque available at the generator shaft.
         let t_req = force * self.wheel_radius_m * eta / ratio;
         let t_mmax = self.motor.max_torque.eval(w_in).max(0.0);
@@ -503,7 +521,7 @@ impl Vehicle {
         if t_req < 0.0 {
             if gen_ok {
                 t_m = t_req.max(-t_mmax);
-                t_m = self.limit_generating(w_in, t_m, limits.charge_w, &mut flags);
+                t_m = self.limit_generating(w_in, t_m, limits.charge_w, &mut flags, &mut memo);
             } else {
                 flags |= Clipped::SOC_MAX_CHARGE;
             }
@@ -511,7 +529,7 @@ impl Vehicle {
         let regen_force = t_m * ratio / (eta * self.wheel_radius_m);
         let brake = (regen_force - force).clamp(0.0, self.max_brake_force_n);
         let wheel_force = regen_force - brake;
-        let (eff, p_elec) = self.motor_power(w_in, t_m);
+        let (eff, p_elec) = self.motor_power_memo(w_in, t_m, &memo);
         let p_wheel = -force * v_mean;
         let efficiency = if p_wheel > 0.0 {
             (-p_elec).max(0.0) / p_wheel
@@ -562,15 +580,38 @@ impl Vehicle {
         (eff, p)
     }
 
+    /// [`Self::motor_power`], reusing the memo when it holds the same torque (same result).
+    #[inline]
+    fn motor_power_memo(&self, w: f64, t: f64, memo: &MotorMemo) -> (f64, f64) {
+        if memo.valid && memo.torque == t {
+            (memo.eff, memo.power)
+        } else {
+            self.motor_power(w, t)
+        }
+    }
+
     /// Largest motoring torque ≤ `t` whose electrical power stays within `p_max` W.
     #[inline]
-    fn limit_motoring(&self, w: f64, mut t: f64, p_max: f64, flags: &mut Clipped) -> f64 {
+    fn limit_motoring(
+        &self,
+        w: f64,
+        mut t: f64,
+        p_max: f64,
+        flags: &mut Clipped,
+        memo: &mut MotorMemo,
+    ) -> f64 {
         if t <= 0.0 || w <= 0.0 {
             return t.max(0.0);
         }
         for _ in 0..8 {
-            let (_, p) = self.motor_power(w, t);
+            let (eff, p) = self.motor_power(w, t);
             if p <= p_max {
+                *memo = MotorMemo {
+                    torque: t,
+                    eff,
+                    power: p,
+                    valid: true,
+                };
                 return t;
             }
             *flags |= Clipped::BATTERY_LIMIT;
@@ -581,13 +622,26 @@ impl Vehicle {
 
     /// Generator torque (≤ 0) of magnitude at most |t| whose charging power stays within `p_max` W.
     #[inline]
-    fn limit_generating(&self, w: f64, mut t: f64, p_max: f64, flags: &mut Clipped) -> f64 {
+    fn limit_generating(
+        &self,
+        w: f64,
+        mut t: f64,
+        p_max: f64,
+        flags: &mut Clipped,
+        memo: &mut MotorMemo,
+    ) -> f64 {
         if t >= 0.0 || w <= 0.0 {
             return t.min(0.0);
         }
         for _ in 0..8 {
-            let (_, p) = self.motor_power(w, t);
+            let (eff, p) = self.motor_power(w, t);
             if -p <= p_max {
+                *memo = MotorMemo {
+                    torque: t,
+                    eff,
+                    power: p,
+                    valid: true,
+                };
                 return t;
             }
             *flags |= Clipped::BATTERY_LIMIT;
