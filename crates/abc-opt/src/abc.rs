@@ -294,10 +294,13 @@ impl<S: Copy + Send + Sync> Abc<S> {
         }
         lat.clamp_forward(&mut reference.levels, 0);
         evals += reference.simulate_from(p, 0);
-        let lagrangian = self
-            .seeder
-            .improve(p, cfg.lagrangian, reference, &mut self.bees[0].cand);
-        evals += lagrangian.transitions;
+        let warm = warm_start.is_some_and(|w| !w.is_empty());
+        if !warm || cfg.lagrangian.with_warm_start {
+            evals += self
+                .seeder
+                .improve(p, cfg.lagrangian, reference, &mut self.bees[0].cand)
+                .transitions;
+        }
         let reference = &*reference;
         // Seeding 3: bee 0 = the reference; the others, for diversity, what seeded it: the warm
         // start (or best constant) and the next best constants, perturbed from bee 3 on.

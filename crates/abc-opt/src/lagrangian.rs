@@ -29,6 +29,9 @@ pub struct LagrangianConfig {
     pub lambda_evaluations: usize,
     /// Rounds (the band is re-centred on the best path after each).
     pub rounds: usize,
+    /// Also seed when the solve is warm-started. Off by default: in receding-horizon replans the
+    /// shifted previous plan is already close, and the tables cost more than they gain there.
+    pub with_warm_start: bool,
 }
 
 impl Default for LagrangianConfig {
@@ -37,6 +40,7 @@ impl Default for LagrangianConfig {
             band: 6,
             lambda_evaluations: 8,
             rounds: 2,
+            with_warm_start: false,
         }
     }
 }
@@ -51,6 +55,9 @@ pub struct LagrangianSeeder {
     used: Vec<f64>,
     value: Vec<f64>,
     back: Vec<u16>,
+    band: usize,
+    /// Band centre level per stage.
+    centre: Vec<u16>,
     /// The surrogate path: band cell per stage and its lattice levels.
     cell: Vec<u16>,
     candidate: Vec<u16>,
@@ -73,6 +80,7 @@ impl LagrangianSeeder {
             self.value = vec![0.0; cells];
             self.back = vec![0; cells];
             self.cell = vec![0; stages];
+            self.centre = vec![0; stages];
             self.candidate = vec![0; stages];
         }
     }
@@ -83,9 +91,10 @@ impl LagrangianSeeder {
         let lat = *p.lattice();
         // Centre the band on the reference made admissible (a repair may have broken the slew
         // limit, which would disconnect the band).
-        self.candidate.copy_from_slice(&reference.levels);
-        lat.clamp_forward(&mut self.candidate, 0);
-        let centres = &self.candidate;
+        self.band = band;
+        self.centre.copy_from_slice(&reference.levels);
+        lat.clamp_forward(&mut self.centre, 0);
+        let centres = &self.centre;
         let ok = self
             .level
             .par_chunks_mut(w)
@@ -164,7 +173,18 @@ impl LagrangianSeeder {
                 }
                 let mut best = f64::INFINITY;
                 let mut arg = 0u16;
-                for jp in 0..w {
+                // Predecessor cells within the slew limit: the band of stage i−1 starts at level
+                // centre_{i−1} − band, so the admissible ones are a contiguous range.
+                let (jlo, jhi) = match lat.slew {
+                    Some(k) => {
+                        let base = self.centre[i - 1] as i64 - self.band as i64;
+                        let lo = (l as i64 - k as i64 - base).max(0) as usize;
+                        let hi = (l as i64 + k as i64 - base).min(w as i64 - 1);
+                        (lo, hi.max(-1))
+                    }
+                    None => (0, w as i64 - 1),
+                };
+                for jp in (jlo as i64..=jhi).map(|j| j as usize) {
                     let cp = (i - 1) * w + jp;
                     let lp = self.level[cp];
                     if lp == u16::MAX || !self.value[cp].is_finite() {

@@ -145,6 +145,10 @@ impl Problem for HevProblem<'_> {
     fn nonnegative_costs(&self) -> bool {
         true
     }
+    /// SoC is the budget fuel is traded against (lets the colony seed with a Lagrangian surrogate).
+    fn resource(&self, state: &VehicleState) -> Option<f64> {
+        Some(state.soc)
+    }
 }
 
 impl DpProblem for HevProblem<'_> {
