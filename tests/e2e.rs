@@ -638,6 +638,166 @@ fn live_mode_over_stdin_and_udp_matches_replay() {
     assert_eq!(got, replayed, "UDP commands differ from replay");
 }
 
+/// `hevmpc run --record`: the recording holds every frame, state and command of the live run,
+/// and `hevmpc replay` drives it like a route (the plant's road is the announced grade).
+#[test]
+fn a_recorded_live_drive_replays_with_the_same_horizon_and_commands() {
+    use std::io::Write;
+    let d = dir("live-record");
+    let route = short_route(&d, "hill");
+    let trace = d.join("trace.mcap");
+    ok(bin()
+        .arg("replay")
+        .arg(&route)
+        .args(["--seed", "3", "--json"])
+        .arg(d.join("route.json"))
+        .arg("-o")
+        .arg(&trace));
+    let (segments, replayed) = live_input(&route, &trace);
+    let drive = d.join("drive.mcap");
+    let mut child = bin()
+        .args(["run", "--seed", "3", "--speed-from"])
+        .arg(&route)
+        .arg("--record")
+        .arg(&drive)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        let mut stdin = child.stdin.take().unwrap();
+        stdin.write_all(b"{\"t\": 0, \"frame\": \"zz\"}\n").unwrap();
+        for s in &segments {
+            stdin.write_all(s.as_bytes()).unwrap();
+        }
+        stdin.write_all(b"{\"end\": true}\n").unwrap();
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("recorded 48 segments"), "{stderr}");
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert_eq!(demands_of(&stdout), replayed);
+    no_leftovers(&d);
+    assert!(drive.exists() && !d.join("drive.mcap.partial").exists());
+
+    // Everything it saw and did.
+    let sent: Vec<serde_json::Value> = stdout
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(topic_rows(&drive, "/ems/command"), sent);
+    assert_eq!(topic_rows(&drive, "/live/state").len(), 48);
+    let frames = |p: &Path| -> Vec<(u64, String)> {
+        topic_rows(p, "/ehorizon/adasis")
+            .iter()
+            .map(|f| {
+                (
+                    f["segment"].as_u64().unwrap(),
+                    f["frame_hex"].as_str().unwrap().to_string(),
+                )
+            })
+            .filter(|(s, _)| *s < 48)
+            .collect()
+    };
+    assert_eq!(
+        frames(&drive),
+        frames(&route),
+        "frames or their segments differ"
+    );
+    let logs: Vec<String> = topic_rows(&drive, "/log")
+        .iter()
+        .map(|l| l["message"].as_str().unwrap().to_string())
+        .collect();
+    assert!(logs.iter().any(|m| m.contains("frame \"zz\"")), "{logs:?}");
+    assert!(
+        logs.iter().any(|m| m.contains("replay with --soc-init 60")),
+        "{logs:?}"
+    );
+    let speeds: Vec<f64> = topic_rows(&drive, "/route/speed_target")
+        .iter()
+        .map(|r| r["speed_mps"].as_f64().unwrap())
+        .collect();
+    let route_speeds: Vec<f64> = topic_rows(&route, "/route/speed_target")
+        .iter()
+        .map(|r| r["speed_mps"].as_f64().unwrap())
+        .collect();
+    assert_eq!(speeds, route_speeds[..=48]);
+
+    // Replayed offline: the controller sees the same frames; the plant drives the announced
+    // grade (0.1 % resolution) instead of the true one, so the fuel agrees closely, not exactly.
+    ok(bin()
+        .arg("replay")
+        .arg(&drive)
+        .args(["--seed", "3", "--json"])
+        .arg(d.join("drive.json"))
+        .arg("-o")
+        .arg(d.join("drive-trace.mcap")));
+    let fuel = |p: &Path| -> f64 {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        v["fuel_corrected_g"].as_f64().unwrap()
+    };
+    let (a, b) = (fuel(&d.join("route.json")), fuel(&d.join("drive.json")));
+    assert!(
+        (a / b - 1.0).abs() < 0.005,
+        "route {a} g vs recorded drive {b} g"
+    );
+    let redriven = topic_rows(&d.join("drive-trace.mcap"), "/powertrain");
+    assert_eq!(redriven.len(), 48);
+    let same = redriven
+        .iter()
+        .zip(&replayed)
+        .filter(|(p, r)| p["demand"].as_f64() == Some(**r))
+        .count();
+    println!("recorded drive replayed: {same} of 48 commands identical, fuel {a:.3} vs {b:.3} g");
+    assert!(same >= 40, "only {same} of 48 commands identical");
+
+    // A run that dies keeps its finished chunks: killed after 25 segments, the partial file holds
+    // the 20 flushed ones (the last needs its end node, so 19 replay) with --recover, and is
+    // refused without it.
+    let partial_target = d.join("killed.mcap");
+    let mut child = bin()
+        .args(["run", "--seed", "3", "--speed-from"])
+        .arg(&route)
+        .arg("--record")
+        .arg(&partial_target)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let mut lines = std::io::BufRead::lines(std::io::BufReader::new(child.stdout.take().unwrap()));
+    for s in &segments[..25] {
+        stdin.write_all(s.as_bytes()).unwrap();
+        stdin.flush().unwrap();
+        lines.next().unwrap().unwrap();
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let partial = d.join("killed.mcap.partial");
+    assert!(partial.exists() && !partial_target.exists());
+    let msg = fails(bin().arg("replay").arg(&partial));
+    assert!(msg.contains("--recover"), "{msg}");
+    let out = run(bin()
+        .arg("replay")
+        .arg(&partial)
+        .args(["--recover", "--seed", "3", "--json"])
+        .arg(d.join("killed.json")));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("unfinished live recording"), "{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("killed.json")).unwrap()).unwrap();
+    let m = v["distance_m"].as_f64().unwrap();
+    assert!(
+        (940.0..1250.0).contains(&m),
+        "replayed {m} m of the killed drive"
+    );
+}
+
 #[test]
 fn live_mode_falls_back_to_rule_based_while_the_horizon_is_stalled() {
     // No frames at all: every segment is decided by the rule-based fallback, nothing crashes.
@@ -645,8 +805,11 @@ fn live_mode_falls_back_to_rule_based_while_the_horizon_is_stalled() {
     for i in 0..5 {
         input += &format!("{{\"t\": {i}, \"state\": {{\"position_m\": {}, \"speed_mps\": 20.0, \"soc\": 0.6, \"gear\": 5}}}}\n", i as f64 * 50.0);
     }
+    let d = dir("live-stalled");
+    let drive = d.join("stalled.mcap");
     let mut child = bin()
-        .args(["run", "--set-speed", "72"])
+        .args(["run", "--set-speed", "72", "--record"])
+        .arg(&drive)
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -670,6 +833,25 @@ fn live_mode_falls_back_to_rule_based_while_the_horizon_is_stalled() {
         "{stdout}"
     );
     assert!(String::from_utf8_lossy(&out.stderr).contains("\"fallback_segments\":5"));
+    // The recording says why, and still replays (on a flat road: nothing was announced).
+    let logs: Vec<String> = topic_rows(&drive, "/log")
+        .iter()
+        .map(|l| l["message"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(
+        logs.iter().filter(|m| m.contains("grade unknown")).count(),
+        5
+    );
+    assert_eq!(
+        logs.iter()
+            .filter(|m| m.contains("rule-based fallback"))
+            .count(),
+        5
+    );
+    ok(bin()
+        .arg("replay")
+        .arg(&drive)
+        .args(["--controller", "rule-based"]));
 }
 
 #[test]

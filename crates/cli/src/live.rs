@@ -11,7 +11,8 @@
 //! bad lines and frames (counted, logged to stderr), a stalled horizon (less than one segment known
 //! ahead: the charge-sustaining rule-based controller decides until the horizon is valid again) and
 //! deadline misses (the previous plan's next action, counted). Speed targets come from a route
-//! recording (`--speed-from`) or a constant set speed.
+//! recording (`--speed-from`) or a constant set speed. With a [`LiveRecorder`] everything seen and
+//! done is also recorded for `hevmpc replay` (see [`crate::live_record`]).
 
 use std::io::Write;
 
@@ -21,6 +22,8 @@ use ems::rule_based::{RuleBased, RuleBasedParams};
 use ems::{Controller, Observation};
 use hev_model::{Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
+
+use crate::live_record::{Level, LiveRecorder, StateRow};
 
 /// Where the speed targets come from.
 pub enum Targets {
@@ -53,6 +56,22 @@ impl Targets {
                 out.resize(count, *v);
                 (*v, false)
             }
+        }
+    }
+
+    /// Target at node `i` (the start of segment `i`), m/s; None past the profile's end.
+    pub fn node(&self, i: usize) -> Option<f64> {
+        match self {
+            Targets::Profile { target_mps, .. } => target_mps.get(i).copied(),
+            Targets::Constant(v) => Some(*v),
+        }
+    }
+
+    /// The coasting cap (m/s) and flag.
+    pub fn limits(&self) -> (f64, bool) {
+        match self {
+            Targets::Profile { max_mps, coast, .. } => (*max_mps, *coast),
+            Targets::Constant(v) => (*v, false),
         }
     }
 
@@ -125,7 +144,9 @@ pub struct Live {
     soc_target: Option<f64>,
     last_segment: Option<usize>,
     horizon: Vec<Option<f64>>,
+    previous_horizon: Vec<Option<f64>>,
     ahead: Vec<f64>,
+    recorder: Option<LiveRecorder>,
     pub stats: LiveStats,
 }
 
@@ -149,8 +170,29 @@ impl Live {
             soc_target,
             last_segment: None,
             horizon: Vec::with_capacity(160),
+            previous_horizon: Vec::with_capacity(160),
             ahead: Vec::with_capacity(160),
+            recorder: None,
             stats: LiveStats::default(),
+        }
+    }
+
+    /// Records everything from now on.
+    pub fn with_recorder(mut self, recorder: LiveRecorder) -> Self {
+        self.recorder = Some(recorder);
+        self
+    }
+
+    /// Ends the run: closes the recording, if any (its path and segment count).
+    pub fn finish(self) -> anyhow::Result<Option<(std::path::PathBuf, usize)>> {
+        let end = self.last_segment.and_then(|s| self.targets.node(s + 1));
+        self.recorder.map(|r| r.finish(end)).transpose()
+    }
+
+    fn warn(&mut self, t: f64, message: String) {
+        eprintln!("warning: {message}");
+        if let Some(r) = &mut self.recorder {
+            r.log(t, Level::Warning, message);
         }
     }
 
@@ -165,10 +207,11 @@ impl Live {
             Ok(l) => l,
             Err(e) => {
                 self.stats.bad_lines += 1;
-                eprintln!(
-                    "warning: line {}: not a valid input line ({e}); skipped",
+                let msg = format!(
+                    "line {}: not a valid input line ({e}); skipped",
                     self.stats.lines
                 );
+                self.warn(0.0, msg);
                 return Ok(true);
             }
         };
@@ -184,13 +227,15 @@ impl Live {
             {
                 Ok(m) => {
                     let _ = self.recon.push(&m);
+                    let next = self.last_segment.map_or(0, |s| s + 1);
+                    if let Some(r) = &mut self.recorder {
+                        r.frame(t, next, &m);
+                    }
                 }
                 Err(why) => {
                     self.stats.bad_frames += 1;
-                    eprintln!(
-                        "warning: line {}: frame {hex:?} {why}; skipped",
-                        self.stats.lines
-                    );
+                    let msg = format!("line {}: frame {hex:?} {why}; skipped", self.stats.lines);
+                    self.warn(t, msg);
                 }
             }
         }
@@ -201,16 +246,39 @@ impl Live {
                 && s.soc.is_finite())
             {
                 self.stats.bad_lines += 1;
-                eprintln!(
-                    "warning: line {}: state with non-finite or negative values; skipped",
+                let msg = format!(
+                    "line {}: state with non-finite or negative values; skipped",
                     self.stats.lines
                 );
+                self.warn(t, msg);
                 return Ok(true);
             }
             let segment = (s.position_m / self.segment_length_m + 1e-6).floor() as usize;
+            if let Some(r) = &mut self.recorder {
+                r.state(&StateRow {
+                    segment,
+                    t,
+                    position_m: s.position_m,
+                    speed_mps: s.speed_mps,
+                    soc: s.soc,
+                    gear: s.gear,
+                });
+            }
+            if self.last_segment.is_none() {
+                if let Some(r) = &mut self.recorder {
+                    let msg = format!(
+                        "first state: segment {segment}, {:.2} m/s, SoC {:.2} % (replay with --soc-init {:.2})",
+                        s.speed_mps,
+                        s.soc * 100.0,
+                        s.soc * 100.0
+                    );
+                    r.log(t, Level::Info, msg);
+                }
+            }
             if self.last_segment != Some(segment) {
-                self.last_segment = Some(segment);
+                let previous = self.last_segment.replace(segment);
                 self.replan(
+                    previous,
                     segment,
                     t,
                     VehicleState {
@@ -227,6 +295,7 @@ impl Live {
 
     fn replan(
         &mut self,
+        previous_segment: Option<usize>,
         segment: usize,
         t: f64,
         state: VehicleState,
@@ -250,6 +319,25 @@ impl Live {
         };
         let known = self.recon.known_ahead_m();
         let stalled = known < self.segment_length_m - 1e-6;
+        if let Some(r) = &mut self.recorder {
+            let target = self.targets.node(segment).unwrap_or(state.speed_mps);
+            r.segment(
+                t,
+                segment,
+                &self.horizon,
+                &self.previous_horizon,
+                previous_segment,
+                target,
+            );
+            if stalled {
+                r.log(
+                    t,
+                    Level::Warning,
+                    format!("segment {segment}: horizon stalled ({known:.0} m known ahead); rule-based fallback"),
+                )
+                ;
+            }
+        }
         let (d, name) = if stalled {
             self.stats.fallback_segments += 1;
             (self.fallback.decide(&obs), "rule-based")
@@ -269,6 +357,22 @@ impl Live {
             known_ahead_m: known,
         };
         writeln!(out, "{}", serde_json::to_string(&cmd).unwrap_or_default())?;
-        out.flush()
+        out.flush()?;
+        if let Some(r) = &mut self.recorder {
+            r.command(t, &cmd);
+            if d.deadline_missed {
+                r.log(
+                    t,
+                    Level::Warning,
+                    format!(
+                        "segment {segment}: replan took {:.1} ms, deadline {:.1} ms; previous plan applied",
+                        cmd.solve_time_ms, cmd.deadline_ms
+                    ),
+                )
+                ;
+            }
+        }
+        std::mem::swap(&mut self.previous_horizon, &mut self.horizon);
+        Ok(())
     }
 }

@@ -4,6 +4,7 @@ mod atomic;
 mod bench;
 mod controllers;
 mod live;
+mod live_record;
 mod mcap_io;
 mod plot;
 mod recording;
@@ -80,6 +81,10 @@ struct LiveArgs {
     /// Lowest SoC, % (default: the vehicle's).
     #[arg(long)]
     soc_min: Option<f64>,
+    /// Record everything seen and done as MCAP, replayable with `hevmpc replay` (written to
+    /// FILE.partial until the run ends; `hevmpc replay --recover` reads a partial one).
+    #[arg(long)]
+    record: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -647,7 +652,26 @@ fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
     };
     let l = a.segment_length.or(rec_len).unwrap_or(50.0);
     let soc_target = a.soc_target.map(|v| percent("soc-target", v)).transpose()?;
+    if !(l.is_finite() && l > 0.0) {
+        bail!("--segment-length {l}: must be a positive length in m");
+    }
+    let recorder = match &a.record {
+        Some(path) => {
+            let (max_mps, coast) = targets.limits();
+            let source = match &a.udp {
+                Some(addr) => format!("{}, UDP {addr}", recording::LIVE_SOURCE_PREFIX),
+                None => format!("{}, stdin", recording::LIVE_SOURCE_PREFIX),
+            };
+            Some(live_record::LiveRecorder::create(
+                path, l, max_mps, coast, source,
+            )?)
+        }
+        None => None,
+    };
     let mut live = live::Live::new(&vehicle, rb, targets, l, a.seed, soc_target);
+    if let Some(r) = recorder {
+        live = live.with_recorder(r);
+    }
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     match &a.udp {
@@ -678,6 +702,9 @@ fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
         }
     }
     eprintln!("stats: {}", serde_json::to_string(&live.stats)?);
+    if let Some((path, n)) = live.finish()? {
+        eprintln!("recorded {n} segments to {}", path.display());
+    }
     Ok(())
 }
 

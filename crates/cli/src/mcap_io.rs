@@ -76,6 +76,12 @@ impl<W: Write + Seek> McapOut<W> {
         Ok(())
     }
 
+    /// Closes the current chunk and flushes it to the file (what a crash can no longer lose).
+    pub fn flush(&mut self) -> anyhow::Result<()> {
+        self.w.flush()?;
+        Ok(())
+    }
+
     pub fn finish(mut self) -> anyhow::Result<()> {
         self.w.finish()?;
         Ok(())

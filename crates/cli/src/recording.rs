@@ -17,6 +17,8 @@ pub const TOPIC_INFO: &str = "/route/info";
 pub const TOPIC_PROFILE: &str = "/route/profile";
 pub const TOPIC_SPEED: &str = "/route/speed_target";
 pub const TOPIC_ADASIS: &str = "/ehorizon/adasis";
+/// How `/route/info` source of a live drive (`hevmpc run --record`) begins.
+pub const LIVE_SOURCE_PREFIX: &str = "hevmpc run";
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RouteInfo {
@@ -224,10 +226,12 @@ impl RouteRecording {
         if info.schema_version != RECORDING_SCHEMA_VERSION {
             bail!("{file}: {TOPIC_INFO} schema_version {} is not supported (this hevmpc reads {RECORDING_SCHEMA_VERSION})", info.schema_version);
         }
+        // A live drive may have received no frame at all (its horizon stalled all the way).
+        let live = info.source.starts_with(LIVE_SOURCE_PREFIX);
         for (topic, n) in [
             (TOPIC_PROFILE, profile.len()),
             (TOPIC_SPEED, speeds.len()),
-            (TOPIC_ADASIS, adasis.len()),
+            (TOPIC_ADASIS, adasis.len() + usize::from(live)),
         ] {
             if n == 0 {
                 bail!("{file}: missing topic {topic}");
@@ -245,7 +249,14 @@ impl RouteRecording {
         {
             n += 1;
         }
-        if n < info.segments {
+        if info.segments == 0 {
+            // A live recording whose run did not end cleanly (`hevmpc run --record`).
+            if !recover {
+                bail!(
+                    "{file}: an unfinished live recording (the run did not end cleanly); {n} segments are readable — use --recover to replay them"
+                );
+            }
+        } else if n < info.segments {
             if !recover {
                 bail!(
                     "{file}: only {n} of {} segments are present; use --recover to replay them",
@@ -326,12 +337,18 @@ impl RouteRecording {
                 messages[a.segment].push(a.message);
             }
         }
-        let note = r.damage.map(|d| {
-            format!(
-                "{file}: damaged ({d}); replaying the readable {n} of {} segments",
-                info.segments
-            )
-        });
+        let note = match (r.damage, info.segments) {
+            (Some(d), 0) => Some(format!(
+                "{file}: unfinished live recording, damaged ({d}); replaying its readable {n} segments"
+            )),
+            (None, 0) => Some(format!(
+                "{file}: unfinished live recording; replaying its {n} segments"
+            )),
+            (Some(d), total) => Some(format!(
+                "{file}: damaged ({d}); replaying the readable {n} of {total} segments"
+            )),
+            (None, _) => None,
+        };
         Ok((
             RouteRecording {
                 info,

@@ -126,6 +126,36 @@ pub fn solver() -> String {
     )
 }
 
+pub fn live_state() -> String {
+    object(
+        "hevmpc.LiveState",
+        &[
+            ("segment", "integer"),
+            ("t", "number"),
+            ("position_m", "number"),
+            ("speed_mps", "number"),
+            ("soc", "number"),
+            ("gear", "integer"),
+        ],
+    )
+}
+
+pub fn command() -> String {
+    object(
+        "hevmpc.Command",
+        &[
+            ("segment", "integer"),
+            ("t", "number"),
+            ("demand", "number"),
+            ("controller", "string"),
+            ("solve_time_ms", "number"),
+            ("deadline_ms", "number"),
+            ("deadline_missed", "boolean"),
+            ("known_ahead_m", "number"),
+        ],
+    )
+}
+
 /// foxglove.Log (well-known schema).
 pub fn foxglove_log() -> String {
     r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"foxglove.Log","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"level":{"type":"integer"},"message":{"type":"string"},"name":{"type":"string"},"file":{"type":"string"},"line":{"type":"integer"}}}"#.to_string()
