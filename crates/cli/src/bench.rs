@@ -93,10 +93,11 @@ pub fn run(
     route_name: &str,
     vehicle: &Vehicle,
     cfg: &LoopConfig,
+    abc: &RecedingAbcConfig,
     seed: u64,
     every: usize,
 ) -> BenchReport {
-    let mut c = RecedingAbcConfig::default();
+    let mut c = *abc;
     c.abc.seed = seed;
     let mut probe = Probe {
         inner: RecedingAbc::new(vehicle.clone(), c),

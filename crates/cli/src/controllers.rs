@@ -29,15 +29,12 @@ pub fn build(
     cfg: &LoopConfig,
     seed: u64,
     rule_based: &RuleBasedParams,
-    deadline_s: Option<f64>,
+    abc: &RecedingAbcConfig,
 ) -> anyhow::Result<Built> {
     let lattice = DemandLattice::default();
     Ok(match name {
         "abc" => {
-            let mut c = RecedingAbcConfig {
-                deadline_s,
-                ..Default::default()
-            };
+            let mut c = *abc;
             c.abc.seed = seed;
             let parameters = format!("{c:?}");
             Built {

@@ -156,11 +156,10 @@ impl Live {
         rule_based: RuleBasedParams,
         targets: Targets,
         segment_length_m: f64,
-        seed: u64,
+        abc: RecedingAbcConfig,
         soc_target: Option<f64>,
     ) -> Self {
-        let mut c = RecedingAbcConfig::default();
-        c.abc.seed = seed;
+        let c = abc;
         Live {
             abc: RecedingAbc::new(vehicle.clone(), c),
             fallback: RuleBased::new(vehicle.clone(), rule_based),

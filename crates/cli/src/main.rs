@@ -19,6 +19,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use clap::{Args, Parser, Subcommand};
 use ehorizon::{CruiseParams, ProviderConfig, Scenario, ScenarioParams, SpeedPlan};
+use ems::receding_abc::RecedingAbcConfig;
 use ems::rule_based::RuleBasedParams;
 use ems::{run_closed_loop_with, LoopConfig, LoopResult, Summary};
 use hev_model::Vehicle;
@@ -81,6 +82,9 @@ struct LiveArgs {
     /// Lowest SoC, % (default: the vehicle's).
     #[arg(long)]
     soc_min: Option<f64>,
+    /// Most model steps a warm-started ABC replan may simulate (default: no cap).
+    #[arg(long)]
+    replan_budget: Option<u64>,
     /// Record everything seen and done as MCAP, replayable with `hevmpc replay` (written to
     /// FILE.partial until the run ends; `hevmpc replay --recover` reads a partial one).
     #[arg(long)]
@@ -216,6 +220,10 @@ struct RunArgs {
     /// Fixed replan deadline, ms (default: the time the car needs to cover the segment).
     #[arg(long)]
     deadline_ms: Option<f64>,
+    /// Most model steps a warm-started ABC replan may simulate: caps latency at some cost in fuel
+    /// (docs/performance.md; default: no cap).
+    #[arg(long)]
+    replan_budget: Option<u64>,
     /// Plant sub-steps per 50 m segment (model mismatch: the plant integrates finer than the plan).
     #[arg(long, default_value_t = 1)]
     substeps: usize,
@@ -274,11 +282,19 @@ fn percent(name: &str, v: f64) -> anyhow::Result<f64> {
     Ok(v / 100.0)
 }
 
+fn replan_budget(flag: Option<u64>) -> anyhow::Result<Option<u64>> {
+    match flag {
+        Some(0) => bail!("--replan-budget 0: must be a positive number of model steps"),
+        b => Ok(b),
+    }
+}
+
 struct Setup {
     vehicle: Vehicle,
     rule_based: RuleBasedParams,
     cfg: LoopConfig,
-    deadline_s: Option<f64>,
+    /// Receding-horizon ABC settings from the flags (the seed is set per run).
+    abc: RecedingAbcConfig,
 }
 
 fn setup(a: &RunArgs) -> anyhow::Result<Setup> {
@@ -323,7 +339,11 @@ fn setup(a: &RunArgs) -> anyhow::Result<Setup> {
     Ok(Setup {
         vehicle,
         rule_based,
-        deadline_s,
+        abc: RecedingAbcConfig {
+            deadline_s,
+            warm_max_evaluations: replan_budget(a.replan_budget)?,
+            ..Default::default()
+        },
         cfg: LoopConfig {
             soc_init: soc,
             substeps: a.substeps.clamp(1, 100),
@@ -346,7 +366,7 @@ fn replay_one(
         &s.cfg,
         seed,
         &s.rule_based,
-        s.deadline_s,
+        &s.abc,
     )?;
     let mut controller = built.controller;
     let mut source = |i: usize, _pos: f64, _v: f64, out: &mut Vec<ehorizon::Message>| {
@@ -553,6 +573,7 @@ fn cmd_demo(a: &DemoArgs) -> anyhow::Result<()> {
         threads: None,
         recover: false,
         deadline_ms: None,
+        replan_budget: None,
         substeps: 1,
     };
     let s = setup(&run)?;
@@ -668,7 +689,12 @@ fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let mut live = live::Live::new(&vehicle, rb, targets, l, a.seed, soc_target);
+    let mut abc = RecedingAbcConfig {
+        warm_max_evaluations: replan_budget(a.replan_budget)?,
+        ..Default::default()
+    };
+    abc.abc.seed = a.seed;
+    let mut live = live::Live::new(&vehicle, rb, targets, l, abc, soc_target);
     if let Some(r) = recorder {
         live = live.with_recorder(r);
     }
@@ -721,7 +747,15 @@ fn cmd_bench(a: &BenchArgs) -> anyhow::Result<()> {
             )
         }
     };
-    let r = bench::run(&rec, &name, &s.vehicle, &s.cfg, a.run.seed, a.dp_every);
+    let r = bench::run(
+        &rec,
+        &name,
+        &s.vehicle,
+        &s.cfg,
+        &s.abc,
+        a.run.seed,
+        a.dp_every,
+    );
     println!("route               {}", r.route);
     println!("replans             {} ({} threads)", r.replans, r.threads);
     println!(

@@ -256,7 +256,16 @@ fn run_cell(
         ..Default::default()
     };
     let mut built =
-        crate::controllers::build(controller, &v, &route, &speed, &cfg, seed, rb, None)?;
+        crate::controllers::build(
+        controller,
+        &v,
+        &route,
+        &speed,
+        &cfg,
+        seed,
+        rb,
+        &ems::receding_abc::RecedingAbcConfig::default(),
+    )?;
     let s = run_closed_loop(&v, &route, &speed, built.controller.as_mut(), &cfg)?.summary;
     Ok(CellResult {
         key: c.key(),

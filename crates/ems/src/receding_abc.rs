@@ -24,13 +24,17 @@ pub struct RecedingAbcConfig {
     pub max_segments: usize,
     /// Fixed deadline per replan, s (None: the segment's travel time).
     pub deadline_s: Option<f64>,
+    /// Transition budget of a warm-started replan (None: only the colony's own limits). The cold
+    /// start (the first replan of a trip) is not capped: it happens once and has the whole plan
+    /// to find, while a warm start only corrects the previous plan shifted by one segment.
+    pub warm_max_evaluations: Option<u64>,
 }
 
 impl Default for RecedingAbcConfig {
     fn default() -> Self {
         RecedingAbcConfig {
-            // Measured on the four thesis scenarios: within 0.6 % of DP at ~25 ms p99 per replan on
-            // the 2-core development machine (docs/results.md).
+            // Measured on the four thesis scenarios: closed loop within 0.05 % of DP; replans within
+            // 0.3 % of the DP optimum of their horizon (docs/results.md, docs/performance.md).
             abc: AbcConfig {
                 population: 16,
                 max_iterations: 60,
@@ -41,6 +45,9 @@ impl Default for RecedingAbcConfig {
             lattice: DemandLattice::default(),
             max_segments: 160,
             deadline_s: None,
+            // No cap by default: a 32 000-transition cap gives p99 ≈ 6–7 ms on the hill at the same
+            // fuel, but costs the descent 1.3 % (docs/performance.md).
+            warm_max_evaluations: None,
         }
     }
 }
@@ -118,14 +125,18 @@ impl Controller for RecedingAbc {
         let problem = HevProblem::new(&self.vehicle, segments, obs.state, obs.soc_target, lattice);
         self.warm.clear();
         self.warm.extend(self.plan.iter().skip(1));
-        self.abc.config = AbcConfig {
-            deadline_s: Some(deadline),
-            ..self.cfg.abc
-        };
         let warm = if self.warm.is_empty() {
             None
         } else {
             Some(&self.warm[..])
+        };
+        self.abc.config = AbcConfig {
+            deadline_s: Some(deadline),
+            max_evaluations: match warm {
+                Some(_) => self.cfg.warm_max_evaluations.or(self.cfg.abc.max_evaluations),
+                None => self.cfg.abc.max_evaluations,
+            },
+            ..self.cfg.abc
         };
         let sol = self.abc.solve(&problem, warm);
         let elapsed = t0.elapsed().as_secs_f64();
