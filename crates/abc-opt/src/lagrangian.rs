@@ -184,16 +184,15 @@ impl LagrangianSeeder {
                     }
                     None => (0, w as i64 - 1),
                 };
-                for jp in (jlo as i64..=jhi).map(|j| j as usize) {
-                    let cp = (i - 1) * w + jp;
-                    let lp = self.level[cp];
-                    if lp == u16::MAX || !self.value[cp].is_finite() {
-                        continue;
-                    }
-                    let (lo, hi) = lat.window(Some(lp as usize));
-                    if (lo..=hi).contains(&(l as usize)) && self.value[cp] < best {
-                        best = self.value[cp];
-                        arg = jp as u16;
+                // Cells outside the lattice hold +∞ and never win; any cell in the range is
+                // within the slew limit of `l` by construction.
+                if jhi >= jlo as i64 {
+                    let prev = &self.value[(i - 1) * w..i * w];
+                    for (jp, &v) in prev.iter().enumerate().take(jhi as usize + 1).skip(jlo) {
+                        if v < best {
+                            best = v;
+                            arg = jp as u16;
+                        }
                     }
                 }
                 if best.is_finite() {
@@ -220,7 +219,8 @@ impl LagrangianSeeder {
     /// log λ around `scale`; no transitions), into `candidate`.
     fn path_for_use(&mut self, lat: &Lattice, scale: f64, target: f64) {
         let (mut lo, mut hi) = (scale.ln() - 14.0, scale.ln() + 14.0);
-        for _ in 0..40 {
+        // To 1e-4 in log λ (0.01 %): the surrogate's path changes only at discrete λ.
+        while hi - lo > 1e-4 {
             let mid = 0.5 * (lo + hi);
             // More value on the resource, less of it used.
             if self.solve_surrogate(lat, mid.exp()) > target {

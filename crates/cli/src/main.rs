@@ -748,13 +748,7 @@ fn cmd_bench(a: &BenchArgs) -> anyhow::Result<()> {
         }
     };
     let r = bench::run(
-        &rec,
-        &name,
-        &s.vehicle,
-        &s.cfg,
-        &s.abc,
-        a.run.seed,
-        a.dp_every,
+        &rec, &name, &s.vehicle, &s.cfg, &s.abc, a.run.seed, a.dp_every,
     );
     println!("route               {}", r.route);
     println!("replans             {} ({} threads)", r.replans, r.threads);

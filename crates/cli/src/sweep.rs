@@ -255,8 +255,7 @@ fn run_cell(
         soc_init: c.soc_init_pct / 100.0,
         ..Default::default()
     };
-    let mut built =
-        crate::controllers::build(
+    let mut built = crate::controllers::build(
         controller,
         &v,
         &route,

@@ -133,7 +133,10 @@ impl Controller for RecedingAbc {
         self.abc.config = AbcConfig {
             deadline_s: Some(deadline),
             max_evaluations: match warm {
-                Some(_) => self.cfg.warm_max_evaluations.or(self.cfg.abc.max_evaluations),
+                Some(_) => self
+                    .cfg
+                    .warm_max_evaluations
+                    .or(self.cfg.abc.max_evaluations),
                 None => self.cfg.abc.max_evaluations,
             },
             ..self.cfg.abc
