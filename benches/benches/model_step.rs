@@ -40,6 +40,15 @@ fn bench_step(c: &mut Criterion) {
     g.bench_function("descent_8pct_coast_regen", |b| {
         b.iter(|| v.step(black_box(&s), black_box(0.0), black_box(&descent)))
     });
+    // The planner's path: the demand-independent part prepared once per segment and entry speed.
+    let prep_cruise = v.prepare(s.speed_mps, &cruise);
+    let prep_climb = v.prepare(s.speed_mps, &climb);
+    g.bench_function("prepared_flat_cruise_engine_only", |b| {
+        b.iter(|| v.step_prepared(black_box(&prep_cruise), black_box(&s), black_box(0.0)))
+    });
+    g.bench_function("prepared_climb_8pct_boost_0.5", |b| {
+        b.iter(|| v.step_prepared(black_box(&prep_climb), black_box(&s), black_box(0.5)))
+    });
     g.finish();
 }
 

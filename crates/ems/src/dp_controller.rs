@@ -26,7 +26,8 @@ impl DpController {
         grid: usize,
     ) -> Result<Self, abc_opt::dp::DpError> {
         let problem = HevProblem::new(vehicle, segments, initial, soc_target, lattice.lattice())
-            .with_dp_grid(grid);
+            .with_dp_grid(grid)
+            .with_prepared(Vec::new());
         let solution = DynamicProgramming::default().solve(&problem)?;
         Ok(DpController {
             plan: solution.controls.clone(),

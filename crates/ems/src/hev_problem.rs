@@ -12,7 +12,7 @@
 //!   length. DP and ABC always take the lattice from here.
 
 use abc_opt::{DpProblem, Lattice, Problem, Transition};
-use hev_model::{Segment, Vehicle, VehicleState};
+use hev_model::{PreparedSegment, Segment, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
 use crate::equivalence::fuel_value_g;
@@ -57,6 +57,10 @@ pub struct HevProblem<'a> {
     pub charge_sustaining: bool,
     nominal: Vec<VehicleState>,
     dp_grid: usize,
+    /// Per segment, the step prepared for the entry speed the plan reaches when nothing limits
+    /// it (empty: not prepared). Candidates entering at that speed skip the demand-independent
+    /// work; others are stepped afresh, with the same result.
+    prepared: Vec<PreparedSegment>,
 }
 
 impl<'a> HevProblem<'a> {
@@ -76,7 +80,26 @@ impl<'a> HevProblem<'a> {
             charge_sustaining: true,
             nominal: Vec::new(),
             dp_grid: 0,
+            prepared: Vec::new(),
         }
+    }
+
+    /// Prepares every segment's step into `buffer` (reused: no allocation once large enough).
+    pub fn with_prepared(mut self, mut buffer: Vec<PreparedSegment>) -> Self {
+        buffer.clear();
+        let mut v = self.initial.speed_mps;
+        for seg in &self.segments {
+            let p = self.vehicle.prepare(v, seg);
+            v = p.aimed_end_speed_mps();
+            buffer.push(p);
+        }
+        self.prepared = buffer;
+        self
+    }
+
+    /// Gives the preparation buffer back for the next problem.
+    pub fn take_prepared(&mut self) -> Vec<PreparedSegment> {
+        std::mem::take(&mut self.prepared)
     }
 
     /// The same problem costing fuel only (SoC_min is still enforced by the model).
@@ -128,7 +151,10 @@ impl Problem for HevProblem<'_> {
     }
     #[inline]
     fn transition(&self, stage: usize, state: &VehicleState, u: f64) -> Transition<VehicleState> {
-        let o = self.vehicle.step(state, u, &self.segments[stage]);
+        let o = match self.prepared.get(stage) {
+            Some(p) => self.vehicle.step_prepared(p, state, u),
+            None => self.vehicle.step(state, u, &self.segments[stage]),
+        };
         Transition {
             next: o.next,
             cost: o.fuel_g,

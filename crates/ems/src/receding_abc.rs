@@ -60,6 +60,8 @@ pub struct RecedingAbc {
     warm: Vec<u16>,
     applied: Option<usize>,
     grades: Vec<f64>,
+    /// Reused preparation buffer of the planning problem.
+    prepared: Vec<hev_model::PreparedSegment>,
 }
 
 impl RecedingAbc {
@@ -72,6 +74,7 @@ impl RecedingAbc {
             warm: Vec::new(),
             applied: None,
             grades: Vec::with_capacity(cfg.max_segments),
+            prepared: Vec::with_capacity(cfg.max_segments),
         }
     }
 }
@@ -122,7 +125,9 @@ impl Controller for RecedingAbc {
             obs.max_speed_mps,
             obs.coast,
         );
-        let problem = HevProblem::new(&self.vehicle, segments, obs.state, obs.soc_target, lattice);
+        let mut problem =
+            HevProblem::new(&self.vehicle, segments, obs.state, obs.soc_target, lattice)
+                .with_prepared(std::mem::take(&mut self.prepared));
         self.warm.clear();
         self.warm.extend(self.plan.iter().skip(1));
         let warm = if self.warm.is_empty() {
@@ -142,6 +147,7 @@ impl Controller for RecedingAbc {
             ..self.cfg.abc
         };
         let sol = self.abc.solve(&problem, warm);
+        self.prepared = problem.take_prepared();
         let elapsed = t0.elapsed().as_secs_f64();
         let missed = elapsed > deadline;
         let level = if missed {

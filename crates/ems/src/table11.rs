@@ -31,5 +31,7 @@ pub fn hev_problem<'a>(v: &'a Vehicle, route: &Route, speed: &SpeedPlan) -> HevP
     let segs = route_segments(route, speed);
     let s0 = crate::initial_state(v, route, speed, 0.8);
     let lattice = abc_opt::Lattice::new(0.0, 1.0, 0.2, None).expect("valid");
-    HevProblem::new(v, segs, s0, 0.8, lattice).fuel_only()
+    HevProblem::new(v, segs, s0, 0.8, lattice)
+        .fuel_only()
+        .with_prepared(Vec::new())
 }

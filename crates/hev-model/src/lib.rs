@@ -19,6 +19,7 @@ pub mod vehicle;
 
 pub use error::ModelError;
 pub use params::VehicleFile;
+pub use step::PreparedSegment;
 pub use step_types::{
     Clipped, Clutch, Diagnostics, Mode, Segment, ShiftInhibit, StepOutput, VehicleState,
 };

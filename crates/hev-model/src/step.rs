@@ -52,6 +52,57 @@ struct GearEval {
     clipped: Clipped,
 }
 
+/// Per-gear quantities of a split that do not depend on SoC or demand.
+#[derive(Debug, Clone, Copy, Default)]
+struct GearPre {
+    /// Gearbox input (motor) speed, rad/s.
+    w_in: f64,
+    /// Torque the wheels ask at the gearbox input (drive, eq. 30) or the generator shaft
+    /// (brake, eq. 32), N·m.
+    t_req: f64,
+    /// Motor full-load torque at `w_in`, N·m.
+    t_mmax: f64,
+    /// Engine full-load torque at the engine speed (0 above its top speed), N·m.
+    t_wot: f64,
+}
+
+/// What [`Vehicle::evaluate`] knows before SoC, current gear and demand.
+#[derive(Debug, Clone, Copy)]
+struct EvalPre {
+    v1: f64,
+    v_mean: f64,
+    time_s: f64,
+    required_force: f64,
+    candidates: u8,
+    clipped: Clipped,
+    gears: [GearPre; MAX_GEARS],
+}
+
+/// The part of a step that depends only on the entry speed and the segment: the sanitised
+/// segment, the aimed end speed and, per candidate gear, shaft speeds, torque requests and
+/// full-load torques. A planner that evaluates many demands (and SoCs) for the same segment and
+/// entry speed prepares it once ([`Vehicle::prepare`]) and finishes each candidate with
+/// [`Vehicle::step_prepared`], which gives exactly what [`Vehicle::step`] gives.
+#[derive(Debug, Clone, Copy)]
+pub struct PreparedSegment {
+    /// The entry speed and segment as given (a state with another speed is stepped afresh).
+    speed_mps: f64,
+    segment: Segment,
+    flags: Clipped,
+    v0: f64,
+    length: f64,
+    forces: RoadForces,
+    first: EvalPre,
+}
+
+impl PreparedSegment {
+    /// End speed the segment aims for, m/s (the next segment's entry speed unless the powertrain
+    /// or the brakes fall short).
+    pub fn aimed_end_speed_mps(&self) -> f64 {
+        self.first.v1
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Eval {
     v1: f64,
@@ -71,6 +122,17 @@ struct MotorMemo {
     eff: f64,
     power: f64,
     valid: bool,
+}
+
+/// The distance domain cannot stand still: the segment's mean speed is at least the floor.
+#[inline]
+fn floor_end_speed(v0: f64, v1: f64, flags: &mut Clipped) -> f64 {
+    if v0 + v1 < 2.0 * SPEED_FLOOR_MPS {
+        *flags |= Clipped::SPEED_FLOOR;
+        2.0 * SPEED_FLOOR_MPS - v0
+    } else {
+        v1
+    }
 }
 
 #[inline]
@@ -95,8 +157,28 @@ impl Vehicle {
     /// Simulates one segment. `demand` ∈ [−1, 1] is the motor torque as a fraction of the motor's
     /// maximum torque at the current speed; negative means generation.
     pub fn step(&self, state: &VehicleState, demand: f64, seg: &Segment) -> StepOutput {
+        let prep = self.prepare(state.speed_mps, seg);
+        self.finish_step(&prep, state, demand)
+    }
+
+    /// [`Self::step`] with the demand-independent part done beforehand by [`Self::prepare`] for
+    /// the state's entry speed (a state with another speed is stepped afresh: same result).
+    pub fn step_prepared(
+        &self,
+        prep: &PreparedSegment,
+        state: &VehicleState,
+        demand: f64,
+    ) -> StepOutput {
+        if prep.speed_mps.to_bits() != state.speed_mps.to_bits() {
+            return self.step(state, demand, &prep.segment);
+        }
+        self.finish_step(prep, state, demand)
+    }
+
+    /// Everything of a step that depends only on the entry speed and the segment.
+    #[inline(always)]
+    pub fn prepare(&self, speed_mps: f64, seg: &Segment) -> PreparedSegment {
         let mut flags = Clipped::NONE;
-        let bat = &self.battery;
         let length = finite_or(seg.length_m, 1.0, &mut flags);
         let length = clamp_flag(length, 1e-3, 1e5, &mut flags);
         let grade = clamp_flag(
@@ -105,23 +187,12 @@ impl Vehicle {
             GRADE_LIMIT,
             &mut flags,
         );
-        let demand = clamp_flag(finite_or(demand, 0.0, &mut flags), -1.0, 1.0, &mut flags);
-        let soc = clamp_flag(
-            finite_or(state.soc, bat.soc_min, &mut flags),
-            0.0,
-            1.0,
-            &mut flags,
-        );
         let v0 = clamp_flag(
-            finite_or(state.speed_mps, 0.0, &mut flags),
+            finite_or(speed_mps, 0.0, &mut flags),
             0.0,
             SPEED_CEILING_MPS,
             &mut flags,
         );
-        let gear = (state.gear as usize).clamp(1, self.gear_count());
-        if gear != state.gear as usize {
-            flags |= Clipped::BAD_INPUT;
-        }
         let target = clamp_flag(
             finite_or(seg.target_speed_mps, v0, &mut flags),
             0.0,
@@ -130,7 +201,6 @@ impl Vehicle {
         );
         let cap = finite_or(seg.max_speed_mps, target, &mut flags).clamp(target, SPEED_CEILING_MPS);
         let forces = self.road_forces(grade);
-        let cell = bat.point(soc);
 
         // 1. Desired end speed: profile target, or free coasting (capped at v_max).
         let mut v1 = target;
@@ -140,18 +210,38 @@ impl Vehicle {
                 v1 = coast.min(cap);
             }
         }
-        let floor = |v1: f64, flags: &mut Clipped| {
-            if v0 + v1 < 2.0 * SPEED_FLOOR_MPS {
-                *flags |= Clipped::SPEED_FLOOR;
-                2.0 * SPEED_FLOOR_MPS - v0
-            } else {
-                v1
-            }
-        };
-        v1 = floor(v1, &mut flags);
+        v1 = floor_end_speed(v0, v1, &mut flags);
+        PreparedSegment {
+            speed_mps,
+            segment: *seg,
+            flags,
+            v0,
+            length,
+            forces,
+            first: self.evaluate_pre(v0, v1, &forces, length),
+        }
+    }
+
+    fn finish_step(&self, prep: &PreparedSegment, state: &VehicleState, demand: f64) -> StepOutput {
+        let mut flags = prep.flags;
+        let bat = &self.battery;
+        let (v0, length, forces) = (prep.v0, prep.length, prep.forces);
+        let demand = clamp_flag(finite_or(demand, 0.0, &mut flags), -1.0, 1.0, &mut flags);
+        let soc = clamp_flag(
+            finite_or(state.soc, bat.soc_min, &mut flags),
+            0.0,
+            1.0,
+            &mut flags,
+        );
+        let gear = (state.gear as usize).clamp(1, self.gear_count());
+        if gear != state.gear as usize {
+            flags |= Clipped::BAD_INPUT;
+        }
+        let cell = bat.point(soc);
+        let floor = |v1: f64, flags: &mut Clipped| floor_end_speed(v0, v1, flags);
 
         // 2–4. Evaluate; if the force cannot be delivered, correct the end speed and re-evaluate.
-        let mut ev = self.evaluate(v0, v1, gear, &cell, demand, &forces, length);
+        let mut ev = self.evaluate_with(&prep.first, gear, &cell, demand);
         for _ in 0..4 {
             let residual = ev.required_force - ev.chosen.wheel_force;
             if residual.abs() <= FORCE_TOL_N {
@@ -257,47 +347,85 @@ impl Vehicle {
         forces: &RoadForces,
         length: f64,
     ) -> Eval {
-        let soc = cell.soc;
+        let pre = self.evaluate_pre(v0, v1, forces, length);
+        self.evaluate_with(&pre, current_gear, cell, demand)
+    }
+
+    /// The SoC- and demand-independent part of [`Self::evaluate`].
+    #[inline(always)]
+    fn evaluate_pre(&self, v0: f64, v1: f64, forces: &RoadForces, length: f64) -> EvalPre {
         let v_mean = 0.5 * (v0 + v1);
         let time_s = length / v_mean;
         let mut required = self.traction_force_n(forces, v0, v1, length);
         if required.abs() < FORCE_EPS_N {
             required = 0.0;
         }
-        let limits = self.battery.limits(cell, time_s);
         let n = self.gear_count();
         let mut clipped = Clipped::NONE;
         // Candidate gears: those in the speed window; else first gear (launch/creep) or top gear
         // (over-speed).
         let mut candidates = 0u8;
-        let mut w_in = [0.0; MAX_GEARS];
-        for (g, w_g) in w_in.iter_mut().enumerate().take(n) {
+        let mut gears = [GearPre::default(); MAX_GEARS];
+        for (g, pre) in gears.iter_mut().enumerate().take(n) {
             let w = v_mean * self.speed_factor[g];
-            *w_g = w;
+            pre.w_in = w;
             if w >= self.input_speed_min_rad_s && w <= self.input_speed_max_rad_s {
                 candidates |= 1 << g;
             }
         }
         if candidates == 0 {
             clipped |= Clipped::NO_GEAR_IN_WINDOW;
-            candidates = if w_in[0] < self.input_speed_min_rad_s {
+            candidates = if gears[0].w_in < self.input_speed_min_rad_s {
                 1
             } else {
                 1 << (n - 1)
             };
         }
+        for (g, pre) in gears.iter_mut().enumerate().take(n) {
+            if candidates & (1 << g) != 0 {
+                *pre = if required > 0.0 {
+                    self.gear_pre_drive(g, pre.w_in, required)
+                } else {
+                    self.gear_pre_brake(g, pre.w_in, required)
+                };
+            }
+        }
+        EvalPre {
+            v1,
+            v_mean,
+            time_s,
+            required_force: required,
+            candidates,
+            clipped,
+            gears,
+        }
+    }
+
+    /// Finishes [`Self::evaluate`] for a SoC, current gear and demand.
+    fn evaluate_with(
+        &self,
+        pre: &EvalPre,
+        current_gear: usize,
+        cell: &CellPoint,
+        demand: f64,
+    ) -> Eval {
+        let soc = cell.soc;
+        let limits = self.battery.limits(cell, pre.time_s);
+        let n = self.gear_count();
+        let candidates = pre.candidates;
+        let required = pre.required_force;
         let mut evals = [GearEval::default(); MAX_GEARS];
         let mut feasible = 0u8;
-        for g in 0..n.min(MAX_GEARS) {
+        for (g, (eval, gear)) in evals.iter_mut().zip(&pre.gears).enumerate().take(n) {
             if candidates & (1 << g) == 0 {
                 continue;
             }
-            evals[g] = if required > 0.0 {
-                self.eval_drive(g, w_in[g], required, v_mean, demand, soc, &limits)
+            *eval = if required > 0.0 {
+                self.eval_drive(g, gear, pre.v_mean, demand, soc, &limits)
             } else {
-                self.eval_brake(g, w_in[g], required, v_mean, soc, &limits)
+                self.eval_brake(g, gear, required, pre.v_mean, soc, &limits)
             };
-            if evals[g].feasible {
+            if eval.feasible {
                 feasible |= 1 << g;
             }
         }
@@ -309,13 +437,13 @@ impl Vehicle {
             required > 0.0,
         );
         Eval {
-            v1,
-            time_s,
+            v1: pre.v1,
+            time_s: pre.time_s,
             required_force: required,
             chosen: evals[chosen],
             feasible_mask: feasible,
             inhibit,
-            clipped,
+            clipped: pre.clipped,
         }
     }
 
@@ -367,14 +495,56 @@ impl Vehicle {
         (opt, ShiftInhibit::None)
     }
 
-    /// Torque split in gear index `g` (0-based) when the wheels need positive traction `force` N.
-    #[allow(clippy::too_many_arguments)]
+    /// Shaft speeds, torque request and full-load torques in gear index `g` for a positive
+    /// traction `force`, N.
+    #[inline]
+    fn gear_pre_drive(&self, g: usize, w_in: f64, force: f64) -> GearPre {
+        let eng = &self.engine;
+        // Eq. 30: torque at the gearbox input.
+        let t_req = force * self.wheel_radius_m / (self.overall[g] * self.driveline_eta[g]);
+        let w_e = self.engine_speed_rad_s(w_in);
+        GearPre {
+            w_in,
+            t_req,
+            t_mmax: self.motor.max_torque.eval(w_in).max(0.0),
+            t_wot: if w_e <= eng.max_speed_rad_s {
+                eng.max_torque.eval(w_e).max(0.0)
+            } else {
+                0.0
+            },
+        }
+    }
+
+    /// Engine speed at gearbox input speed `w_in`: locked to it in the gear window, else the
+    /// clutch slips at the launch speed, rad/s.
+    #[inline]
+    fn engine_speed_rad_s(&self, w_in: f64) -> f64 {
+        if w_in >= self.input_speed_min_rad_s {
+            w_in
+        } else {
+            self.engine.launch_speed_rad_s.max(w_in)
+        }
+    }
+
+    /// Generator-shaft torque request and motor full-load torque in gear index `g` for a
+    /// traction `force` ≤ 0 N.
+    #[inline]
+    fn gear_pre_brake(&self, g: usize, w_in: f64, force: f64) -> GearPre {
+        // Eq. 32: braking torque available at the generator shaft.
+        GearPre {
+            w_in,
+            t_req: force * self.wheel_radius_m * self.driveline_eta[g] / self.overall[g],
+            t_mmax: self.motor.max_torque.eval(w_in).max(0.0),
+            ..GearPre::default()
+        }
+    }
+
+    /// Torque split in gear index `g` (0-based) when the wheels need positive traction.
     #[inline]
     fn eval_drive(
         &self,
         g: usize,
-        w_in: f64,
-        force: f64,
+        pre: &GearPre,
         v_mean: f64,
         demand: f64,
         soc: f64,
@@ -384,22 +554,16 @@ impl Vehicle {
         let bat = &self.battery;
         let ratio = self.overall[g];
         let eta = self.driveline_eta[g];
-        // Eq. 30: torque at the gearbox input.
-        let t_req = force * self.wheel_radius_m / (ratio * eta);
+        let (w_in, t_req, t_mmax, t_wot) = (pre.w_in, pre.t_req, pre.t_mmax, pre.t_wot);
+        let locked = w_in >= self.input_speed_min_rad_s;
+        let w_e = self.engine_speed_rad_s(w_in);
+        let clutch_if_on = if locked {
+            Clutch::Locked
+        } else {
+            Clutch::Slipping
+        };
         let mut flags = Clipped::NONE;
         let mut memo = MotorMemo::default();
-        let locked = w_in >= self.input_speed_min_rad_s;
-        let (w_e, clutch_if_on) = if locked {
-            (w_in, Clutch::Locked)
-        } else {
-            (eng.launch_speed_rad_s.max(w_in), Clutch::Slipping)
-        };
-        let t_mmax = self.motor.max_torque.eval(w_in).max(0.0);
-        let t_wot = if w_e <= eng.max_speed_rad_s {
-            eng.max_torque.eval(w_e).max(0.0)
-        } else {
-            0.0
-        };
         let boost_ok = soc > bat.soc_min && limits.discharge_w > 0.0;
         let gen_ok = soc < bat.soc_max && limits.charge_w > 0.0;
 
@@ -502,7 +666,7 @@ impl Vehicle {
     fn eval_brake(
         &self,
         g: usize,
-        w_in: f64,
+        pre: &GearPre,
         force: f64,
         v_mean: f64,
         soc: f64,
@@ -513,9 +677,7 @@ impl Vehicle {
         let eta = self.driveline_eta[g];
         let mut flags = Clipped::NONE;
         let mut memo = MotorMemo::default();
-        // Eq. 32: braking torque available at the generator shaft.
-        let t_req = force * self.wheel_radius_m * eta / ratio;
-        let t_mmax = self.motor.max_torque.eval(w_in).max(0.0);
+        let (w_in, t_req, t_mmax) = (pre.w_in, pre.t_req, pre.t_mmax);
         let gen_ok = soc < bat.soc_max && limits.charge_w > 0.0;
         let mut t_m = 0.0;
         if t_req < 0.0 {

@@ -118,6 +118,24 @@ proptest! {
         check(s, d, seg)?;
     }
 
+    /// A prepared step gives bit for bit what a plain step gives, for the speed it was prepared
+    /// for and (falling back) for any other; garbage included.
+    #[test]
+    fn prepared_step_is_the_plain_step((s, d, seg) in finite_case(), other in any_f64(),
+                                       d2 in any_f64(), soc2 in any_f64(), gear2 in any::<u8>()) {
+        let v = vehicle();
+        let prep = v.prepare(s.speed_mps, &seg);
+        prop_assert_eq!(v.step_prepared(&prep, &s, d), v.step(&s, d, &seg));
+        let s2 = VehicleState { soc: soc2, gear: gear2, ..s };
+        let a = v.step_prepared(&prep, &s2, d2);
+        let b = v.step(&s2, d2, &seg);
+        prop_assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        let s3 = VehicleState { speed_mps: other, ..s };
+        let a = v.step_prepared(&prep, &s3, d);
+        let b = v.step(&s3, d, &seg);
+        prop_assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
+
     #[test]
     fn step_survives_garbage(speed in any_f64(), soc in any_f64(), gear in any::<u8>(), demand in any_f64(),
                              length in any_f64(), grade in any_f64(), target in any_f64(), cap in any_f64()) {
