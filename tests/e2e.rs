@@ -638,6 +638,20 @@ fn live_mode_over_stdin_and_udp_matches_replay() {
     assert_eq!(got, replayed, "UDP commands differ from replay");
 }
 
+/// `hevmpc run --seed 3 --speed-from ROUTE --record OUT` with piped stdin and stdout.
+fn recording_run(route: &Path, out: &Path, stderr: std::process::Stdio) -> std::process::Child {
+    bin()
+        .args(["run", "--seed", "3", "--speed-from"])
+        .arg(route)
+        .arg("--record")
+        .arg(out)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(stderr)
+        .spawn()
+        .unwrap()
+}
+
 /// `hevmpc run --record`: the recording holds every frame, state and command of the live run,
 /// and `hevmpc replay` drives it like a route (the plant's road is the announced grade).
 #[test]
@@ -655,16 +669,7 @@ fn a_recorded_live_drive_replays_with_the_same_horizon_and_commands() {
         .arg(&trace));
     let (segments, replayed) = live_input(&route, &trace);
     let drive = d.join("drive.mcap");
-    let mut child = bin()
-        .args(["run", "--seed", "3", "--speed-from"])
-        .arg(&route)
-        .arg("--record")
-        .arg(&drive)
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = recording_run(&route, &drive, std::process::Stdio::piped());
     {
         let mut stdin = child.stdin.take().unwrap();
         stdin.write_all(b"{\"t\": 0, \"frame\": \"zz\"}\n").unwrap();
@@ -758,16 +763,7 @@ fn a_recorded_live_drive_replays_with_the_same_horizon_and_commands() {
     // the 20 flushed ones (the last needs its end node, so 19 replay) with --recover, and is
     // refused without it.
     let partial_target = d.join("killed.mcap");
-    let mut child = bin()
-        .args(["run", "--seed", "3", "--speed-from"])
-        .arg(&route)
-        .arg("--record")
-        .arg(&partial_target)
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = recording_run(&route, &partial_target, std::process::Stdio::null());
     let mut stdin = child.stdin.take().unwrap();
     let mut lines = std::io::BufRead::lines(std::io::BufReader::new(child.stdout.take().unwrap()));
     for s in &segments[..25] {

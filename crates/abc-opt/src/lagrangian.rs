@@ -382,6 +382,11 @@ mod tests {
     use super::*;
     use crate::synthetic::{BoostClimb, ChargeBudget};
 
+    fn seed<P: Problem>(p: &P, best: &mut Path<P::State>) -> SeedOutcome {
+        let mut scratch = Path::new(p);
+        LagrangianSeeder::default().improve(p, LagrangianConfig::default(), best, &mut scratch)
+    }
+
     fn constant_path<P: Problem>(p: &P, level: u16) -> Path<P::State> {
         let mut path = Path::new(p);
         path.levels.fill(level);
@@ -398,13 +403,7 @@ mod tests {
         let dp = crate::DynamicProgramming::default().solve(&p).unwrap();
         let mut best = constant_path(&p, 27);
         let start = best.total;
-        let mut scratch = Path::new(&p);
-        let out = LagrangianSeeder::default().improve(
-            &p,
-            LagrangianConfig::default(),
-            &mut best,
-            &mut scratch,
-        );
+        let out = seed(&p, &mut best);
         assert!(out.improved && best.total < start);
         // (The climb's repair may cut the last levels faster than the slew limit, as in the thesis.)
         assert!(best.feasible());
@@ -420,17 +419,12 @@ mod tests {
 
     #[test]
     fn seeder_never_worsens_and_keeps_paths_admissible_on_integer_problems() {
-        for seed in 0..20 {
-            let p = ChargeBudget::random_with_capacity(24, 7, Some(1), seed, 10);
+        for s in 0..20 {
+            let p = ChargeBudget::random_with_capacity(24, 7, Some(1), s, 10);
             let mut best = constant_path(&p, 3);
             let start = best.total;
-            let mut scratch = Path::new(&p);
-            LagrangianSeeder::default().improve(
-                &p,
-                LagrangianConfig::default(),
-                &mut best,
-                &mut scratch,
-            );
+            seed(&p, &mut best);
+            let seed = s;
             assert!(best.total <= start, "seed {seed}");
             assert!(p.lattice().admissible(&best.levels), "seed {seed}");
             let (cost, _, _) = crate::evaluate(&p, &best.levels);
@@ -463,13 +457,7 @@ mod tests {
         let p = NoResource(ChargeBudget::random(12, 5, Some(1), 4));
         let mut best = constant_path(&p, 2);
         let before = best.levels.clone();
-        let mut scratch = Path::new(&p);
-        let out = LagrangianSeeder::default().improve(
-            &p,
-            LagrangianConfig::default(),
-            &mut best,
-            &mut scratch,
-        );
+        let out = seed(&p, &mut best);
         assert_eq!((out.transitions, out.improved), (0, false));
         assert_eq!(best.levels, before);
     }

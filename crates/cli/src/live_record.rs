@@ -24,8 +24,8 @@ use serde_json::json;
 
 use crate::mcap_io::McapOut;
 use crate::recording::{
-    hex, AdasisRow, ProfileRow, RouteInfo, SpeedRow, TOPIC_ADASIS, TOPIC_INFO, TOPIC_PROFILE,
-    TOPIC_SPEED,
+    declare_route_topics, hex, AdasisRow, ProfileRow, RouteInfo, SpeedRow, TOPIC_ADASIS,
+    TOPIC_INFO, TOPIC_PROFILE, TOPIC_SPEED,
 };
 use crate::schemas::{self, RECORDING_SCHEMA_VERSION};
 use crate::trace::TOPIC_LOG;
@@ -100,14 +100,7 @@ impl LiveRecorder {
         let file = File::create(&partial)
             .with_context(|| format!("--record: cannot create {}", partial.display()))?;
         let mut out = McapOut::new(BufWriter::new(file))?;
-        out.topic(TOPIC_INFO, "hevmpc.RouteInfo", &schemas::route_info())?;
-        out.topic(
-            TOPIC_PROFILE,
-            "hevmpc.RouteProfile",
-            &schemas::route_profile(),
-        )?;
-        out.topic(TOPIC_SPEED, "hevmpc.SpeedTarget", &schemas::speed_target())?;
-        out.topic(TOPIC_ADASIS, "hevmpc.AdasisFrame", &schemas::adasis())?;
+        declare_route_topics(&mut out)?;
         out.topic(TOPIC_LIVE_STATE, "hevmpc.LiveState", &schemas::live_state())?;
         out.topic(TOPIC_COMMAND, "hevmpc.Command", &schemas::command())?;
         out.topic(TOPIC_LOG, "foxglove.Log", &schemas::foxglove_log())?;

@@ -62,6 +62,20 @@ pub struct AdasisRow {
     pub message: Message,
 }
 
+/// Declares the four topics every route recording has (`hevmpc replay` reads these).
+pub fn declare_route_topics<W: std::io::Write + std::io::Seek>(
+    out: &mut McapOut<W>,
+) -> anyhow::Result<()> {
+    out.topic(TOPIC_INFO, "hevmpc.RouteInfo", &schemas::route_info())?;
+    out.topic(
+        TOPIC_PROFILE,
+        "hevmpc.RouteProfile",
+        &schemas::route_profile(),
+    )?;
+    out.topic(TOPIC_SPEED, "hevmpc.SpeedTarget", &schemas::speed_target())?;
+    out.topic(TOPIC_ADASIS, "hevmpc.AdasisFrame", &schemas::adasis())
+}
+
 /// A route recording in memory.
 #[derive(Debug, Clone)]
 pub struct RouteRecording {
@@ -130,14 +144,7 @@ impl RouteRecording {
     pub fn write(&self, path: &Path) -> anyhow::Result<()> {
         write_atomic(path, |w| {
             let mut out = McapOut::new(w)?;
-            out.topic(TOPIC_INFO, "hevmpc.RouteInfo", &schemas::route_info())?;
-            out.topic(
-                TOPIC_PROFILE,
-                "hevmpc.RouteProfile",
-                &schemas::route_profile(),
-            )?;
-            out.topic(TOPIC_SPEED, "hevmpc.SpeedTarget", &schemas::speed_target())?;
-            out.topic(TOPIC_ADASIS, "hevmpc.AdasisFrame", &schemas::adasis())?;
+            declare_route_topics(&mut out)?;
             let t = node_times(&self.speed, self.route.segment_length_m);
             let ns = |s: f64| (s * 1e9).round() as u64;
             out.write(TOPIC_INFO, 0, &self.info)?;

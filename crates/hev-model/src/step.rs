@@ -124,6 +124,17 @@ struct MotorMemo {
     valid: bool,
 }
 
+impl MotorMemo {
+    fn of(torque: f64, eff: f64, power: f64) -> Self {
+        MotorMemo {
+            torque,
+            eff,
+            power,
+            valid: true,
+        }
+    }
+}
+
 /// The distance domain cannot stand still: the segment's mean speed is at least the floor.
 #[inline]
 fn floor_end_speed(v0: f64, v1: f64, flags: &mut Clipped) -> f64 {
@@ -768,12 +779,7 @@ impl Vehicle {
         for _ in 0..8 {
             let (eff, p) = self.motor_power(w, t);
             if p <= p_max {
-                *memo = MotorMemo {
-                    torque: t,
-                    eff,
-                    power: p,
-                    valid: true,
-                };
+                *memo = MotorMemo::of(t, eff, p);
                 return t;
             }
             *flags |= Clipped::BATTERY_LIMIT;
@@ -798,12 +804,7 @@ impl Vehicle {
         for _ in 0..8 {
             let (eff, p) = self.motor_power(w, t);
             if -p <= p_max {
-                *memo = MotorMemo {
-                    torque: t,
-                    eff,
-                    power: p,
-                    valid: true,
-                };
+                *memo = MotorMemo::of(t, eff, p);
                 return t;
             }
             *flags |= Clipped::BATTERY_LIMIT;
