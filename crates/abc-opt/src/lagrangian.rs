@@ -58,6 +58,10 @@ pub struct LagrangianSeeder {
     band: usize,
     /// Band centre level per stage.
     centre: Vec<u16>,
+    /// Smallest positive difference in resource use between neighbouring levels of the band.
+    smallest_step_use: f64,
+    /// Per-stage cost/use slopes (scratch of [`Self::lambda_scale`]).
+    slopes: Vec<f64>,
     /// The surrogate path: band cell per stage and its lattice levels.
     cell: Vec<u16>,
     candidate: Vec<u16>,
@@ -70,19 +74,20 @@ pub struct SeedOutcome {
 }
 
 impl LagrangianSeeder {
+    /// Sizes the tables; they only allocate when they grow (a receding horizon shrinks at the
+    /// route's end without reallocating).
     fn ensure(&mut self, stages: usize, width: usize) {
         let cells = stages * width;
-        if self.level.len() != cells || self.width != width {
-            self.width = width;
-            self.level = vec![0; cells];
-            self.cost = vec![0.0; cells];
-            self.used = vec![0.0; cells];
-            self.value = vec![0.0; cells];
-            self.back = vec![0; cells];
-            self.cell = vec![0; stages];
-            self.centre = vec![0; stages];
-            self.candidate = vec![0; stages];
-        }
+        self.width = width;
+        self.level.resize(cells, 0);
+        self.cost.resize(cells, 0.0);
+        self.used.resize(cells, 0.0);
+        self.value.resize(cells, 0.0);
+        self.back.resize(cells, 0);
+        self.cell.resize(stages, 0);
+        self.centre.resize(stages, 0);
+        self.candidate.resize(stages, 0);
+        self.slopes.reserve(stages);
     }
 
     /// Tabulates cost and resource use around `reference` (whose states must be simulated).
@@ -123,27 +128,38 @@ impl LagrangianSeeder {
                 true
             })
             .reduce(|| true, |a, b| a && b);
+        self.smallest_step_use = (0..self.level.len().saturating_sub(1))
+            .filter(|&c| {
+                (c + 1) % w != 0 && self.level[c] != u16::MAX && self.level[c + 1] != u16::MAX
+            })
+            .map(|c| (self.used[c + 1] - self.used[c]).abs())
+            .filter(|d| *d > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        if !self.smallest_step_use.is_finite() {
+            self.smallest_step_use = 0.0;
+        }
         ok && self.used.iter().all(|u| u.is_finite())
     }
 
     /// The λ at which most stages trade cost for resource: the median slope across the band.
-    fn lambda_scale(&self) -> f64 {
+    fn lambda_scale(&mut self) -> f64 {
         let w = self.width;
-        let mut slopes: Vec<f64> = (0..self.level.len() / w)
-            .filter_map(|i| {
-                let cells = i * w..(i + 1) * w;
-                let valid: Vec<usize> = cells.filter(|&c| self.level[c] != u16::MAX).collect();
-                let (&a, &b) = (valid.first()?, valid.last()?);
-                let du = self.used[b] - self.used[a];
-                let dc = self.cost[a] - self.cost[b];
-                (du.abs() > 1e-300 && (dc / du).is_finite()).then(|| (dc / du).abs())
-            })
-            .collect();
-        if slopes.is_empty() {
+        self.slopes.clear();
+        for i in 0..self.level.len() / w {
+            let mut valid = (i * w..(i + 1) * w).filter(|&c| self.level[c] != u16::MAX);
+            let Some(a) = valid.next() else { continue };
+            let b = valid.next_back().unwrap_or(a);
+            let du = self.used[b] - self.used[a];
+            let dc = self.cost[a] - self.cost[b];
+            if du.abs() > 1e-300 && (dc / du).is_finite() {
+                self.slopes.push((dc / du).abs());
+            }
+        }
+        if self.slopes.is_empty() {
             return 1.0;
         }
-        let mid = slopes.len() / 2;
-        let (_, m, _) = slopes.select_nth_unstable_by(mid, f64::total_cmp);
+        let mid = self.slopes.len() / 2;
+        let (_, m, _) = self.slopes.select_nth_unstable_by(mid, f64::total_cmp);
         if *m > 0.0 && m.is_finite() {
             *m
         } else {
@@ -155,48 +171,47 @@ impl LagrangianSeeder {
     fn solve_surrogate(&mut self, lat: &Lattice, lambda: f64) -> f64 {
         let w = self.width;
         let n = self.level.len() / w;
-        for i in 0..n {
-            for j in 0..w {
+        let (lo0, hi0) = lat.window(lat.initial_level);
+        for j in 0..w {
+            let l = self.level[j];
+            self.value[j] = if l != u16::MAX && (lo0..=hi0).contains(&(l as usize)) {
+                self.cost[j] + lambda * self.used[j]
+            } else {
+                f64::INFINITY
+            };
+        }
+        for i in 1..n {
+            let (done, rest) = self.value.split_at_mut(i * w);
+            let prev = &done[(i - 1) * w..];
+            let cur = &mut rest[..w];
+            // Cell j of stage i is level centre_i − band + j, cell jp of stage i−1 is
+            // centre_{i−1} − band + jp: within the slew limit k when |j + shift − jp| ≤ k, a
+            // contiguous range. Cells outside the lattice hold +∞ and never win.
+            let shift = self.centre[i] as i64 - self.centre[i - 1] as i64;
+            for (j, value) in cur.iter_mut().enumerate() {
                 let c = i * w + j;
-                let l = self.level[c];
-                self.value[c] = f64::INFINITY;
-                if l == u16::MAX {
+                *value = f64::INFINITY;
+                if self.level[c] == u16::MAX {
                     continue;
                 }
-                let stage = self.cost[c] + lambda * self.used[c];
-                if i == 0 {
-                    let (lo, hi) = lat.window(lat.initial_level);
-                    if (lo..=hi).contains(&(l as usize)) {
-                        self.value[c] = stage;
-                    }
-                    continue;
-                }
-                let mut best = f64::INFINITY;
-                let mut arg = 0u16;
-                // Predecessor cells within the slew limit: the band of stage i−1 starts at level
-                // centre_{i−1} − band, so the admissible ones are a contiguous range.
                 let (jlo, jhi) = match lat.slew {
-                    Some(k) => {
-                        let base = self.centre[i - 1] as i64 - self.band as i64;
-                        let lo = (l as i64 - k as i64 - base).max(0) as usize;
-                        let hi = (l as i64 + k as i64 - base).min(w as i64 - 1);
-                        (lo, hi.max(-1))
-                    }
+                    Some(k) => (
+                        (j as i64 + shift - k as i64).max(0),
+                        (j as i64 + shift + k as i64).min(w as i64 - 1),
+                    ),
                     None => (0, w as i64 - 1),
                 };
-                // Cells outside the lattice hold +∞ and never win; any cell in the range is
-                // within the slew limit of `l` by construction.
-                if jhi >= jlo as i64 {
-                    let prev = &self.value[(i - 1) * w..i * w];
-                    for (jp, &v) in prev.iter().enumerate().take(jhi as usize + 1).skip(jlo) {
-                        if v < best {
-                            best = v;
-                            arg = jp as u16;
-                        }
+                let mut best = f64::INFINITY;
+                let mut arg = 0u16;
+                for jp in jlo..=jhi {
+                    let v = prev[jp as usize];
+                    if v < best {
+                        best = v;
+                        arg = jp as u16;
                     }
                 }
                 if best.is_finite() {
-                    self.value[c] = best + stage;
+                    *value = best + (self.cost[c] + lambda * self.used[c]);
                     self.back[c] = arg;
                 }
             }
@@ -219,17 +234,28 @@ impl LagrangianSeeder {
     /// log λ around `scale`; no transitions), into `candidate`.
     fn path_for_use(&mut self, lat: &Lattice, scale: f64, target: f64) {
         let (mut lo, mut hi) = (scale.ln() - 14.0, scale.ln() + 14.0);
-        // To 1e-4 in log λ (0.01 %): the surrogate's path changes only at discrete λ.
+        // Use of the path in `candidate` when it is the one for `hi`.
+        let mut at_hi = None;
+        // To 1e-4 in log λ (0.01 %), or until less than one level's use is left to spend.
         while hi - lo > 1e-4 {
             let mid = 0.5 * (lo + hi);
+            let used = self.solve_surrogate(lat, mid.exp());
             // More value on the resource, less of it used.
-            if self.solve_surrogate(lat, mid.exp()) > target {
+            if used > target {
                 lo = mid;
+                at_hi = None;
             } else {
                 hi = mid;
+                at_hi = Some(used);
+                if target - used < self.smallest_step_use {
+                    break;
+                }
             }
         }
-        let used = self.solve_surrogate(lat, hi.exp());
+        let used = match at_hi {
+            Some(u) => u,
+            None => self.solve_surrogate(lat, hi.exp()),
+        };
         self.fill_to(lat, used, target);
     }
 

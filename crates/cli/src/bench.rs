@@ -18,6 +18,7 @@ struct Probe<'a> {
     vehicle: &'a Vehicle,
     every: usize,
     gaps: Vec<f64>,
+    gap_segments: Vec<usize>,
     applied: Option<usize>,
 }
 
@@ -54,6 +55,7 @@ impl Controller for Probe<'_> {
                 let (a, b) = (d.plan_cost_g - offset, dp.cost - offset);
                 if b > 0.0 && p.stages() > 0 {
                     self.gaps.push((a / b - 1.0) * 100.0);
+                    self.gap_segments.push(obs.segment);
                 }
             }
         }
@@ -72,6 +74,8 @@ pub struct BenchReport {
     pub dp_gap_percent_mean: f64,
     pub dp_gap_percent_max: f64,
     pub dp_gap_samples: usize,
+    /// Each sample: the replan's segment and its plan's gap to DP, %.
+    pub dp_gaps: Vec<(usize, f64)>,
     pub peak_memory_mb: f64,
     pub threads: usize,
 }
@@ -104,6 +108,7 @@ pub fn run(
         vehicle,
         every: every.max(1),
         gaps: Vec::new(),
+        gap_segments: Vec::new(),
         applied: None,
     };
     let mut source = |i: usize, _p: f64, _v: f64, out: &mut Vec<ehorizon::Message>| {
@@ -134,6 +139,12 @@ pub fn run(
             .fold(f64::NEG_INFINITY, f64::max)
             .max(0.0),
         dp_gap_samples: probe.gaps.len(),
+        dp_gaps: probe
+            .gap_segments
+            .iter()
+            .copied()
+            .zip(probe.gaps.iter().copied())
+            .collect(),
         peak_memory_mb: peak_memory_mb(),
         threads: rayon::current_num_threads(),
     }

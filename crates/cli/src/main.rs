@@ -82,7 +82,7 @@ struct LiveArgs {
     /// Lowest SoC, % (default: the vehicle's).
     #[arg(long)]
     soc_min: Option<f64>,
-    /// Most model steps a warm-started ABC replan may simulate (default: no cap).
+    /// Most model steps a warm-started ABC replan may simulate (0: no cap; default 24000).
     #[arg(long)]
     replan_budget: Option<u64>,
     /// Record everything seen and done as MCAP, replayable with `hevmpc replay` (written to
@@ -220,8 +220,8 @@ struct RunArgs {
     /// Fixed replan deadline, ms (default: the time the car needs to cover the segment).
     #[arg(long)]
     deadline_ms: Option<f64>,
-    /// Most model steps a warm-started ABC replan may simulate: caps latency at some cost in fuel
-    /// (docs/performance.md; default: no cap).
+    /// Most model steps a warm-started ABC replan may simulate, capping its latency (0: no cap;
+    /// default: ems::receding_abc::WARM_MAX_EVALUATIONS = 24000; docs/performance.md).
     #[arg(long)]
     replan_budget: Option<u64>,
     /// Plant sub-steps per 50 m segment (model mismatch: the plant integrates finer than the plan).
@@ -282,10 +282,12 @@ fn percent(name: &str, v: f64) -> anyhow::Result<f64> {
     Ok(v / 100.0)
 }
 
-fn replan_budget(flag: Option<u64>) -> anyhow::Result<Option<u64>> {
+/// `--replan-budget`: absent = the default budget, 0 = no cap.
+fn replan_budget(flag: Option<u64>) -> Option<u64> {
     match flag {
-        Some(0) => bail!("--replan-budget 0: must be a positive number of model steps"),
-        b => Ok(b),
+        None => RecedingAbcConfig::default().warm_max_evaluations,
+        Some(0) => None,
+        b => b,
     }
 }
 
@@ -341,7 +343,7 @@ fn setup(a: &RunArgs) -> anyhow::Result<Setup> {
         rule_based,
         abc: RecedingAbcConfig {
             deadline_s,
-            warm_max_evaluations: replan_budget(a.replan_budget)?,
+            warm_max_evaluations: replan_budget(a.replan_budget),
             ..Default::default()
         },
         cfg: LoopConfig {
@@ -690,7 +692,7 @@ fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
         None => None,
     };
     let mut abc = RecedingAbcConfig {
-        warm_max_evaluations: replan_budget(a.replan_budget)?,
+        warm_max_evaluations: replan_budget(a.replan_budget),
         ..Default::default()
     };
     abc.abc.seed = a.seed;

@@ -9,11 +9,15 @@
 
 use std::time::Instant;
 
+use abc_opt::lagrangian::LagrangianConfig;
 use abc_opt::{Abc, AbcConfig};
 use hev_model::{Vehicle, VehicleState};
 
 use crate::controller::{Controller, Decision, Observation};
 use crate::hev_problem::{segments_from, DemandLattice, HevProblem};
+
+/// Default transition budget of a warm-started replan (≈ 120 simulations of a 160-segment plan).
+pub const WARM_MAX_EVALUATIONS: u64 = 24_000;
 
 /// Receding-horizon ABC settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,6 +32,9 @@ pub struct RecedingAbcConfig {
     /// start (the first replan of a trip) is not capped: it happens once and has the whole plan
     /// to find, while a warm start only corrects the previous plan shifted by one segment.
     pub warm_max_evaluations: Option<u64>,
+    /// Lagrangian seeding of a warm-started replan (None: the colony's own setting, which
+    /// seeds cold starts only).
+    pub warm_seeding: Option<LagrangianConfig>,
 }
 
 impl Default for RecedingAbcConfig {
@@ -45,9 +52,18 @@ impl Default for RecedingAbcConfig {
             lattice: DemandLattice::default(),
             max_segments: 160,
             deadline_s: None,
-            // No cap by default: a 32 000-transition cap gives p99 ≈ 6–7 ms on the hill at the same
-            // fuel, but costs the descent 1.3 % (docs/performance.md).
-            warm_max_evaluations: None,
+            // Without the warm-start seeding above this cap cost the descent 1.3 %; with it the
+            // four thesis scenarios keep (or improve) their fuel (docs/performance.md).
+            warm_max_evaluations: Some(WARM_MAX_EVALUATIONS),
+            // Every warm replan re-balances fuel against charge with the Lagrangian surrogate
+            // around the shifted previous plan (one round, 6 budgets), so the colony only
+            // polishes: that is what lets the budget above cap latency at no fuel cost.
+            warm_seeding: Some(LagrangianConfig {
+                band: 6,
+                lambda_evaluations: 6,
+                rounds: 1,
+                with_warm_start: true,
+            }),
         }
     }
 }
@@ -143,6 +159,10 @@ impl Controller for RecedingAbc {
                     .warm_max_evaluations
                     .or(self.cfg.abc.max_evaluations),
                 None => self.cfg.abc.max_evaluations,
+            },
+            lagrangian: match (warm, self.cfg.warm_seeding) {
+                (Some(_), Some(seeding)) => seeding,
+                _ => self.cfg.abc.lagrangian,
             },
             ..self.cfg.abc
         };
