@@ -559,28 +559,11 @@ fn demands_of(stdout: &str) -> Vec<f64> {
 #[test]
 fn live_mode_over_stdin_and_udp_matches_replay() {
     use std::io::{BufRead, BufReader, Write};
-    let d = dir("live");
-    let route = short_route(&d, "hill");
-    let trace = d.join("trace.mcap");
-    ok(bin()
-        .arg("replay")
-        .arg(&route)
-        .args(["--seed", "3", "-o"])
-        .arg(&trace));
-    let (segments, replayed) = live_input(&route, &trace);
+    let (_d, route, segments, replayed) = live_fixture("live");
     assert_eq!(segments.len(), 48);
 
     // stdin, with garbage mixed in: it is counted and skipped.
-    let mut child = bin()
-        .arg("run")
-        .arg("--speed-from")
-        .arg(&route)
-        .args(["--seed", "3"])
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = live_run(&route, None, std::process::Stdio::piped());
     {
         let mut stdin = child.stdin.take().unwrap();
         stdin
@@ -638,14 +621,35 @@ fn live_mode_over_stdin_and_udp_matches_replay() {
     assert_eq!(got, replayed, "UDP commands differ from replay");
 }
 
-/// `hevmpc run --seed 3 --speed-from ROUTE --record OUT` with piped stdin and stdout.
-fn recording_run(route: &Path, out: &Path, stderr: std::process::Stdio) -> std::process::Child {
-    bin()
-        .args(["run", "--seed", "3", "--speed-from"])
-        .arg(route)
-        .arg("--record")
-        .arg(out)
-        .stdin(std::process::Stdio::piped())
+/// A short hill route in its own directory, replayed with seed 3 (summary in `route.json`), and
+/// the live input that feeds `hevmpc run` the replay's states, with the commands it must give.
+fn live_fixture(name: &str) -> (PathBuf, PathBuf, Vec<String>, Vec<f64>) {
+    let d = dir(name);
+    let route = short_route(&d, "hill");
+    let trace = d.join("trace.mcap");
+    ok(bin()
+        .arg("replay")
+        .arg(&route)
+        .args(["--seed", "3", "--json"])
+        .arg(d.join("route.json"))
+        .arg("-o")
+        .arg(&trace));
+    let (segments, replayed) = live_input(&route, &trace);
+    (d, route, segments, replayed)
+}
+
+/// `hevmpc run --seed 3 --speed-from ROUTE [--record OUT]` with piped stdin and stdout.
+fn live_run(
+    route: &Path,
+    record: Option<&Path>,
+    stderr: std::process::Stdio,
+) -> std::process::Child {
+    let mut cmd = bin();
+    cmd.args(["run", "--seed", "3", "--speed-from"]).arg(route);
+    if let Some(out) = record {
+        cmd.arg("--record").arg(out);
+    }
+    cmd.stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .stderr(stderr)
         .spawn()
@@ -657,19 +661,9 @@ fn recording_run(route: &Path, out: &Path, stderr: std::process::Stdio) -> std::
 #[test]
 fn a_recorded_live_drive_replays_with_the_same_horizon_and_commands() {
     use std::io::Write;
-    let d = dir("live-record");
-    let route = short_route(&d, "hill");
-    let trace = d.join("trace.mcap");
-    ok(bin()
-        .arg("replay")
-        .arg(&route)
-        .args(["--seed", "3", "--json"])
-        .arg(d.join("route.json"))
-        .arg("-o")
-        .arg(&trace));
-    let (segments, replayed) = live_input(&route, &trace);
+    let (d, route, segments, replayed) = live_fixture("live-record");
     let drive = d.join("drive.mcap");
-    let mut child = recording_run(&route, &drive, std::process::Stdio::piped());
+    let mut child = live_run(&route, Some(&drive), std::process::Stdio::piped());
     {
         let mut stdin = child.stdin.take().unwrap();
         stdin.write_all(b"{\"t\": 0, \"frame\": \"zz\"}\n").unwrap();
@@ -763,7 +757,7 @@ fn a_recorded_live_drive_replays_with_the_same_horizon_and_commands() {
     // the 20 flushed ones (the last needs its end node, so 19 replay) with --recover, and is
     // refused without it.
     let partial_target = d.join("killed.mcap");
-    let mut child = recording_run(&route, &partial_target, std::process::Stdio::null());
+    let mut child = live_run(&route, Some(&partial_target), std::process::Stdio::null());
     let mut stdin = child.stdin.take().unwrap();
     let mut lines = std::io::BufRead::lines(std::io::BufReader::new(child.stdout.take().unwrap()));
     for s in &segments[..25] {

@@ -100,6 +100,13 @@ struct MoveCtx<'a, S> {
     max_delta: usize,
 }
 
+/// Copies a warm start of any length into `levels` (shorter: padded with its last level).
+fn fill_from_warm_start(levels: &mut [u16], warm: &[u16], lat: &Lattice) {
+    for (i, l) in levels.iter_mut().enumerate() {
+        *l = warm[i.min(warm.len() - 1)].min(lat.top() as u16);
+    }
+}
+
 /// Applies one random move to `cand` (a copy of its parent); returns the first changed stage.
 fn random_move<S: Copy, R: Rng>(
     lat: &Lattice,
@@ -282,20 +289,16 @@ impl<S: Copy + Send + Sync> Abc<S> {
         }
         // Seeding 2: the reference path is the warm start (or the best constant), improved by the
         // Lagrangian surrogate where the problem has a resource.
+        let warm_start = warm_start.filter(|w| !w.is_empty());
         let reference = self.reference.as_mut().expect("buffers");
         reference.states[0] = p.initial_state();
         match warm_start {
-            Some(w) if !w.is_empty() => {
-                for (i, l) in reference.levels.iter_mut().enumerate() {
-                    *l = w[i.min(w.len() - 1)].min(lat.top() as u16);
-                }
-            }
-            _ => reference.levels.fill(seeds[0].1 as u16),
+            Some(w) => fill_from_warm_start(&mut reference.levels, w, &lat),
+            None => reference.levels.fill(seeds[0].1 as u16),
         }
         lat.clamp_forward(&mut reference.levels, 0);
         evals += reference.simulate_from(p, 0);
-        let warm = warm_start.is_some_and(|w| !w.is_empty());
-        if !warm || cfg.lagrangian.with_warm_start {
+        if warm_start.is_none() || cfg.lagrangian.with_warm_start {
             evals += self
                 .seeder
                 .improve(p, cfg.lagrangian, reference, &mut self.bees[0].cand)
@@ -308,11 +311,7 @@ impl<S: Copy + Send + Sync> Abc<S> {
             let levels = &mut bee.path.levels;
             match (b, b % 3, warm_start) {
                 (0, _, _) => levels.copy_from_slice(&reference.levels),
-                (_, 0, Some(w)) if !w.is_empty() => {
-                    for (i, l) in levels.iter_mut().enumerate() {
-                        *l = w[i.min(w.len() - 1)].min(lat.top() as u16);
-                    }
-                }
+                (_, 0, Some(w)) => fill_from_warm_start(levels, w, &lat),
                 (_, k, _) => levels.fill(seeds[k].1 as u16),
             }
             lat.clamp_forward(levels, 0);

@@ -49,7 +49,8 @@ impl Controller for Probe<'_> {
             let mut lattice = lattice_cfg.lattice();
             lattice.initial_level = initial_level;
             let p = HevProblem::new(self.vehicle, segs, obs.state, obs.soc_target, lattice)
-                .with_dp_grid(DEFAULT_DP_GRID);
+                .with_dp_grid(DEFAULT_DP_GRID)
+                .with_prepared(Vec::new());
             if let Ok(dp) = DynamicProgramming::default().solve(&p) {
                 let offset = p.terminal_offset_g();
                 let (a, b) = (d.plan_cost_g - offset, dp.cost - offset);

@@ -41,22 +41,15 @@ impl Targets {
     fn ahead(&self, segment: usize, count: usize, out: &mut Vec<f64>) -> (f64, bool) {
         out.clear();
         match self {
-            Targets::Profile {
-                target_mps,
-                max_mps,
-                coast,
-            } => {
+            Targets::Profile { target_mps, .. } => {
                 let last = *target_mps.last().unwrap_or(&20.0);
                 out.extend(
                     (0..count).map(|k| target_mps.get(segment + 1 + k).copied().unwrap_or(last)),
                 );
-                (*max_mps, *coast)
             }
-            Targets::Constant(v) => {
-                out.resize(count, *v);
-                (*v, false)
-            }
+            Targets::Constant(v) => out.resize(count, *v),
         }
+        self.limits()
     }
 
     /// Target at node `i` (the start of segment `i`), m/s; None past the profile's end.

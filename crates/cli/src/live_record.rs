@@ -199,76 +199,58 @@ impl LiveRecorder {
         target_mps: f64,
     ) {
         self.guard(|me| {
-            me.write_segment(
-                t_s,
-                segment,
-                horizon,
-                previous,
-                previous_segment,
-                target_mps,
-            )
-        })
-    }
-
-    fn write_segment(
-        &mut self,
-        t_s: f64,
-        segment: usize,
-        horizon: &[Option<f64>],
-        previous: &[Option<f64>],
-        previous_segment: Option<usize>,
-        target_mps: f64,
-    ) -> anyhow::Result<()> {
-        let t = self.stamp(t_s);
-        while self.profiled <= segment {
-            let i = self.profiled;
-            let grade = if i == segment {
-                horizon.first().copied().flatten()
-            } else {
-                previous_segment.and_then(|p| previous.get(i.checked_sub(p)?).copied().flatten())
-            };
-            if grade.is_none() {
-                self.write_log(
-                    t_s,
-                    Level::Warning,
-                    format!(
-                        "segment {i}: grade unknown (horizon stalled); recorded as 0 for replay"
-                    ),
+            let t = me.stamp(t_s);
+            while me.profiled <= segment {
+                let i = me.profiled;
+                let grade = if i == segment {
+                    horizon.first().copied().flatten()
+                } else {
+                    previous_segment
+                        .and_then(|p| previous.get(i.checked_sub(p)?).copied().flatten())
+                };
+                if grade.is_none() {
+                    me.write_log(
+                        t_s,
+                        Level::Warning,
+                        format!(
+                            "segment {i}: grade unknown (horizon stalled); recorded as 0 for replay"
+                        ),
+                    )?;
+                }
+                let grade = grade.unwrap_or(0.0);
+                me.out.write(
+                    TOPIC_PROFILE,
+                    t,
+                    &ProfileRow {
+                        segment: i,
+                        grade,
+                        altitude_m: me.altitude_m,
+                        lat_deg: None,
+                        lon_deg: None,
+                    },
                 )?;
+                me.out.write(
+                    TOPIC_SPEED,
+                    t,
+                    &SpeedRow {
+                        node: i,
+                        distance_m: i as f64 * me.info.segment_length_m,
+                        speed_mps: target_mps,
+                    },
+                )?;
+                me.altitude_m += grade * me.info.segment_length_m;
+                me.altitude_range_m = (
+                    me.altitude_range_m.0.min(me.altitude_m),
+                    me.altitude_range_m.1.max(me.altitude_m),
+                );
+                me.profiled += 1;
+                if me.profiled.is_multiple_of(FLUSH_EVERY_SEGMENTS) {
+                    me.out.flush()?;
+                }
             }
-            let grade = grade.unwrap_or(0.0);
-            self.out.write(
-                TOPIC_PROFILE,
-                t,
-                &ProfileRow {
-                    segment: i,
-                    grade,
-                    altitude_m: self.altitude_m,
-                    lat_deg: None,
-                    lon_deg: None,
-                },
-            )?;
-            self.out.write(
-                TOPIC_SPEED,
-                t,
-                &SpeedRow {
-                    node: i,
-                    distance_m: i as f64 * self.info.segment_length_m,
-                    speed_mps: target_mps,
-                },
-            )?;
-            self.altitude_m += grade * self.info.segment_length_m;
-            self.altitude_range_m = (
-                self.altitude_range_m.0.min(self.altitude_m),
-                self.altitude_range_m.1.max(self.altitude_m),
-            );
-            self.profiled += 1;
-            if self.profiled.is_multiple_of(FLUSH_EVERY_SEGMENTS) {
-                self.out.flush()?;
-            }
-        }
-        self.last_target_mps = target_mps;
-        Ok(())
+            me.last_target_mps = target_mps;
+            Ok(())
+        })
     }
 
     /// A command exactly as it was sent.

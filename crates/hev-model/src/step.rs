@@ -114,6 +114,13 @@ struct Eval {
     clipped: Clipped,
 }
 
+/// Which way the motor's torque is meant to act.
+#[derive(Debug, Clone, Copy)]
+enum MotorUse {
+    Motoring,
+    Generating,
+}
+
 /// The last motor operating point whose efficiency was looked up, so that the final power of a
 /// split does not repeat the lookup its power limit already made.
 #[derive(Debug, Clone, Copy, Default)]
@@ -589,7 +596,14 @@ impl Vehicle {
                 t_m = t_req;
                 flags |= Clipped::DEMAND_ABOVE_REQUEST;
             }
-            t_m = self.limit_motoring(w_in, t_m, limits.discharge_w, &mut flags, &mut memo);
+            t_m = self.limit_power(
+                MotorUse::Motoring,
+                w_in,
+                t_m,
+                limits.discharge_w,
+                &mut flags,
+                &mut memo,
+            );
             t_e = t_req - t_m;
             // No boost with the engine below its minimum boost torque: the motor covers all if it
             // can (§5.3.2.1, §5.3.4); with zero demand the engine drives alone at any torque. Below
@@ -598,7 +612,8 @@ impl Vehicle {
             if t_e > 0.0 && ev_fill {
                 let mut f2 = Clipped::NONE;
                 let full = if boost_ok {
-                    self.limit_motoring(
+                    self.limit_power(
+                        MotorUse::Motoring,
                         w_in,
                         t_req.min(t_mmax),
                         limits.discharge_w,
@@ -624,7 +639,14 @@ impl Vehicle {
                 t_m = 0.0;
                 flags |= Clipped::SOC_MAX_CHARGE;
             }
-            t_m = self.limit_generating(w_in, t_m, limits.charge_w, &mut flags, &mut memo);
+            t_m = self.limit_power(
+                MotorUse::Generating,
+                w_in,
+                t_m,
+                limits.charge_w,
+                &mut flags,
+                &mut memo,
+            );
             t_e = t_req - t_m;
             if t_e > t_wot {
                 flags |= Clipped::GENERATION_LIMIT;
@@ -694,7 +716,14 @@ impl Vehicle {
         if t_req < 0.0 {
             if gen_ok {
                 t_m = t_req.max(-t_mmax);
-                t_m = self.limit_generating(w_in, t_m, limits.charge_w, &mut flags, &mut memo);
+                t_m = self.limit_power(
+                    MotorUse::Generating,
+                    w_in,
+                    t_m,
+                    limits.charge_w,
+                    &mut flags,
+                    &mut memo,
+                );
             } else {
                 flags |= Clipped::SOC_MAX_CHARGE;
             }
@@ -763,52 +792,36 @@ impl Vehicle {
         }
     }
 
-    /// Largest motoring torque ≤ `t` whose electrical power stays within `p_max` W.
+    /// Torque of at most |t| in the motor's `use_` direction (the other sign is cut to 0) whose
+    /// electrical power, drawn when motoring or delivered when generating, stays within `p_max` W.
     #[inline]
-    fn limit_motoring(
+    fn limit_power(
         &self,
+        use_: MotorUse,
         w: f64,
         mut t: f64,
         p_max: f64,
         flags: &mut Clipped,
         memo: &mut MotorMemo,
     ) -> f64 {
-        if t <= 0.0 || w <= 0.0 {
-            return t.max(0.0);
+        let sign = match use_ {
+            MotorUse::Motoring => 1.0,
+            MotorUse::Generating => -1.0,
+        };
+        if sign * t <= 0.0 || w <= 0.0 {
+            return match use_ {
+                MotorUse::Motoring => t.max(0.0),
+                MotorUse::Generating => t.min(0.0),
+            };
         }
         for _ in 0..8 {
             let (eff, p) = self.motor_power(w, t);
-            if p <= p_max {
+            if sign * p <= p_max {
                 *memo = MotorMemo::of(t, eff, p);
                 return t;
             }
             *flags |= Clipped::BATTERY_LIMIT;
-            t *= (p_max / p) * (1.0 - 1e-6);
-        }
-        0.0
-    }
-
-    /// Generator torque (≤ 0) of magnitude at most |t| whose charging power stays within `p_max` W.
-    #[inline]
-    fn limit_generating(
-        &self,
-        w: f64,
-        mut t: f64,
-        p_max: f64,
-        flags: &mut Clipped,
-        memo: &mut MotorMemo,
-    ) -> f64 {
-        if t >= 0.0 || w <= 0.0 {
-            return t.min(0.0);
-        }
-        for _ in 0..8 {
-            let (eff, p) = self.motor_power(w, t);
-            if -p <= p_max {
-                *memo = MotorMemo::of(t, eff, p);
-                return t;
-            }
-            *flags |= Clipped::BATTERY_LIMIT;
-            t *= (p_max / -p) * (1.0 - 1e-6);
+            t *= (p_max / (sign * p)) * (1.0 - 1e-6);
         }
         0.0
     }
