@@ -7,12 +7,9 @@ fn main() {
         target_speed_mps: 19.44,
         max_speed_mps: 25.0,
         coast: true,
+        dwell_s: 0.0,
     };
-    let s = hev_model::VehicleState {
-        speed_mps: 19.44,
-        soc: 0.6,
-        gear: 4,
-    };
+    let s = hev_model::VehicleState::new(19.44, 0.6, 4);
     let mut acc = 0.0;
     for i in 0..5_000_000u32 {
         let o = v.step(

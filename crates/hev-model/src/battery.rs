@@ -129,8 +129,8 @@ impl BatteryModel {
     }
 
     /// Terminal power limits over a segment of `time_s` starting at `soc`: the spec power and current
-    /// limits, the matched-load maximum, and the SoC window (no discharge below `soc_min`, no charge
-    /// above `soc_max` by the end of the segment).
+    /// limits, the terminal-voltage window, the matched-load maximum, and the SoC window (no
+    /// discharge below `soc_min`, no charge above `soc_max` by the end of the segment).
     #[inline]
     pub fn limits(&self, c: &CellPoint, time_s: f64) -> PowerLimits {
         let soc = c.soc;
@@ -141,14 +141,19 @@ impl BatteryModel {
         // Discharge.
         let r_d = c.r_discharge_ohm;
         let i_window = ((soc - self.soc_min) * cap / t * eta).max(0.0);
-        let i_d = i_window.min(self.max_current_a).min(voc / (2.0 * r_d));
+        let i_volt = ((voc - self.min_voltage_v) / r_d).max(0.0);
+        let i_d = i_window
+            .min(self.max_current_a)
+            .min(voc / (2.0 * r_d))
+            .min(i_volt);
         let p_d = (voc * i_d - r_d * i_d * i_d)
             .min(self.max_discharge_power_w)
             .max(0.0);
         // Charge (current magnitude).
         let r_c = c.r_charge_ohm;
         let i_window_c = ((self.soc_max - soc) * cap / (t * eta)).max(0.0);
-        let i_c = i_window_c.min(self.max_current_a);
+        let i_volt_c = ((self.max_voltage_v - voc) / r_c).max(0.0);
+        let i_c = i_window_c.min(self.max_current_a).min(i_volt_c);
         let p_c = (voc * i_c + r_c * i_c * i_c)
             .min(self.max_charge_power_w)
             .max(0.0);

@@ -17,6 +17,12 @@ pub struct VehicleFile {
     pub battery: BatteryParams,
     #[serde(default)]
     pub shift: ShiftParams,
+    /// Road load in the coast-down form; when given, the chassis' rolling resistance, drag
+    /// coefficient and frontal area must be left out.
+    #[serde(default)]
+    pub road_load: Option<RoadLoadParams>,
+    #[serde(default)]
+    pub accessories: AccessoryParams,
 }
 
 /// Mass, aerodynamics, tyres and brakes (thesis Table 2, §4.6).
@@ -25,14 +31,17 @@ pub struct VehicleFile {
 pub struct ChassisParams {
     /// Total vehicle mass including payload, kg.
     pub mass_kg: f64,
-    /// Aerodynamic drag coefficient C_x, dimensionless.
-    pub drag_coefficient: f64,
-    /// Frontal area S_x, m².
-    pub frontal_area_m2: f64,
+    /// Aerodynamic drag coefficient C_x, dimensionless (physical road load; not with `[road_load]`).
+    #[serde(default)]
+    pub drag_coefficient: Option<f64>,
+    /// Frontal area S_x, m² (physical road load; not with `[road_load]`).
+    #[serde(default)]
+    pub frontal_area_m2: Option<f64>,
     /// Dynamic tyre radius r_dyn, m.
     pub wheel_radius_m: f64,
-    /// Rolling resistance coefficient c_roll, dimensionless.
-    pub rolling_resistance: f64,
+    /// Rolling resistance coefficient c_roll, dimensionless (physical road load; not with `[road_load]`).
+    #[serde(default)]
+    pub rolling_resistance: Option<f64>,
     /// Maximum friction brake force at the wheels, N.
     pub max_brake_force_n: f64,
 }
@@ -86,10 +95,48 @@ pub struct EngineParams {
     pub launch_speed_rpm: f64,
     /// Maximum engine speed, rpm.
     pub max_speed_rpm: f64,
-    /// Whether the engine may stop instead of idling when declutched (start-stop). The thesis keeps it
-    /// idling (EU rules for downhill highway driving), so the shipped vehicle says `false`.
+    /// Engine stop/start. Absent: the engine idles whenever it is declutched (the thesis' rule).
     #[serde(default)]
-    pub stop_when_declutched: bool,
+    pub stop_start: Option<StopStartParams>,
+}
+
+/// Engine stop/start: the engine stops when declutched, with dwell rules against chatter and a
+/// cost per start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StopStartParams {
+    /// A started engine runs at least this long (idling when declutched before then), s.
+    pub min_on_s: f64,
+    /// A stopped engine stays off at least this long if the motor can drive alone, s.
+    pub min_off_s: f64,
+    /// Fuel of one start (injection before and during synchronisation), g.
+    pub start_fuel_g: f64,
+    /// Battery energy of one start (cranking the engine to idle speed), J at the terminals.
+    pub start_energy_j: f64,
+}
+
+/// Road load F = A + B·v + C·v² on a flat road, as coast-down coefficients are published (EPA
+/// target coefficients, WLTP road loads). Give the SI set or the US set, not both. The grade
+/// force and the inertia come from `chassis.mass_kg`; A is scaled by cos(grade) as rolling
+/// resistance is.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoadLoadParams {
+    pub a_n: Option<f64>,
+    pub b_n_per_mps: Option<f64>,
+    pub c_n_per_mps2: Option<f64>,
+    pub a_lbf: Option<f64>,
+    pub b_lbf_per_mph: Option<f64>,
+    pub c_lbf_per_mph2: Option<f64>,
+}
+
+/// Electrical loads besides the traction motor.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AccessoryParams {
+    /// Constant electric load on the high-voltage battery (12 V net through the DC/DC), W.
+    #[serde(default)]
+    pub electric_load_w: f64,
 }
 
 /// Motor/generator with inverter (thesis §4.3).
@@ -124,6 +171,12 @@ pub struct BatteryParams {
     pub max_charge_power_w: f64,
     /// Maximum terminal current magnitude, A.
     pub max_current_a: f64,
+    /// Lowest terminal voltage, V: discharge power is limited so the terminal stays above it.
+    #[serde(default)]
+    pub min_voltage_v: Option<f64>,
+    /// Highest terminal voltage, V: charge power is limited so the terminal stays below it.
+    #[serde(default)]
+    pub max_voltage_v: Option<f64>,
 }
 
 /// Gear choice and shift inhibit (thesis §5.3.2.2–5.3.2.3).

@@ -9,7 +9,13 @@
 //!    torque is covered by the motor (EV) if it can. Braking is series regeneration, friction takes
 //!    the rest.
 //! 4. Gear (§5.3.2.2–3): the feasible gear with the best driveline efficiency, with shift inhibit.
-//! 5. Battery (§5.3.5): Rint flow and Coulomb counting.
+//! 5. Battery (§5.3.5): Rint flow and Coulomb counting; the accessories draw their constant load.
+//! 6. Engine stop/start: with a stop/start profile the engine stops when declutched, unless it
+//!    started less than `min_on_s` ago (then it idles); a stopped engine stays off for `min_off_s`
+//!    if the motor can drive alone; a start costs fuel and battery energy. Without one, the engine
+//!    idles whenever declutched (the thesis).
+//! 7. Dwell: a stop at the segment's end is spent standing, engine off (or idling as above),
+//!    accessories on the battery.
 //!
 //! If the powertrain cannot deliver (or the brakes cannot absorb) the force, the end speed is
 //! recomputed from the force actually delivered and the segment re-evaluated; the result says so.
@@ -31,6 +37,8 @@ pub const GRADE_LIMIT: f64 = 0.5;
 const FORCE_EPS_N: f64 = 1e-6;
 /// Force residual the speed correction aims for, N.
 const FORCE_TOL_N: f64 = 0.5;
+/// Duration of an engine crank, s: the start energy is drawn at start_energy / this.
+pub const CRANK_TIME_S: f64 = 0.5;
 
 #[derive(Debug, Clone, Copy, Default)]
 struct GearEval {
@@ -91,6 +99,8 @@ pub struct PreparedSegment {
     flags: Clipped,
     v0: f64,
     length: f64,
+    /// Sanitised standstill at the segment's end, s.
+    dwell: f64,
     forces: RoadForces,
     first: EvalPre,
 }
@@ -101,6 +111,15 @@ impl PreparedSegment {
     pub fn aimed_end_speed_mps(&self) -> f64 {
         self.first.v1
     }
+}
+
+/// What the engine's stop/start state allows in a segment.
+#[derive(Debug, Clone, Copy)]
+struct EngineRule {
+    /// A declutched engine idles (no stop/start, or held on by the minimum on-time).
+    idle_declutched: bool,
+    /// The motor drives alone whenever it can (held off by the minimum off-time).
+    prefer_ev: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -218,11 +237,17 @@ impl Vehicle {
             &mut flags,
         );
         let cap = finite_or(seg.max_speed_mps, target, &mut flags).clamp(target, SPEED_CEILING_MPS);
+        let dwell = clamp_flag(
+            finite_or(seg.dwell_s, 0.0, &mut flags),
+            0.0,
+            1e5,
+            &mut flags,
+        );
         let forces = self.road_forces(grade);
 
         // 1. Desired end speed: profile target, or free coasting (capped at v_max).
         let mut v1 = target;
-        if seg.coast && -forces.slope_n > forces.rolling_n + forces.aero_k * v0 * v0 {
+        if seg.coast && -forces.slope_n > forces.resistance_n(v0) {
             let coast = self.end_speed_sq(&forces, v0, 0.0, length).max(0.0).sqrt();
             if coast >= target {
                 v1 = coast.min(cap);
@@ -235,6 +260,7 @@ impl Vehicle {
             flags,
             v0,
             length,
+            dwell,
             forces,
             first: self.evaluate_pre(v0, v1, &forces, length),
         }
@@ -257,9 +283,23 @@ impl Vehicle {
         }
         let cell = bat.point(soc);
         let floor = |v1: f64, flags: &mut Clipped| floor_end_speed(v0, v1, flags);
+        let stop_start = self.engine.stop_start;
+        let was_on = state.engine_on;
+        let state_s = finite_or(state.engine_state_s, ENGINE_STATE_CAP_S, &mut flags)
+            .clamp(0.0, ENGINE_STATE_CAP_S);
+        let rule = match stop_start {
+            None => EngineRule {
+                idle_declutched: true,
+                prefer_ev: false,
+            },
+            Some(ss) => EngineRule {
+                idle_declutched: was_on && state_s < ss.min_on_s,
+                prefer_ev: !was_on && state_s < ss.min_off_s,
+            },
+        };
 
         // 2–4. Evaluate; if the force cannot be delivered, correct the end speed and re-evaluate.
-        let mut ev = self.evaluate_with(&prep.first, gear, &cell, demand);
+        let mut ev = self.evaluate_with(&prep.first, gear, &cell, demand, rule);
         for _ in 0..4 {
             let residual = ev.required_force - ev.chosen.wheel_force;
             if residual.abs() <= FORCE_TOL_N {
@@ -280,15 +320,80 @@ impl Vehicle {
             if (v1_new - ev.v1).abs() < 1e-9 {
                 break;
             }
-            ev = self.evaluate(v0, v1_new, gear, &cell, demand, &forces, length);
+            ev = self.evaluate(v0, v1_new, gear, &cell, demand, &forces, length, rule);
         }
 
-        // 5. Battery.
+        // 5–6. Engine state, start cost, battery.
         let g = &ev.chosen;
-        let flow = bat.flow_at(&cell, g.elec_power);
-        let next_soc = bat.next_soc(soc, &flow, ev.time_s).clamp(0.0, 1.0);
-        let fuel_g = g.fuel_rate * ev.time_s;
+        let runs = g.engine_torque > 0.0;
+        let (engine_on, started, start_fuel, start_energy) = match stop_start {
+            None => (true, false, 0.0, 0.0),
+            Some(ss) => {
+                let started = runs && !was_on;
+                let (f, e) = if started {
+                    (ss.start_fuel_g, ss.start_energy_j)
+                } else {
+                    (0.0, 0.0)
+                };
+                (runs || rule.idle_declutched, started, f, e)
+            }
+        };
+        let mut engine_state_s = if engine_on == was_on {
+            state_s + ev.time_s
+        } else {
+            ev.time_s
+        };
+        let aux = self.accessory_load_w;
+        let flow = bat.flow_at(&cell, g.elec_power + aux);
+        let mut next_soc = bat.next_soc(soc, &flow, ev.time_s);
+        let loss_w = |f: &crate::battery::BatteryFlow| f.joule_loss_w + f.coulomb_loss_w;
+        let (mut chemical_j, mut terminal_j, mut loss_j) = (
+            flow.chemical_power_w * ev.time_s,
+            flow.terminal_power_w * ev.time_s,
+            loss_w(&flow) * ev.time_s,
+        );
+        if start_energy > 0.0 {
+            // The crank is its own short draw, whatever the segment's length.
+            let crank = bat.flow_at(&cell, start_energy / CRANK_TIME_S);
+            next_soc = bat.next_soc(next_soc, &crank, CRANK_TIME_S);
+            chemical_j += crank.chemical_power_w * CRANK_TIME_S;
+            terminal_j += crank.terminal_power_w * CRANK_TIME_S;
+            loss_j += loss_w(&crank) * CRANK_TIME_S;
+        }
+        let mut fuel_g = g.fuel_rate * ev.time_s + start_fuel;
+        let mut accessory_j = aux * ev.time_s;
+        let mut brake_work_j = g.brake_force * length;
         flags |= ev.clipped | g.clipped;
+
+        // 7. Dwell: standstill at the end of the segment.
+        let (mut v_next, mut engine_next, mut dwell_fuel) = (ev.v1, engine_on, 0.0);
+        if prep.dwell > 0.0 {
+            let dwell = prep.dwell;
+            // Whatever speed is left when the car must stand is braked away.
+            brake_work_j += 0.5 * self.mass_kg * ev.v1 * ev.v1;
+            v_next = 0.0;
+            let idle_s = match stop_start {
+                None => dwell,
+                Some(ss) if engine_on => (ss.min_on_s - engine_state_s).clamp(0.0, dwell),
+                Some(_) => 0.0,
+            };
+            dwell_fuel = self.engine.idle_fuel_g_s * idle_s;
+            if engine_on && idle_s < dwell {
+                engine_next = false;
+                engine_state_s = dwell - idle_s;
+            } else {
+                engine_state_s += dwell;
+            }
+            let standing = bat.flow_at(&bat.point(next_soc.clamp(0.0, 1.0)), aux);
+            next_soc = bat.next_soc(next_soc, &standing, dwell);
+            chemical_j += standing.chemical_power_w * dwell;
+            terminal_j += standing.terminal_power_w * dwell;
+            loss_j += loss_w(&standing) * dwell;
+            accessory_j += aux * dwell;
+            fuel_g += dwell_fuel;
+        }
+        let next_soc = next_soc.clamp(0.0, 1.0);
+        let time_s = ev.time_s + prep.dwell;
 
         let mode = if g.motor_torque > 0.0 && g.engine_torque > 0.0 {
             Mode::Boost
@@ -310,12 +415,14 @@ impl Vehicle {
 
         StepOutput {
             next: VehicleState {
-                speed_mps: ev.v1,
+                speed_mps: v_next,
                 soc: next_soc,
                 gear: g.gear,
+                engine_on: engine_next,
+                engine_state_s: engine_state_s.min(ENGINE_STATE_CAP_S),
             },
             fuel_g,
-            time_s: ev.time_s,
+            time_s,
             mode,
             diag: Diagnostics {
                 acceleration_mps2: (ev.v1 * ev.v1 - v0 * v0) / (2.0 * length),
@@ -343,8 +450,14 @@ impl Vehicle {
                 battery_ocv_v: flow.ocv_v,
                 battery_joule_loss_w: flow.joule_loss_w,
                 battery_coulomb_loss_w: flow.coulomb_loss_w,
-                battery_chemical_energy_j: flow.chemical_power_w * ev.time_s,
-                battery_terminal_energy_j: flow.terminal_power_w * ev.time_s,
+                battery_chemical_energy_j: chemical_j,
+                battery_terminal_energy_j: terminal_j,
+                battery_loss_j: loss_j,
+                engine_work_j: g.engine_torque * g.engine_speed * ev.time_s,
+                engine_started: started,
+                dwell_fuel_g: dwell_fuel,
+                accessory_energy_j: accessory_j,
+                brake_work_j,
                 driveline_efficiency: g.efficiency,
                 feasible_gears: ev.feasible_mask,
                 shift_inhibit: ev.inhibit,
@@ -364,9 +477,10 @@ impl Vehicle {
         demand: f64,
         forces: &RoadForces,
         length: f64,
+        rule: EngineRule,
     ) -> Eval {
         let pre = self.evaluate_pre(v0, v1, forces, length);
-        self.evaluate_with(&pre, current_gear, cell, demand)
+        self.evaluate_with(&pre, current_gear, cell, demand, rule)
     }
 
     /// The SoC- and demand-independent part of [`Self::evaluate`].
@@ -426,9 +540,13 @@ impl Vehicle {
         current_gear: usize,
         cell: &CellPoint,
         demand: f64,
+        rule: EngineRule,
     ) -> Eval {
         let soc = cell.soc;
-        let limits = self.battery.limits(cell, pre.time_s);
+        // The accessories come first: the motor gets what the battery can give beyond them.
+        let mut limits = self.battery.limits(cell, pre.time_s);
+        limits.discharge_w = (limits.discharge_w - self.accessory_load_w).max(0.0);
+        limits.charge_w += self.accessory_load_w;
         let n = self.gear_count();
         let candidates = pre.candidates;
         let required = pre.required_force;
@@ -439,9 +557,9 @@ impl Vehicle {
                 continue;
             }
             *eval = if required > 0.0 {
-                self.eval_drive(g, gear, pre.v_mean, demand, soc, &limits)
+                self.eval_drive(g, gear, pre.v_mean, demand, soc, &limits, rule)
             } else {
-                self.eval_brake(g, gear, required, pre.v_mean, soc, &limits)
+                self.eval_brake(g, gear, required, pre.v_mean, soc, &limits, rule)
             };
             if eval.feasible {
                 feasible |= 1 << g;
@@ -559,6 +677,7 @@ impl Vehicle {
 
     /// Torque split in gear index `g` (0-based) when the wheels need positive traction.
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn eval_drive(
         &self,
         g: usize,
@@ -567,6 +686,7 @@ impl Vehicle {
         demand: f64,
         soc: f64,
         limits: &PowerLimits,
+        rule: EngineRule,
     ) -> GearEval {
         let eng = &self.engine;
         let bat = &self.battery;
@@ -608,7 +728,9 @@ impl Vehicle {
             // No boost with the engine below its minimum boost torque: the motor covers all if it
             // can (§5.3.2.1, §5.3.4); with zero demand the engine drives alone at any torque. Below
             // the lowest gear's window the car launches electrically if it can, else the clutch slips.
-            let ev_fill = (demand > 0.0 && t_e < eng.min_boost_torque_nm) || !locked;
+            // A stopped engine held off by its minimum off-time stays off if the motor can drive.
+            let ev_fill =
+                (demand > 0.0 && t_e < eng.min_boost_torque_nm) || !locked || rule.prefer_ev;
             if t_e > 0.0 && ev_fill {
                 let mut f2 = Clipped::NONE;
                 let full = if boost_ok {
@@ -668,7 +790,7 @@ impl Vehicle {
         let fuel_rate = if t_e > 0.0 {
             eng.fuel_map.eval(w_e, t_e).max(0.0)
         } else {
-            self.declutched_fuel_rate()
+            self.declutched_fuel_rate(rule)
         };
         let p_fuel = fuel_rate * eng.lhv_j_per_g;
         let p_wheel = wheel_force * v_mean;
@@ -696,6 +818,7 @@ impl Vehicle {
     /// Series regenerative braking in gear index `g` (0-based) for a traction `force` ≤ 0 N;
     /// friction takes the rest.
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn eval_brake(
         &self,
         g: usize,
@@ -704,6 +827,7 @@ impl Vehicle {
         v_mean: f64,
         soc: f64,
         limits: &PowerLimits,
+        rule: EngineRule,
     ) -> GearEval {
         let bat = &self.battery;
         let ratio = self.overall[g];
@@ -745,7 +869,7 @@ impl Vehicle {
             engine_speed: 0.0,
             engine_torque: 0.0,
             clutch: Clutch::Open,
-            fuel_rate: self.declutched_fuel_rate(),
+            fuel_rate: self.declutched_fuel_rate(rule),
             motor_torque: t_m,
             motor_eff: eff,
             elec_power: p_elec,
@@ -756,12 +880,13 @@ impl Vehicle {
         }
     }
 
+    /// Fuel rate of a declutched engine: idling or stopped.
     #[inline]
-    fn declutched_fuel_rate(&self) -> f64 {
-        if self.engine.stop_when_declutched {
-            0.0
-        } else {
+    fn declutched_fuel_rate(&self, rule: EngineRule) -> f64 {
+        if rule.idle_declutched {
             self.engine.idle_fuel_g_s
+        } else {
+            0.0
         }
     }
 

@@ -16,6 +16,10 @@ pub struct Segment {
     /// Free coasting allowed when the slope pulls harder than rolling and aero resistance
     /// (thesis `accOverride`, §5.3.1).
     pub coast: bool,
+    /// Standstill at the end of the segment, s (a stop of a drive cycle; 0 = none). The target
+    /// speed of a segment with a stop is 0.
+    #[serde(default)]
+    pub dwell_s: f64,
 }
 
 /// What the vehicle carries from segment to segment.
@@ -27,6 +31,32 @@ pub struct VehicleState {
     pub soc: f64,
     /// Engaged gear, 1-based.
     pub gear: u8,
+    /// Whether the engine runs (always true once driven without stop/start).
+    #[serde(default)]
+    pub engine_on: bool,
+    /// Time since the engine last started or stopped, s (saturates at [`ENGINE_STATE_CAP_S`]).
+    #[serde(default = "engine_state_cap")]
+    pub engine_state_s: f64,
+}
+
+/// Where [`VehicleState::engine_state_s`] stops counting, s: longer than any dwell rule.
+pub const ENGINE_STATE_CAP_S: f64 = 1000.0;
+
+fn engine_state_cap() -> f64 {
+    ENGINE_STATE_CAP_S
+}
+
+impl VehicleState {
+    /// A state with the engine stopped long enough ago that no dwell rule holds it.
+    pub fn new(speed_mps: f64, soc: f64, gear: u8) -> Self {
+        VehicleState {
+            speed_mps,
+            soc,
+            gear,
+            engine_on: false,
+            engine_state_s: ENGINE_STATE_CAP_S,
+        }
+    }
 }
 
 /// Hybrid operating mode over a segment.
@@ -197,6 +227,19 @@ pub struct Diagnostics {
     pub battery_chemical_energy_j: f64,
     /// Energy at the battery terminals over the segment, J (+ discharge).
     pub battery_terminal_energy_j: f64,
+    /// Energy lost in the battery (Joule and Coulomb) over the segment, J: every draw, crank
+    /// and dwell included (the rates above are the driving draw's).
+    pub battery_loss_j: f64,
+    /// Mechanical work of the engine at its crankshaft over the segment, J.
+    pub engine_work_j: f64,
+    /// Whether the engine was started in this segment (its start cost is in fuel and battery energy).
+    pub engine_started: bool,
+    /// Fuel burnt standing still during the segment's dwell, g (part of the step's fuel).
+    pub dwell_fuel_g: f64,
+    /// Energy the accessories drew from the battery terminals, J (dwell included).
+    pub accessory_energy_j: f64,
+    /// Work of the friction brakes, J (with the kinetic energy braked away for a dwell).
+    pub brake_work_j: f64,
     /// Driveline efficiency of the selected gear (the gear-choice criterion).
     pub driveline_efficiency: f64,
     /// Bit mask of gears (bit g-1) that were feasible.

@@ -17,12 +17,14 @@ pub struct Vehicle {
     pub name: String,
     /// Where the vehicle was loaded from (for trace metadata); empty if built in memory.
     pub source: PathBuf,
+    /// Mass for inertia and grade force, kg.
     pub mass_kg: f64,
-    pub drag_coefficient: f64,
-    pub frontal_area_m2: f64,
+    /// Flat-road resistance F = A + B·v + C·v², from either form the file gives.
+    pub road_load: RoadLoad,
     pub wheel_radius_m: f64,
-    pub rolling_resistance: f64,
     pub max_brake_force_n: f64,
+    /// Constant electric load on the battery besides the motor, W.
+    pub accessory_load_w: f64,
     pub air_density_kg_m3: f64,
     pub gravity_m_s2: f64,
     pub gear_ratios: Vec<f64>,
@@ -58,7 +60,40 @@ pub struct EngineModel {
     pub min_boost_torque_nm: f64,
     pub launch_speed_rad_s: f64,
     pub max_speed_rad_s: f64,
-    pub stop_when_declutched: bool,
+    /// Stop/start rules; None: the engine idles whenever declutched.
+    pub stop_start: Option<StopStart>,
+}
+
+/// Engine stop/start rules, SI (see [`crate::params::StopStartParams`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopStart {
+    pub min_on_s: f64,
+    pub min_off_s: f64,
+    pub start_fuel_g: f64,
+    pub start_energy_j: f64,
+}
+
+/// Flat-road resistance F(v) = A + B·v + C·v², N with v in m/s. On a grade A is scaled by cos α.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadLoad {
+    pub a_n: f64,
+    pub b_n_per_mps: f64,
+    pub c_n_per_mps2: f64,
+    /// Which form the file used (for traces and docs).
+    pub form: RoadLoadForm,
+}
+
+/// How a road load was specified.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RoadLoadForm {
+    /// c_roll·m·g + ½·ρ·C_d·A·v² (thesis eq. 21, 23).
+    Physical {
+        rolling_resistance: f64,
+        drag_coefficient: f64,
+        frontal_area_m2: f64,
+    },
+    /// Published coast-down coefficients.
+    CoastDown,
 }
 
 /// Motor/generator maps, SI.
@@ -82,6 +117,9 @@ pub struct BatteryModel {
     pub max_discharge_power_w: f64,
     pub max_charge_power_w: f64,
     pub max_current_a: f64,
+    /// Terminal voltage window, V (0 and infinity when the file gives none).
+    pub min_voltage_v: f64,
+    pub max_voltage_v: f64,
 }
 
 impl BatteryModel {
@@ -304,25 +342,48 @@ impl Vehicle {
             ));
         }
         let ch = &p.chassis;
+        let mass_kg = c.positive("chassis.mass_kg", ch.mass_kg)?;
+        let air_density = c.positive(
+            "environment.air_density_kg_m3",
+            p.environment.air_density_kg_m3,
+        )?;
+        let gravity = c.positive("environment.gravity_m_s2", p.environment.gravity_m_s2)?;
+        let road_load = road_load(&c, p, mass_kg * gravity, air_density)?;
+        let stop_start = match &e.stop_start {
+            None => None,
+            Some(s) => Some(StopStart {
+                min_on_s: c.range("engine.stop_start.min_on_s", s.min_on_s, 0.0, 600.0)?,
+                min_off_s: c.range("engine.stop_start.min_off_s", s.min_off_s, 0.0, 600.0)?,
+                start_fuel_g: c.range(
+                    "engine.stop_start.start_fuel_g",
+                    s.start_fuel_g,
+                    0.0,
+                    10.0,
+                )?,
+                start_energy_j: c.range(
+                    "engine.stop_start.start_energy_j",
+                    s.start_energy_j,
+                    0.0,
+                    1e5,
+                )?,
+            }),
+        };
+        let (min_voltage_v, max_voltage_v) = voltage_window(&c, b, &bat)?;
         let mut v = Vehicle {
             name: p.name.clone(),
             source: PathBuf::new(),
-            mass_kg: c.positive("chassis.mass_kg", ch.mass_kg)?,
-            drag_coefficient: c.positive("chassis.drag_coefficient", ch.drag_coefficient)?,
-            frontal_area_m2: c.positive("chassis.frontal_area_m2", ch.frontal_area_m2)?,
+            mass_kg,
+            road_load,
             wheel_radius_m: c.positive("chassis.wheel_radius_m", ch.wheel_radius_m)?,
-            rolling_resistance: c.range(
-                "chassis.rolling_resistance",
-                ch.rolling_resistance,
-                0.0,
-                0.5,
-            )?,
             max_brake_force_n: c.positive("chassis.max_brake_force_n", ch.max_brake_force_n)?,
-            air_density_kg_m3: c.positive(
-                "environment.air_density_kg_m3",
-                p.environment.air_density_kg_m3,
+            accessory_load_w: c.range(
+                "accessories.electric_load_w",
+                p.accessories.electric_load_w,
+                0.0,
+                2e4,
             )?,
-            gravity_m_s2: c.positive("environment.gravity_m_s2", p.environment.gravity_m_s2)?,
+            air_density_kg_m3: air_density,
+            gravity_m_s2: gravity,
             gear_ratios: t.gear_ratios.clone(),
             gear_efficiencies: t.gear_efficiencies.clone(),
             final_drive_ratio: c.positive("transmission.final_drive_ratio", t.final_drive_ratio)?,
@@ -351,7 +412,7 @@ impl Vehicle {
                     c.positive("engine.launch_speed_rpm", e.launch_speed_rpm)?,
                 ),
                 max_speed_rad_s: eng_max_speed,
-                stop_when_declutched: e.stop_when_declutched,
+                stop_start,
             },
             motor: MotorModel {
                 efficiency: mot_eff,
@@ -370,6 +431,8 @@ impl Vehicle {
                 max_charge_power_w: c
                     .positive("battery.max_charge_power_w", b.max_charge_power_w)?,
                 max_current_a: c.positive("battery.max_current_a", b.max_current_a)?,
+                min_voltage_v,
+                max_voltage_v,
             },
             shift_efficiency_hysteresis: c.range(
                 "shift.efficiency_hysteresis",
@@ -400,15 +463,26 @@ impl Vehicle {
         }
     }
 
-    /// The shipped default vehicle file, found relative to this crate (for tools and tests).
+    /// The shipped default vehicle file (the real car), found relative to this crate.
     pub fn default_path() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../data/vehicles/ioniq-hybrid-2020/vehicle.toml")
     }
 
-    /// Loads the shipped Ioniq Hybrid 2020.
+    /// The shipped thesis profile: the reference thesis' parameters and rules, for reproducing it.
+    pub fn thesis_path() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../data/vehicles/ioniq-hybrid-2020-thesis/vehicle.toml")
+    }
+
+    /// Loads the shipped Ioniq Hybrid 2020 (the real car, validated in docs/validation.md).
     pub fn ioniq() -> Result<Self, ModelError> {
         Self::load(Self::default_path())
+    }
+
+    /// Loads the shipped thesis profile of the Ioniq Hybrid 2020.
+    pub fn ioniq_thesis() -> Result<Self, ModelError> {
+        Self::load(Self::thesis_path())
     }
 
     /// A copy with another SoC window (thesis Table 14 varies SoC_min per run).
@@ -445,6 +519,145 @@ impl Vehicle {
     pub fn input_speed_rad_s(&self, speed_mps: f64, gear: usize) -> f64 {
         speed_mps * self.speed_factor[gear - 1]
     }
+}
+
+/// Conversions of the US coast-down units.
+const N_PER_LBF: f64 = 4.448_221_615_260_5;
+const MPS_PER_MPH: f64 = 0.447_04;
+
+/// The road load from exactly one of its forms: physical (chassis fields) or coast-down.
+fn road_load(c: &Check<'_>, p: &VehicleFile, mg: f64, rho: f64) -> Result<RoadLoad, ModelError> {
+    let ch = &p.chassis;
+    let physical = [
+        ch.rolling_resistance,
+        ch.drag_coefficient,
+        ch.frontal_area_m2,
+    ];
+    let Some(r) = &p.road_load else {
+        let names = [
+            "chassis.rolling_resistance",
+            "chassis.drag_coefficient",
+            "chassis.frontal_area_m2",
+        ];
+        let mut vals = [0.0; 3];
+        for ((name, v), out) in names.iter().zip(physical).zip(&mut vals) {
+            let v = v.ok_or_else(|| {
+                ModelError::invalid(
+                    c.file,
+                    *name,
+                    "missing",
+                    "needed unless [road_load] is given",
+                )
+            })?;
+            *out = if *name == "chassis.rolling_resistance" {
+                c.range(name, v, 0.0, 0.5)?
+            } else {
+                c.positive(name, v)?
+            };
+        }
+        let [c_rr, cd, area] = vals;
+        return Ok(RoadLoad {
+            a_n: c_rr * mg,
+            b_n_per_mps: 0.0,
+            c_n_per_mps2: 0.5 * rho * cd * area,
+            form: RoadLoadForm::Physical {
+                rolling_resistance: c_rr,
+                drag_coefficient: cd,
+                frontal_area_m2: area,
+            },
+        });
+    };
+    if let Some(i) = physical.iter().position(Option::is_some) {
+        let name = ["rolling_resistance", "drag_coefficient", "frontal_area_m2"][i];
+        return Err(ModelError::invalid(
+            c.file,
+            format!("chassis.{name}"),
+            physical[i].unwrap_or_default(),
+            "give either the chassis' physical road load or [road_load], not both",
+        ));
+    }
+    let si = [r.a_n, r.b_n_per_mps, r.c_n_per_mps2];
+    let us = [r.a_lbf, r.b_lbf_per_mph, r.c_lbf_per_mph2];
+    let (values, names, factors) = match (si.iter().all(Option::is_some), us.iter().all(Option::is_some)) {
+        (true, false) if us.iter().all(Option::is_none) => (
+            si,
+            ["road_load.a_n", "road_load.b_n_per_mps", "road_load.c_n_per_mps2"],
+            [1.0, 1.0, 1.0],
+        ),
+        (false, true) if si.iter().all(Option::is_none) => (
+            us,
+            ["road_load.a_lbf", "road_load.b_lbf_per_mph", "road_load.c_lbf_per_mph2"],
+            [
+                N_PER_LBF,
+                N_PER_LBF / MPS_PER_MPH,
+                N_PER_LBF / (MPS_PER_MPH * MPS_PER_MPH),
+            ],
+        ),
+        _ => {
+            return Err(ModelError::invalid(
+                c.file,
+                "road_load",
+                format!("{r:?}"),
+                "give all three of a_n, b_n_per_mps, c_n_per_mps2, or all three of a_lbf, b_lbf_per_mph, c_lbf_per_mph2",
+            ))
+        }
+    };
+    let mut abc = [0.0; 3];
+    for i in 0..3 {
+        let v = values[i].unwrap_or_default();
+        abc[i] = c.range(names[i], v, 0.0, 1e4)? * factors[i];
+    }
+    if abc[0] + abc[2] <= 0.0 {
+        return Err(ModelError::invalid(
+            c.file,
+            names[0],
+            abc[0],
+            "A and C cannot both be zero",
+        ));
+    }
+    Ok(RoadLoad {
+        a_n: abc[0],
+        b_n_per_mps: abc[1],
+        c_n_per_mps2: abc[2],
+        form: RoadLoadForm::CoastDown,
+    })
+}
+
+/// The terminal-voltage window, checked against the OCV curve (which must lie inside it).
+fn voltage_window(
+    c: &Check<'_>,
+    b: &crate::params::BatteryParams,
+    tables: &BatteryTables,
+) -> Result<(f64, f64), ModelError> {
+    let lo = match b.min_voltage_v {
+        Some(v) => c.positive("battery.min_voltage_v", v)?,
+        None => 0.0,
+    };
+    let hi = match b.max_voltage_v {
+        Some(v) => c.positive("battery.max_voltage_v", v)?,
+        None => f64::INFINITY,
+    };
+    let ocv = tables.ocv_v.values();
+    let (omin, omax) = ocv
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, z), &v| (a.min(v), z.max(v)));
+    if lo >= omin {
+        return Err(ModelError::invalid(
+            c.file,
+            "battery.min_voltage_v",
+            lo,
+            format!("must be below the lowest open-circuit voltage ({omin:.1} V)"),
+        ));
+    }
+    if hi <= omax {
+        return Err(ModelError::invalid(
+            c.file,
+            "battery.max_voltage_v",
+            hi,
+            format!("must be above the highest open-circuit voltage ({omax:.1} V)"),
+        ));
+    }
+    Ok((lo, hi))
 }
 
 fn validate_maps(

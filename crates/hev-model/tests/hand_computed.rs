@@ -4,7 +4,8 @@ use hev_model::units::{kmh_to_mps, rad_s_to_rpm};
 use hev_model::{Mode, Segment, Vehicle, VehicleState};
 
 fn ioniq() -> Vehicle {
-    Vehicle::ioniq().expect("shipped vehicle loads")
+    // Hand computations use the thesis' numbers: the thesis profile.
+    Vehicle::ioniq_thesis().expect("shipped thesis profile loads")
 }
 
 fn close(a: f64, b: f64, tol: f64) {
@@ -98,12 +99,9 @@ fn flat_engine_only_cruise_at_70_kmh_is_close_to_thesis() {
         target_speed_mps: speed,
         max_speed_mps: speed,
         coast: true,
+        dwell_s: 0.0,
     };
-    let mut s = VehicleState {
-        speed_mps: speed,
-        soc: 0.7,
-        gear: 5,
-    };
+    let mut s = VehicleState::new(speed, 0.7, 5);
     let mut fuel = 0.0;
     for _ in 0..40 {
         let o = v.step(&s, 0.0, &seg);
@@ -127,12 +125,9 @@ fn descent_coasts_to_v_max_and_regenerates() {
         target_speed_mps: kmh_to_mps(70.0),
         max_speed_mps: kmh_to_mps(90.0),
         coast: true,
+        dwell_s: 0.0,
     };
-    let mut s = VehicleState {
-        speed_mps: kmh_to_mps(70.0),
-        soc: 0.6,
-        gear: 4,
-    };
+    let mut s = VehicleState::new(kmh_to_mps(70.0), 0.6, 4);
     let first = v.step(&s, 0.0, &seg);
     assert_eq!(first.mode, Mode::Coasting, "free coasting first");
     assert!(first.next.speed_mps > s.speed_mps);
@@ -154,12 +149,9 @@ fn electric_launch_from_standstill() {
         target_speed_mps: 3.0,
         max_speed_mps: 3.0,
         coast: false,
+        dwell_s: 0.0,
     };
-    let s = VehicleState {
-        speed_mps: 0.0,
-        soc: 0.6,
-        gear: 1,
-    };
+    let s = VehicleState::new(0.0, 0.6, 1);
     let o = v.step(&s, 0.0, &seg);
     assert_eq!(o.mode, Mode::Ev);
     close(o.next.speed_mps, 3.0, 1e-9);
@@ -182,12 +174,9 @@ fn too_steep_for_the_powertrain_loses_speed_and_says_so() {
         target_speed_mps: speed,
         max_speed_mps: speed,
         coast: false,
+        dwell_s: 0.0,
     };
-    let s = VehicleState {
-        speed_mps: speed,
-        soc: 0.2,
-        gear: 5,
-    };
+    let s = VehicleState::new(speed, 0.2, 5);
     let o = v.step(&s, 0.0, &seg);
     assert!(o.next.speed_mps < speed);
     assert!(o.diag.clipped.contains(hev_model::Clipped::TRACTION_LIMIT));

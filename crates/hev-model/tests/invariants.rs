@@ -34,6 +34,12 @@ fn check(state: VehicleState, demand: f64, seg: Segment) -> Result<(), TestCaseE
         d.battery_coulomb_loss_w,
         d.battery_chemical_energy_j,
         d.battery_terminal_energy_j,
+        d.battery_loss_j,
+        d.engine_work_j,
+        d.accessory_energy_j,
+        d.brake_work_j,
+        d.dwell_fuel_g,
+        o.next.engine_state_s,
         d.force_residual_n,
     ];
     prop_assert!(
@@ -51,20 +57,32 @@ fn check(state: VehicleState, demand: f64, seg: Segment) -> Result<(), TestCaseE
     } else {
         b.soc_min
     };
+    // The motor never takes the SoC out of its window; the accessories and an engine start draw
+    // regardless (the controllers must recharge), so only their charge may go below SoC_min.
+    let start_j = match (d.engine_started, v.engine.stop_start) {
+        (true, Some(ss)) => ss.start_energy_j,
+        _ => 0.0,
+    };
+    // (1.5: the Rint losses of these draws, up to a third at an empty cell).
+    let aux_soc = 1.5 * (d.accessory_energy_j + start_j)
+        / (b.coulombic_efficiency
+            * b.capacity_c()
+            * b.tables.ocv_v.eval(0.0).min(b.tables.ocv_v.eval(soc0)))
+        + 1e-12;
     if soc0 >= b.soc_min && soc0 <= b.soc_max {
         prop_assert!(
-            o.next.soc >= b.soc_min - 1e-12 && o.next.soc <= b.soc_max + 1e-12,
+            o.next.soc >= b.soc_min - aux_soc && o.next.soc <= b.soc_max + 1e-12,
             "left SoC window: {} -> {}",
             soc0,
             o.next.soc
         );
     } else if soc0 < b.soc_min {
-        prop_assert!(o.next.soc >= soc0 - 1e-12, "discharged below SoC_min");
+        prop_assert!(o.next.soc >= soc0 - aux_soc, "discharged below SoC_min");
     } else {
         prop_assert!(o.next.soc <= soc0 + 1e-12, "charged above SoC_max");
     }
     // Battery energy balance: chemical = terminal + losses.
-    let losses = (d.battery_joule_loss_w + d.battery_coulomb_loss_w) * o.time_s;
+    let losses = d.battery_loss_j;
     let lhs = d.battery_chemical_energy_j;
     let rhs = d.battery_terminal_energy_j + losses;
     prop_assert!(
@@ -92,10 +110,11 @@ fn check(state: VehicleState, demand: f64, seg: Segment) -> Result<(), TestCaseE
 prop_compose! {
     fn finite_case()(speed in 0.0f64..45.0, soc in 0.0f64..1.0, gear in 1u8..=6,
                      demand in -1.5f64..1.5, length in 1.0f64..300.0, grade in -0.12f64..0.12,
-                     target in 0.0f64..45.0, extra in 0.0f64..10.0, coast in any::<bool>())
+                     target in 0.0f64..45.0, extra in 0.0f64..10.0, coast in any::<bool>(),
+                     dwell in prop_oneof![Just(0.0), 0.0f64..60.0], on in any::<bool>(), clock in 0.0f64..20.0)
         -> (VehicleState, f64, Segment) {
-        (VehicleState { speed_mps: speed, soc, gear }, demand,
-         Segment { length_m: length, grade, target_speed_mps: target, max_speed_mps: target + extra, coast })
+        (VehicleState { engine_on: on, engine_state_s: clock, ..VehicleState::new(speed, soc, gear) }, demand,
+         Segment { length_m: length, grade, target_speed_mps: target, max_speed_mps: target + extra, coast, dwell_s: dwell })
     }
 }
 
@@ -138,9 +157,10 @@ proptest! {
 
     #[test]
     fn step_survives_garbage(speed in any_f64(), soc in any_f64(), gear in any::<u8>(), demand in any_f64(),
-                             length in any_f64(), grade in any_f64(), target in any_f64(), cap in any_f64()) {
-        check(VehicleState { speed_mps: speed, soc, gear },
+                             length in any_f64(), grade in any_f64(), target in any_f64(), cap in any_f64(),
+                             dwell in any_f64(), on in any::<bool>(), clock in any_f64()) {
+        check(VehicleState { engine_on: on, engine_state_s: clock, ..VehicleState::new(speed, soc, gear) },
               demand,
-              Segment { length_m: length, grade, target_speed_mps: target, max_speed_mps: cap, coast: true })?;
+              Segment { length_m: length, grade, target_speed_mps: target, max_speed_mps: cap, coast: true, dwell_s: dwell })?;
     }
 }

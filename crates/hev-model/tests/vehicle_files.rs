@@ -5,7 +5,12 @@ use std::path::{Path, PathBuf};
 
 use hev_model::{ModelError, Vehicle};
 
+/// The thesis profile: the variants below edit its thesis values.
 fn shipped_dir() -> PathBuf {
+    Vehicle::thesis_path().parent().unwrap().to_path_buf()
+}
+
+fn real_dir() -> PathBuf {
     Vehicle::default_path().parent().unwrap().to_path_buf()
 }
 
@@ -32,8 +37,8 @@ fn error_text(path: &Path) -> String {
 }
 
 #[test]
-fn shipped_vehicle_loads_with_thesis_values() {
-    let v = Vehicle::ioniq().unwrap();
+fn shipped_thesis_profile_loads_with_thesis_values() {
+    let v = Vehicle::ioniq_thesis().unwrap();
     assert_eq!(v.mass_kg, 1600.0);
     assert_eq!(v.gear_count(), 6);
     assert_eq!(v.battery.capacity_ah, 5.3);
@@ -58,9 +63,21 @@ fn shipped_vehicle_loads_with_thesis_values() {
 #[test]
 fn shipped_maps_are_reproduced_by_the_generator() {
     let sources = shipped_dir().join("../../sources");
-    for (name, text) in hev_model::mapgen::build_ioniq_maps(&sources).unwrap() {
-        let shipped = fs::read_to_string(shipped_dir().join(&name)).unwrap();
-        assert!(shipped == text, "{name} differs from its generator: run `cargo run -p hev-model --example build_ioniq_maps`");
+    let built = [
+        (
+            shipped_dir(),
+            hev_model::mapgen::build_ioniq_maps(&sources).unwrap(),
+        ),
+        (
+            real_dir(),
+            hev_model::mapgen::build_ioniq_real_maps(&sources).unwrap(),
+        ),
+    ];
+    for (dir, files) in built {
+        for (name, text) in files {
+            let shipped = fs::read_to_string(dir.join(&name)).unwrap();
+            assert!(shipped == text, "{}/{name} differs from its generator: run `cargo run -p hev-model --example build_ioniq_maps`", dir.display());
+        }
     }
     let err = hev_model::mapgen::prius_willans_check(&sources).unwrap();
     assert!(err < 0.025, "Willans form vs ADVISOR Prius table: {err}");
