@@ -11,6 +11,7 @@ fn bench_step(c: &mut Criterion) {
         target_speed_mps: 70.0 / 3.6,
         max_speed_mps: 25.0,
         coast: true,
+        dwell_s: 0.0,
     };
     let climb = Segment {
         grade: 0.08,
@@ -22,11 +23,7 @@ fn bench_step(c: &mut Criterion) {
         target_speed_mps: 20.0,
         ..cruise
     };
-    let s = VehicleState {
-        speed_mps: 70.0 / 3.6,
-        soc: 0.6,
-        gear: 4,
-    };
+    let s = VehicleState::new(70.0 / 3.6, 0.6, 4);
     let mut g = c.benchmark_group("model_step");
     g.bench_function("flat_cruise_engine_only", |b| {
         b.iter(|| v.step(black_box(&s), black_box(0.0), black_box(&cruise)))

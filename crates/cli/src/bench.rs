@@ -42,6 +42,7 @@ impl Controller for Probe<'_> {
             let segs = segments_from(
                 &grades,
                 &obs.targets_mps[..n],
+                obs.dwell_s,
                 obs.segment_length_m,
                 obs.max_speed_mps,
                 obs.coast,
@@ -54,6 +55,8 @@ impl Controller for Probe<'_> {
             if let Ok(dp) = DynamicProgramming::default().solve(&p) {
                 let offset = p.terminal_offset_g();
                 let (a, b) = (d.plan_cost_g - offset, dp.cost - offset);
+                // A horizon that burns no fuel (the real car coasting down with its engine
+                // stopped) has no relative gap.
                 if b > 0.0 && p.stages() > 0 {
                     self.gaps.push((a / b - 1.0) * 100.0);
                     self.gap_segments.push(obs.segment);

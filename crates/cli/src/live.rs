@@ -30,6 +30,8 @@ pub enum Targets {
     /// Per node, m/s (from a route recording), with the coasting cap and flag.
     Profile {
         target_mps: Vec<f64>,
+        /// Standstill at the end of each segment, s (stops).
+        dwell_s: Vec<f64>,
         max_mps: f64,
         coast: bool,
     },
@@ -38,16 +40,32 @@ pub enum Targets {
 }
 
 impl Targets {
-    fn ahead(&self, segment: usize, count: usize, out: &mut Vec<f64>) -> (f64, bool) {
+    /// Fills the targets and stops of the `count` segments from `segment`; returns the limits.
+    fn ahead(
+        &self,
+        segment: usize,
+        count: usize,
+        out: &mut Vec<f64>,
+        dwell: &mut Vec<f64>,
+    ) -> (f64, bool) {
         out.clear();
+        dwell.clear();
         match self {
-            Targets::Profile { target_mps, .. } => {
+            Targets::Profile {
+                target_mps,
+                dwell_s,
+                ..
+            } => {
                 let last = *target_mps.last().unwrap_or(&20.0);
                 out.extend(
                     (0..count).map(|k| target_mps.get(segment + 1 + k).copied().unwrap_or(last)),
                 );
+                dwell.extend((0..count).map(|k| dwell_s.get(segment + k).copied().unwrap_or(0.0)));
             }
-            Targets::Constant(v) => out.resize(count, *v),
+            Targets::Constant(v) => {
+                out.resize(count, *v);
+                dwell.resize(count, 0.0);
+            }
         }
         self.limits()
     }
@@ -82,6 +100,9 @@ struct StateIn {
     speed_mps: f64,
     soc: f64,
     gear: u8,
+    /// Whether the engine runs; when the car does not say, the loop assumes it stopped long ago.
+    #[serde(default)]
+    engine_on: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -129,6 +150,10 @@ fn parse_hex(s: &str) -> Option<[u8; 8]> {
 }
 
 pub struct Live {
+    /// The model, to predict the engine's stop/start state the car does not report.
+    vehicle: Vehicle,
+    /// Predicted engine state at the start of a segment: (segment, running, clock s).
+    engine: Option<(usize, bool, f64)>,
     abc: RecedingAbc,
     fallback: RuleBased,
     recon: Reconstructor,
@@ -139,6 +164,7 @@ pub struct Live {
     horizon: Vec<Option<f64>>,
     previous_horizon: Vec<Option<f64>>,
     ahead: Vec<f64>,
+    dwell_ahead: Vec<f64>,
     recorder: Option<LiveRecorder>,
     pub stats: LiveStats,
 }
@@ -154,6 +180,8 @@ impl Live {
     ) -> Self {
         let c = abc;
         Live {
+            vehicle: vehicle.clone(),
+            engine: None,
             abc: RecedingAbc::new(vehicle.clone(), c),
             fallback: RuleBased::new(vehicle.clone(), rule_based),
             recon: Reconstructor::new(ReconstructorConfig::default()),
@@ -164,6 +192,7 @@ impl Live {
             horizon: Vec::with_capacity(160),
             previous_horizon: Vec::with_capacity(160),
             ahead: Vec::with_capacity(160),
+            dwell_ahead: Vec::with_capacity(160),
             recorder: None,
             stats: LiveStats::default(),
         }
@@ -273,16 +302,40 @@ impl Live {
                     previous,
                     segment,
                     t,
-                    VehicleState {
-                        speed_mps: s.speed_mps,
-                        soc: s.soc,
-                        gear: s.gear,
-                    },
+                    self.with_engine(
+                        segment,
+                        s.engine_on,
+                        VehicleState::new(s.speed_mps, s.soc, s.gear),
+                    ),
                     out,
                 )?;
             }
         }
         Ok(true)
+    }
+
+    /// The engine part of the state: as the car reports it, else as predicted from the last
+    /// command (stopped long ago when nothing is known). A report that contradicts the
+    /// prediction restarts the dwell clock.
+    fn with_engine(
+        &self,
+        segment: usize,
+        reported: Option<bool>,
+        state: VehicleState,
+    ) -> VehicleState {
+        let predicted = self.engine.filter(|e| e.0 == segment).map(|e| (e.1, e.2));
+        let (on, clock) = match (reported, predicted) {
+            (Some(r), Some((p, c))) if r == p => (r, c),
+            (Some(r), Some(_)) => (r, 0.0),
+            (Some(r), None) => (r, state.engine_state_s),
+            (None, Some(p)) => p,
+            (None, None) => (state.engine_on, state.engine_state_s),
+        };
+        VehicleState {
+            engine_on: on,
+            engine_state_s: clock,
+            ..state
+        }
     }
 
     fn replan(
@@ -297,7 +350,9 @@ impl Live {
         let count = 160.min(self.targets.remaining(segment)).max(1);
         self.recon
             .segments_ahead(self.segment_length_m, count, &mut self.horizon);
-        let (max_mps, coast) = self.targets.ahead(segment, count, &mut self.ahead);
+        let (max_mps, coast) =
+            self.targets
+                .ahead(segment, count, &mut self.ahead, &mut self.dwell_ahead);
         let obs = Observation {
             state,
             segment,
@@ -305,6 +360,7 @@ impl Live {
             segment_length_m: self.segment_length_m,
             horizon: &self.horizon,
             targets_mps: &self.ahead,
+            dwell_s: &self.dwell_ahead,
             max_speed_mps: max_mps,
             coast,
             soc_target,
@@ -338,6 +394,16 @@ impl Live {
         };
         self.stats.replans += 1;
         self.stats.deadline_misses += d.deadline_missed as u64;
+        let first = hev_model::Segment {
+            length_m: self.segment_length_m,
+            grade: self.horizon.first().copied().flatten().unwrap_or(0.0),
+            target_speed_mps: self.ahead.first().copied().unwrap_or(state.speed_mps),
+            max_speed_mps: max_mps.max(self.ahead.first().copied().unwrap_or(0.0)),
+            coast,
+            dwell_s: self.dwell_ahead.first().copied().unwrap_or(0.0),
+        };
+        let next = self.vehicle.step(&state, d.demand, &first).next;
+        self.engine = Some((segment + 1, next.engine_on, next.engine_state_s));
         let cmd = Command {
             segment,
             t,

@@ -236,6 +236,7 @@ impl LiveRecorder {
                         node: i,
                         distance_m: i as f64 * me.info.segment_length_m,
                         speed_mps: target_mps,
+                        dwell_s: 0.0,
                     },
                 )?;
                 me.altitude_m += grade * me.info.segment_length_m;
@@ -279,6 +280,7 @@ impl LiveRecorder {
                 node: n,
                 distance_m: n as f64 * self.info.segment_length_m,
                 speed_mps: end_target_mps.unwrap_or(self.last_target_mps),
+                dwell_s: 0.0,
             },
         )?;
         self.info.segments = n;

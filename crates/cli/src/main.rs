@@ -661,6 +661,7 @@ fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
             (
                 live::Targets::Profile {
                     target_mps: rec.speed.target_mps.clone(),
+                    dwell_s: rec.speed.dwell_s.clone(),
                     max_mps: rec.speed.max_mps,
                     coast: rec.speed.coast,
                 },

@@ -52,6 +52,9 @@ pub struct SpeedRow {
     pub node: usize,
     pub distance_m: f64,
     pub speed_mps: f64,
+    /// Standstill at this node, s (a stop; 0 = none). Absent in recordings before stops existed.
+    #[serde(default)]
+    pub dwell_s: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -86,14 +89,9 @@ pub struct RouteRecording {
     pub messages: Vec<Vec<Message>>,
 }
 
-/// Node times along the speed target (constant acceleration per segment), s.
+/// Node times along the speed target (constant acceleration per segment, stops included), s.
 pub fn node_times(speed: &SpeedPlan, segment_length_m: f64) -> Vec<f64> {
-    let mut t = vec![0.0];
-    for w in speed.target_mps.windows(2) {
-        let v = (w[0] + w[1]).max(1e-3);
-        t.push(t[t.len() - 1] + 2.0 * segment_length_m / v);
-    }
-    t
+    speed.node_times_s(segment_length_m)
 }
 
 pub fn hex(frame: &[u8; 8]) -> String {
@@ -170,6 +168,11 @@ impl RouteRecording {
                         node: i,
                         distance_m: i as f64 * self.route.segment_length_m,
                         speed_mps: *v,
+                        dwell_s: if i == 0 {
+                            0.0
+                        } else {
+                            self.speed.dwell_after(i - 1)
+                        },
                     },
                 )?;
             }
@@ -297,11 +300,18 @@ impl RouteRecording {
             }
         }
         for s in &speeds[..=n] {
-            if !(s.speed_mps.is_finite() && s.speed_mps > 0.0 && s.speed_mps <= 100.0) {
+            if !(s.speed_mps.is_finite() && s.speed_mps >= 0.0 && s.speed_mps <= 100.0) {
                 bail!(
-                    "{file}: {TOPIC_SPEED} node {} speed_mps = {} is out of range (0, 100]",
+                    "{file}: {TOPIC_SPEED} node {} speed_mps = {} is out of range [0, 100]",
                     s.node,
                     s.speed_mps
+                );
+            }
+            if !(s.dwell_s.is_finite() && (0.0..=86_400.0).contains(&s.dwell_s)) {
+                bail!(
+                    "{file}: {TOPIC_SPEED} node {} dwell_s = {} is out of range [0, 86400]",
+                    s.node,
+                    s.dwell_s
                 );
             }
         }
@@ -332,11 +342,13 @@ impl RouteRecording {
             altitude_m: altitude,
             coordinates,
             recorded_speed_mps: None,
+            dwell_s: Some(speeds[1..=n].iter().map(|s| s.dwell_s).collect()),
         };
         let speed = SpeedPlan {
             target_mps: speeds[..=n].iter().map(|s| s.speed_mps).collect(),
             max_mps: info.max_speed_mps,
             coast: info.coast,
+            dwell_s: speeds[1..=n].iter().map(|s| s.dwell_s).collect(),
         };
         let mut messages = vec![Vec::new(); n];
         for a in adasis {

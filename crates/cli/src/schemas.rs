@@ -54,6 +54,7 @@ pub fn speed_target() -> String {
             ("node", "integer"),
             ("distance_m", "number"),
             ("speed_mps", "number"),
+            ("dwell_s", "number"),
         ],
     )
 }

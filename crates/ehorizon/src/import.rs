@@ -6,8 +6,13 @@ use crate::error::RouteError;
 use crate::route::{LatLon, Route};
 
 fn read_text(path: &Path) -> Result<String, RouteError> {
-    std::fs::read_to_string(path)
-        .map_err(|e| RouteError::input(&path.display().to_string(), format!("cannot read: {e}")))
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| RouteError::input(&path.display().to_string(), format!("cannot read: {e}")))?;
+    // FASTSim's cycle files often start with a UTF-8 byte-order mark.
+    Ok(match text.strip_prefix('\u{feff}') {
+        Some(rest) => rest.to_string(),
+        None => text,
+    })
 }
 
 /// Column names and (file line, values) rows of a numeric CSV.
@@ -122,10 +127,19 @@ pub fn route_from_distance_csv(path: &Path, segment_length_m: f64) -> Result<Rou
     Route::from_altitude_profile(&name, &file, &dist, &alt, segment_length_m, None, None)
 }
 
+/// Speed below which a drive-cycle sample counts as standing still, m/s.
+pub const STANDSTILL_MPS: f64 = 1e-3;
+
 /// 1 Hz drive cycle with grade, in either `cycSecs,cycMps,cycGrade` or
 /// `time_seconds,speed_meters_per_second,grade` layout (grade as a fraction). Distance is the
-/// trapezoidal integral of speed; standstill samples collapse onto one point; the recorded speed
-/// becomes the speed target.
+/// trapezoidal integral of speed; the recorded speed becomes the speed target.
+///
+/// Stops are kept: the cycle is cut into micro-trips at its standstills, each micro-trip is
+/// stretched to a whole number of segments (at most half a segment longer or shorter) so that
+/// every stop falls on a node, and the standstill time becomes that node's dwell. A micro-trip
+/// shorter than half a segment is not driven: its time is added to the stop before it. The
+/// standstill before the first move is added to the last stop (the same total in another place:
+/// a route starts moving).
 pub fn route_from_drive_cycle(path: &Path, segment_length_m: f64) -> Result<Route, RouteError> {
     let text = read_text(path)?;
     let (headers, rows) = numeric_csv(path, &text)?;
@@ -146,9 +160,7 @@ pub fn route_from_drive_cycle(path: &Path, segment_length_m: f64) -> Result<Rout
             ),
         ));
     };
-    let (mut dist, mut alt, mut speed) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut x, mut z) = (0.0, 0.0);
-    let mut prev: Option<(f64, f64, f64)> = None;
+    let mut samples = Vec::with_capacity(rows.len());
     for (line, r) in &rows {
         let (t, v, g) = (r[c[0]], r[c[1]], r[c[2]]);
         if !(0.0..=100.0).contains(&v) {
@@ -169,43 +181,171 @@ pub fn route_from_drive_cycle(path: &Path, segment_length_m: f64) -> Result<Rout
                 "grade beyond ±50 % (grade is a fraction)",
             ));
         }
-        match prev {
-            None => {
-                dist.push(0.0);
-                alt.push(0.0);
-                speed.push(v);
-            }
-            Some((pt, pv, pg)) => {
-                if t <= pt {
-                    return Err(bad(path, *line, names[0], t, "time must increase"));
-                }
-                let dx = 0.5 * (v + pv) * (t - pt);
-                if dx > 1e-6 {
-                    x += dx;
-                    z += 0.5 * (g + pg) * dx;
-                    dist.push(x);
-                    alt.push(z);
-                    speed.push(v);
-                }
+        if let Some(&(pt, _, _)) = samples.last() {
+            if t <= pt {
+                return Err(bad(path, *line, names[0], t, "time must increase"));
             }
         }
-        prev = Some((t, v, g));
+        samples.push((t, v, g));
     }
-    if dist.len() < 2 {
+    let trips = micro_trips(&samples);
+    if trips.trips.is_empty() {
         return Err(RouteError::input(&file, "the vehicle never moves"));
     }
     let name = path
         .file_stem()
         .map_or("cycle".into(), |s| s.to_string_lossy().to_string());
-    Route::from_altitude_profile(
-        &name,
-        &file,
+    route_from_micro_trips(&name, &file, &trips, segment_length_m)
+}
+
+/// One stretch of driving between standstills: (distance m, altitude m, speed m/s) points from
+/// standstill to standstill, and the standstill time after it, s.
+#[derive(Debug, Clone, PartialEq)]
+struct MicroTrip {
+    points: Vec<(f64, f64, f64)>,
+    dwell_after_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct MicroTrips {
+    trips: Vec<MicroTrip>,
+    /// Standstill before the first move, s.
+    leading_s: f64,
+}
+
+/// Cuts a cycle (time s, speed m/s, grade) at its standstills.
+fn micro_trips(samples: &[(f64, f64, f64)]) -> MicroTrips {
+    let mut out = MicroTrips {
+        trips: Vec::new(),
+        leading_s: 0.0,
+    };
+    let (mut x, mut z) = (0.0, 0.0);
+    let mut current: Vec<(f64, f64, f64)> = Vec::new();
+    // Time the car has stood still since the last motion, s.
+    let mut standing = 0.0;
+    for w in samples.windows(2) {
+        let ((pt, pv, pg), (t, v, g)) = (w[0], w[1]);
+        let dx = 0.5 * (v + pv) * (t - pt);
+        if pv <= STANDSTILL_MPS && v <= STANDSTILL_MPS || dx <= 1e-6 {
+            standing += t - pt;
+            continue;
+        }
+        if current.is_empty() {
+            match out.trips.last_mut() {
+                Some(last) => last.dwell_after_s += standing,
+                None => out.leading_s += standing,
+            }
+            standing = 0.0;
+            current.push((x, z, pv));
+        }
+        x += dx;
+        z += 0.5 * (g + pg) * dx;
+        current.push((x, z, v));
+        if v <= STANDSTILL_MPS {
+            out.trips.push(MicroTrip {
+                points: std::mem::take(&mut current),
+                dwell_after_s: 0.0,
+            });
+        }
+    }
+    if !current.is_empty() {
+        out.trips.push(MicroTrip {
+            points: current,
+            dwell_after_s: 0.0,
+        });
+    }
+    if let Some(last) = out.trips.last_mut() {
+        last.dwell_after_s += standing;
+    }
+    out
+}
+
+/// Lays micro-trips onto whole segments (see [`route_from_drive_cycle`]).
+fn route_from_micro_trips(
+    name: &str,
+    source: &str,
+    trips: &MicroTrips,
+    segment_length_m: f64,
+) -> Result<Route, RouteError> {
+    if !(segment_length_m.is_finite() && (1.0..=1000.0).contains(&segment_length_m)) {
+        return Err(RouteError::param(
+            "segment_length_m",
+            segment_length_m,
+            "must be between 1 and 1000 m",
+        ));
+    }
+    let (mut dist, mut alt, mut speed) = (Vec::new(), Vec::new(), Vec::new());
+    // (node index, dwell s, ends standing) of every micro-trip end.
+    let mut stops: Vec<(usize, f64, bool)> = Vec::new();
+    let mut nodes = 0usize;
+    let mut carry_s = 0.0;
+    let mut last_z = 0.0;
+    for trip in &trips.trips {
+        let (x0, z0, _) = trip.points[0];
+        let (x1, _, _) = trip.points[trip.points.len() - 1];
+        let d = x1 - x0;
+        let n = (d / segment_length_m).round() as usize;
+        if n == 0 {
+            // Too short to drive on segments: its time (about 2d/v) joins the stop before it.
+            let v_peak = trip.points.iter().map(|p| p.2).fold(0.0, f64::max);
+            carry_s += 2.0 * d / v_peak.max(0.1) + trip.dwell_after_s;
+            continue;
+        }
+        // Time carried from skipped micro-trips joins the stop before them (or, at the start, this
+        // trip's own stop).
+        let leading_carry = match stops.last_mut() {
+            Some(s) => {
+                s.1 += carry_s;
+                0.0
+            }
+            None => carry_s,
+        };
+        carry_s = 0.0;
+        let scale = n as f64 * segment_length_m / d;
+        let x_start = nodes as f64 * segment_length_m;
+        for (k, &(x, z, v)) in trip.points.iter().enumerate() {
+            if k == 0 && !dist.is_empty() {
+                continue; // the previous trip's end point, same place
+            }
+            dist.push(x_start + (x - x0) * scale);
+            alt.push(last_z + (z - z0));
+            speed.push(v);
+        }
+        last_z += trip.points[trip.points.len() - 1].1 - z0;
+        nodes += n;
+        let standing = trip.points[trip.points.len() - 1].2 <= STANDSTILL_MPS;
+        stops.push((nodes, trip.dwell_after_s + leading_carry, standing));
+    }
+    let Some(last) = stops.last_mut() else {
+        return Err(RouteError::input(
+            source,
+            "the vehicle never moves more than half a segment",
+        ));
+    };
+    last.1 += carry_s + trips.leading_s;
+    let mut route = Route::from_altitude_profile(
+        name,
+        source,
         &dist,
         &alt,
         segment_length_m,
         None,
         Some(&speed),
-    )
+    )?;
+    let n = route.segment_count();
+    let mut dwell = vec![0.0; n];
+    for &(node, t, standing) in &stops {
+        let node = node.clamp(1, n);
+        if let Some(v) = route.recorded_speed_mps.as_mut() {
+            // The micro-trip ends standing: exactly 0 at its node (the resampling may leave a hair).
+            if standing {
+                v[node] = 0.0;
+            }
+        }
+        dwell[node - 1] += t;
+    }
+    route.dwell_s = Some(dwell);
+    Ok(route)
 }
 
 /// Mean Earth radius, m (great-circle distances).

@@ -27,6 +27,9 @@ pub struct Route {
     pub coordinates: Option<Vec<LatLon>>,
     /// Recorded speed at each node, m/s (drive cycles), where known.
     pub recorded_speed_mps: Option<Vec<f64>>,
+    /// Standstill at the end of each segment, s (the stops of a drive cycle), where known.
+    #[serde(default)]
+    pub dwell_s: Option<Vec<f64>>,
 }
 
 /// Linear interpolation in a sorted table (clamped).
@@ -133,6 +136,7 @@ impl Route {
             altitude_m: alt,
             coordinates,
             recorded_speed_mps,
+            dwell_s: None,
         })
     }
 
@@ -177,6 +181,18 @@ impl Route {
         self.segment_count() as f64 * self.segment_length_m
     }
 
+    /// Total standstill time of the route's stops, s.
+    pub fn total_dwell_s(&self) -> f64 {
+        self.dwell_s.as_ref().map_or(0.0, |d| d.iter().sum())
+    }
+
+    /// Number of stops (segments that end standing still).
+    pub fn stop_count(&self) -> usize {
+        self.dwell_s
+            .as_ref()
+            .map_or(0, |d| d.iter().filter(|&&t| t > 0.0).count())
+    }
+
     /// Lowest and highest altitude, m.
     pub fn altitude_range_m(&self) -> (f64, f64) {
         self.altitude_m
@@ -186,12 +202,13 @@ impl Route {
             })
     }
 
-    /// The same road resampled to another segment length.
+    /// The same road resampled to another segment length. Stops are kept at the node nearest to
+    /// where they were (their dwell adds up where two fall on one node).
     pub fn resampled(&self, segment_length_m: f64) -> Result<Route, RouteError> {
         let xs: Vec<f64> = (0..self.altitude_m.len())
             .map(|i| i as f64 * self.segment_length_m)
             .collect();
-        Self::from_altitude_profile(
+        let mut r = Self::from_altitude_profile(
             &self.name,
             &self.source,
             &xs,
@@ -199,6 +216,20 @@ impl Route {
             segment_length_m,
             self.coordinates.as_deref(),
             self.recorded_speed_mps.as_deref(),
-        )
+        )?;
+        if let Some(d) = &self.dwell_s {
+            let n = r.segment_count();
+            let mut out = vec![0.0; n];
+            for (i, &t) in d.iter().enumerate().filter(|(_, &t)| t > 0.0) {
+                let x = (i + 1) as f64 * self.segment_length_m;
+                let node = ((x / segment_length_m).round() as usize).clamp(1, n);
+                out[node - 1] += t;
+                if let Some(v) = r.recorded_speed_mps.as_mut() {
+                    v[node] = 0.0;
+                }
+            }
+            r.dwell_s = Some(out);
+        }
+        Ok(r)
     }
 }

@@ -80,6 +80,9 @@ pub struct SpeedPlan {
     pub max_mps: f64,
     /// Free coasting allowed.
     pub coast: bool,
+    /// Standstill at the end of each segment, s (one per segment; stops of a drive cycle).
+    #[serde(default)]
+    pub dwell_s: Vec<f64>,
 }
 
 /// Grade above which a segment counts as a climb (below minus it, a descent).
@@ -137,22 +140,54 @@ impl SpeedPlan {
             target_mps: target,
             max_mps: p.v_max_mps,
             coast: p.coast,
+            dwell_s: vec![0.0; n],
         })
     }
 
-    /// The route's recorded speed trace as target (drive cycles). Speeds below 0.5 m/s are raised
-    /// to 0.5 m/s: the distance-indexed model cannot stand still.
+    /// The route's recorded speed trace as target (drive cycles), with the route's stops. Speeds
+    /// below 0.5 m/s are raised to 0.5 m/s (the distance-indexed model moves while it drives),
+    /// except at a stop, where the target is 0 and the car stands for the stop's dwell.
     pub fn recorded(route: &Route) -> Result<SpeedPlan, RouteError> {
         let v = route
             .recorded_speed_mps
             .as_ref()
             .ok_or_else(|| RouteError::input(&route.source, "route has no recorded speed"))?;
-        let target: Vec<f64> = v.iter().map(|&s| s.max(0.5)).collect();
+        let n = route.segment_count();
+        let dwell = route.dwell_s.clone().unwrap_or_else(|| vec![0.0; n]);
+        let target: Vec<f64> = v
+            .iter()
+            .enumerate()
+            .map(|(i, &s)| {
+                let stop = i > 0 && dwell.get(i - 1).is_some_and(|&d| d > 0.0);
+                if stop {
+                    0.0
+                } else {
+                    s.max(0.5)
+                }
+            })
+            .collect();
         let max = target.iter().cloned().fold(0.0, f64::max);
         Ok(SpeedPlan {
             target_mps: target,
             max_mps: max,
             coast: false,
+            dwell_s: dwell,
         })
+    }
+
+    /// Dwell at the end of segment `i`, s (0 where the plan has none).
+    pub fn dwell_after(&self, i: usize) -> f64 {
+        self.dwell_s.get(i).copied().unwrap_or(0.0)
+    }
+
+    /// Time at every node following the targets (constant acceleration per segment, stops
+    /// included: node i+1's time includes the dwell at its end), s.
+    pub fn node_times_s(&self, segment_length_m: f64) -> Vec<f64> {
+        let mut t = vec![0.0];
+        for (i, w) in self.target_mps.windows(2).enumerate() {
+            let v = (w[0] + w[1]).max(2.0 * 0.5);
+            t.push(t[t.len() - 1] + 2.0 * segment_length_m / v + self.dwell_after(i));
+        }
+        t
     }
 }

@@ -88,17 +88,14 @@ pub fn initial_state(
     speed: &SpeedPlan,
     soc: f64,
 ) -> VehicleState {
-    let state = VehicleState {
-        speed_mps: speed.target_mps[0],
-        soc,
-        gear: 1,
-    };
+    let state = VehicleState::new(speed.target_mps[0], soc, 1);
     let seg = Segment {
         length_m: route.segment_length_m,
         grade: route.grade[0],
         target_speed_mps: speed.target_mps[0],
         max_speed_mps: speed.max_mps,
         coast: false,
+        dwell_s: 0.0,
     };
     VehicleState {
         gear: vehicle.step(&state, 0.0, &seg).next.gear,
@@ -148,26 +145,7 @@ pub fn run_closed_loop_with(
         trailing_m: cfg.provider.trailing_m,
         ..Default::default()
     });
-    let mut state = VehicleState {
-        speed_mps: speed.target_mps[0],
-        soc: cfg.soc_init,
-        gear: 1,
-    };
-    // Start in the gear the model would choose at the initial speed.
-    state.gear = vehicle
-        .step(
-            &state,
-            0.0,
-            &Segment {
-                length_m: l,
-                grade: route.grade[0],
-                target_speed_mps: speed.target_mps[0],
-                max_speed_mps: speed.max_mps,
-                coast: false,
-            },
-        )
-        .next
-        .gear;
+    let mut state = initial_state(vehicle, route, speed, cfg.soc_init);
     let mut msgs = Vec::new();
     let mut all_msgs = Vec::new();
     let mut horizon = Vec::with_capacity(cfg.horizon_segments);
@@ -192,12 +170,14 @@ pub fn run_closed_loop_with(
             segment_length_m: l,
             horizon: &horizon,
             targets_mps: &speed.target_mps[i + 1..i + 1 + count],
+            dwell_s: dwell_ahead(speed, i, count),
             max_speed_mps: speed.max_mps,
             coast: speed.coast,
             soc_target,
         };
         let d = controller.decide(&obs);
-        // Plant: the true route grade, sub-stepped; targets interpolated in v² (constant acceleration).
+        // Plant: the true route grade, sub-stepped; targets interpolated in v² (constant
+        // acceleration); a stop at the segment's end is spent in its last sub-step.
         let (v0, v1) = (speed.target_mps[i], speed.target_mps[i + 1]);
         let mut seg_fuel = 0.0;
         let mut seg_time = 0.0;
@@ -211,6 +191,7 @@ pub fn run_closed_loop_with(
                 target_speed_mps: target,
                 max_speed_mps: speed.max_mps.max(target),
                 coast: speed.coast,
+                dwell_s: if j == k { speed.dwell_after(i) } else { 0.0 },
             };
             let o = vehicle.step(&state, d.demand, &seg);
             seg_fuel += o.fuel_g;
@@ -262,6 +243,11 @@ pub fn run_closed_loop_with(
     }
 }
 
+/// The stops at the ends of the `count` segments from `i` (empty when the plan has none).
+fn dwell_ahead(speed: &SpeedPlan, i: usize, count: usize) -> &[f64] {
+    speed.dwell_s.get(i..i + count).unwrap_or(&[])
+}
+
 /// What a controller observes at the start of a route, with the horizon rebuilt from the
 /// provider's first messages: one replan, reproducible outside the loop (benchmarks, tests).
 #[derive(Debug, Clone)]
@@ -269,6 +255,7 @@ pub struct ReplanSnapshot {
     pub state: VehicleState,
     pub horizon: Vec<Option<f64>>,
     pub targets_mps: Vec<f64>,
+    pub dwell_s: Vec<f64>,
     pub segment_length_m: f64,
     pub max_speed_mps: f64,
     pub coast: bool,
@@ -300,6 +287,7 @@ impl ReplanSnapshot {
             state: initial_state(vehicle, route, speed, soc),
             horizon,
             targets_mps: speed.target_mps[1..=n].to_vec(),
+            dwell_s: dwell_ahead(speed, 0, n).to_vec(),
             segment_length_m: route.segment_length_m,
             max_speed_mps: speed.max_mps,
             coast: speed.coast,
@@ -315,6 +303,7 @@ impl ReplanSnapshot {
             segment_length_m: self.segment_length_m,
             horizon: &self.horizon,
             targets_mps: &self.targets_mps,
+            dwell_s: &self.dwell_s,
             max_speed_mps: self.max_speed_mps,
             coast: self.coast,
             soc_target: self.soc_target,

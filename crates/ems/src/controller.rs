@@ -17,6 +17,8 @@ pub struct Observation<'a> {
     /// Speed targets at the nodes ahead (node 0 = end of the next segment), m/s, as many as
     /// `horizon` has entries.
     pub targets_mps: &'a [f64],
+    /// Standstill at the end of each segment ahead, s (stops), as many as `targets_mps`.
+    pub dwell_s: &'a [f64],
     /// Highest coasting speed, m/s, and whether free coasting is allowed.
     pub max_speed_mps: f64,
     pub coast: bool,

@@ -76,6 +76,7 @@ impl Controller for Ecms {
                 .unwrap_or(obs.state.speed_mps),
             max_speed_mps: obs.max_speed_mps,
             coast: obs.coast,
+            dwell_s: 0.0,
         };
         let lhv = self.vehicle.engine.lhv_j_per_g;
         let mut best: (f64, f64) = (f64::INFINITY, 0.0);

@@ -1,6 +1,7 @@
 //! The hybrid's energy management posed as an `abc-opt` problem.
 //!
-//! - State: the model's [`VehicleState`] (speed, SoC, gear); control: motor demand on a lattice.
+//! - State: the model's [`VehicleState`] (speed, SoC, gear, engine on/off and its dwell clock);
+//!   control: motor demand on a lattice. Stops ahead are in the segments (their dwell).
 //! - Stage cost: fuel burnt over the segment, g (never negative).
 //! - Terminal treatment (charge-sustaining): the SoC difference to the target is valued in fuel by
 //!   [`crate::equivalence`] (a deficit costs, a surplus earns less), plus a steep quadratic
@@ -109,7 +110,9 @@ impl<'a> HevProblem<'a> {
     }
 
     /// Prepares DP: `grid` SoC points over the vehicle's SoC window; speeds and gears of the grid
-    /// states come from a nominal run at zero demand (speed hardly depends on the demand).
+    /// states come from a nominal run at zero demand (speed hardly depends on the demand). The
+    /// engine of every grid state runs, started long ago: DP does not see start costs or the
+    /// stop/start dwell rules, a relaxation that can only make its cost lower (the bound side).
     pub fn with_dp_grid(mut self, grid: usize) -> Self {
         let mut s = self.initial;
         self.nominal = Vec::with_capacity(self.segments.len() + 1);
@@ -186,6 +189,8 @@ impl DpProblem for HevProblem<'_> {
         let soc = b.soc_min + (b.soc_max - b.soc_min) * j as f64 / (self.dp_grid - 1) as f64;
         VehicleState {
             soc,
+            engine_on: true,
+            engine_state_s: hev_model::step_types::ENGINE_STATE_CAP_S,
             ..self.nominal[stage.min(self.nominal.len() - 1)]
         }
     }
@@ -195,10 +200,12 @@ impl DpProblem for HevProblem<'_> {
     }
 }
 
-/// Segments for `grades` ahead with speed targets at their end nodes.
+/// Segments for `grades` ahead with speed targets at their end nodes and the stops at their
+/// ends (`dwell_s`; missing entries are no stop).
 pub fn segments_from(
     grades: &[f64],
     targets_mps: &[f64],
+    dwell_s: &[f64],
     length_m: f64,
     max_speed_mps: f64,
     coast: bool,
@@ -206,12 +213,14 @@ pub fn segments_from(
     grades
         .iter()
         .zip(targets_mps)
-        .map(|(&grade, &t)| Segment {
+        .enumerate()
+        .map(|(i, (&grade, &t))| Segment {
             length_m,
             grade,
             target_speed_mps: t,
             max_speed_mps: max_speed_mps.max(t),
             coast,
+            dwell_s: dwell_s.get(i).copied().unwrap_or(0.0),
         })
         .collect()
 }
@@ -222,6 +231,7 @@ pub fn route_segments(route: &ehorizon::Route, speed: &ehorizon::SpeedPlan) -> V
     segments_from(
         &route.grade,
         &speed.target_mps[1..],
+        &speed.dwell_s,
         route.segment_length_m,
         speed.max_mps,
         speed.coast,

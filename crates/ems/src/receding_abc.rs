@@ -137,6 +137,7 @@ impl Controller for RecedingAbc {
         let segments = segments_from(
             &self.grades,
             &obs.targets_mps[..n],
+            obs.dwell_s,
             obs.segment_length_m,
             obs.max_speed_mps,
             obs.coast,

@@ -82,7 +82,8 @@ fn shipped_rule_based_tuning_is_charge_sustaining_on_the_four_scenarios() {
         } else {
             (0.6, 0.4)
         };
-        let vehicle = Vehicle::ioniq()
+        // The tuning's claim is made on the thesis profile (the thesis' scenarios and car).
+        let vehicle = Vehicle::ioniq_thesis()
             .unwrap()
             .with_soc_window(soc_min, 0.8)
             .unwrap();
@@ -120,11 +121,7 @@ fn dp_is_the_lower_bound_of_the_receding_abc() {
         ..Default::default()
     };
     let segs = route_segments(&route, &speed);
-    let init = VehicleState {
-        speed_mps: speed.target_mps[0],
-        soc: 0.6,
-        gear: 5,
-    };
+    let init = VehicleState::new(speed.target_mps[0], 0.6, 5);
     let mut dp =
         DpController::plan(&vehicle, segs, init, 0.6, DemandLattice::default(), 201).unwrap();
     let d = run_closed_loop(&vehicle, &route, &speed, &mut dp, &cfg)
@@ -189,7 +186,7 @@ fn receding_abc_is_deterministic_for_a_seed() {
 /// Thesis Table 11: 6⁸ trajectories of the 2 km climb; the default colony finds the same optimum.
 #[test]
 fn table11_brute_force_and_the_colony_agree() {
-    let (v, route, speed) = ems::table11::problem(&Vehicle::ioniq().unwrap());
+    let (v, route, speed) = ems::table11::problem(&Vehicle::ioniq_thesis().unwrap());
     let p = ems::table11::hev_problem(&v, &route, &speed);
     assert_eq!(abc_opt::Problem::lattice(&p).path_count(8), 1_679_616);
     let ex = abc_opt::exhaustive_search(&p, 2_000_000).unwrap();
