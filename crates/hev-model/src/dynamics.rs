@@ -64,20 +64,26 @@ impl Vehicle {
     /// Total resistance at steady speed `v` on `grade`, N (road load + gradient).
     pub fn resistance_n(&self, speed_mps: f64, grade: f64) -> f64 {
         let f = self.road_forces(grade);
-        f.resistance_n(speed_mps) + f.slope_n
+        // Summed in the thesis' order, the linear term last: bit for bit the thesis form at B = 0.
+        f.rolling_n + f.slope_n + f.aero_k * speed_mps * speed_mps + f.linear_k * speed_mps
     }
 
     /// Traction force at the wheels needed to go from `v0` to `v1` over `length_m`, N (eq. 24).
     #[inline]
     pub fn traction_force_n(&self, f: &RoadForces, v0: f64, v1: f64, length_m: f64) -> f64 {
         let a = (v1 * v1 - v0 * v0) / (2.0 * length_m);
-        self.mass_kg * a + f.mean_resistance_n(v0, v1) + f.slope_n
+        let v2_mean = 0.5 * (v0 * v0 + v1 * v1);
+        self.mass_kg * a
+            + f.rolling_n
+            + f.slope_n
+            + f.aero_k * v2_mean
+            + f.linear_k * distance_mean_speed(v0, v1)
     }
 
     /// End speed squared reached with a constant traction force over `length_m` (exact for this
     /// kinematics; may be negative when the vehicle cannot make it). With a linear road-load term
     /// the mean speed depends on the end speed: a few fixed-point steps settle it (the term is
-    /// small against the inertia, so each step gains about two digits).
+    /// small against the inertia, so each step gains two digits or more).
     #[inline]
     pub fn end_speed_sq(&self, f: &RoadForces, v0: f64, traction_n: f64, length_m: f64) -> f64 {
         let m2l = self.mass_kg / (2.0 * length_m);
@@ -90,7 +96,12 @@ impl Vehicle {
                     break;
                 }
                 let v_mean = distance_mean_speed(v0, u.sqrt());
-                u = (base - f.linear_k * v_mean) / (m2l + k2);
+                let next = (base - f.linear_k * v_mean) / (m2l + k2);
+                let settled = (next - u).abs() <= 1e-12 * u.max(1.0);
+                u = next;
+                if settled {
+                    break;
+                }
             }
         }
         u

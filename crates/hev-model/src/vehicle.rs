@@ -559,7 +559,8 @@ fn road_load(c: &Check<'_>, p: &VehicleFile, mg: f64, rho: f64) -> Result<RoadLo
         return Ok(RoadLoad {
             a_n: c_rr * mg,
             b_n_per_mps: 0.0,
-            c_n_per_mps2: 0.5 * rho * cd * area,
+            // The thesis' order of the product (bit-identical results on its profile).
+            c_n_per_mps2: 0.5 * rho * area * cd,
             form: RoadLoadForm::Physical {
                 rolling_resistance: c_rr,
                 drag_coefficient: cd,
