@@ -198,12 +198,74 @@ pub fn route_from_drive_cycle(path: &Path, segment_length_m: f64) -> Result<Rout
     route_from_micro_trips(&name, &file, &trips, segment_length_m)
 }
 
-/// One stretch of driving between standstills: (distance m, altitude m, speed m/s) points from
-/// standstill to standstill, and the standstill time after it, s.
+/// One stretch of driving between standstills: (distance m, altitude m, speed m/s, time s)
+/// points from standstill to standstill, and the standstill time after it, s.
 #[derive(Debug, Clone, PartialEq)]
 struct MicroTrip {
-    points: Vec<(f64, f64, f64)>,
+    points: Vec<(f64, f64, f64, f64)>,
     dwell_after_s: f64,
+}
+
+impl MicroTrip {
+    /// Time at distance `x` along the trip, s (exact for the constant acceleration of a 1 Hz
+    /// cycle between its samples).
+    fn time_at(&self, x: f64) -> f64 {
+        let p = &self.points;
+        let k = p.partition_point(|q| q.0 <= x).clamp(1, p.len() - 1) - 1;
+        let (x0, _, v0, t0) = p[k];
+        let (_, _, v1, t1) = p[k + 1];
+        let a = (v1 - v0) / (t1 - t0);
+        let dx = (x - x0).max(0.0);
+        let root = (v0 * v0 + 2.0 * a * dx).max(0.0).sqrt();
+        if v0 + root <= 0.0 {
+            return t0;
+        }
+        (t0 + 2.0 * dx / (v0 + root)).min(t1)
+    }
+}
+
+/// Weight of staying near the cycle's own node speeds against matching each segment's time
+/// (see [`time_true_speeds`]).
+const NODE_SPEED_WEIGHT: f64 = 0.05;
+
+/// Node speeds of one micro-trip that keep its segment times. The model crosses a segment in
+/// 2L/(v_i + v_{i+1}) (constant acceleration), which is shorter than the cycle's time wherever the
+/// speed dips between nodes; so the interior node speeds v are chosen to minimise
+/// Σ ((v_i + v_{i+1})/2 − L/T_i)² + μ·Σ (v_j − w_j)², with T_i the cycle's segment times, w the
+/// cycle's node speeds and the trip's end speeds fixed: a tridiagonal system.
+fn time_true_speeds(w: &[f64], segment_times_s: &[f64], length_m: f64) -> Vec<f64> {
+    let m = segment_times_s.len();
+    let mut v = w.to_vec();
+    if m < 2 {
+        return v;
+    }
+    let u: Vec<f64> = segment_times_s
+        .iter()
+        .map(|&t| length_m / t.max(1e-6))
+        .collect();
+    let mu = NODE_SPEED_WEIGHT;
+    // Interior unknowns j = 1..m-1: ¼v_{j-1} + (½+μ)v_j + ¼v_{j+1} = ½(u_{j-1}+u_j) + μw_j.
+    let k = m - 1;
+    let (mut c, mut d) = (vec![0.0; k], vec![0.0; k]);
+    for i in 0..k {
+        let j = i + 1;
+        let mut rhs = 0.5 * (u[j - 1] + u[j]) + mu * w[j];
+        if j == 1 {
+            rhs -= 0.25 * w[0];
+        }
+        if j == m - 1 {
+            rhs -= 0.25 * w[m];
+        }
+        let (a, b, cu) = (if i == 0 { 0.0 } else { 0.25 }, 0.5 + mu, 0.25);
+        let denom = b - a * if i == 0 { 0.0 } else { c[i - 1] };
+        c[i] = if i + 1 < k { cu / denom } else { 0.0 };
+        d[i] = (rhs - a * if i == 0 { 0.0 } else { d[i - 1] }) / denom;
+    }
+    for i in (0..k).rev() {
+        let next = if i + 1 < k { v[i + 2] } else { 0.0 };
+        v[i + 1] = (d[i] - c[i] * next).max(0.0);
+    }
+    v
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -220,7 +282,7 @@ fn micro_trips(samples: &[(f64, f64, f64)]) -> MicroTrips {
         leading_s: 0.0,
     };
     let (mut x, mut z) = (0.0, 0.0);
-    let mut current: Vec<(f64, f64, f64)> = Vec::new();
+    let mut current: Vec<(f64, f64, f64, f64)> = Vec::new();
     // Time the car has stood still since the last motion, s.
     let mut standing = 0.0;
     for w in samples.windows(2) {
@@ -236,11 +298,11 @@ fn micro_trips(samples: &[(f64, f64, f64)]) -> MicroTrips {
                 None => out.leading_s += standing,
             }
             standing = 0.0;
-            current.push((x, z, pv));
+            current.push((x, z, pv, pt));
         }
         x += dx;
         z += 0.5 * (g + pg) * dx;
-        current.push((x, z, v));
+        current.push((x, z, v, t));
         if v <= STANDSTILL_MPS {
             out.trips.push(MicroTrip {
                 points: std::mem::take(&mut current),
@@ -280,9 +342,11 @@ fn route_from_micro_trips(
     let mut nodes = 0usize;
     let mut carry_s = 0.0;
     let mut last_z = 0.0;
+    // (first node, the trip's true node times) of every driven micro-trip.
+    let mut timed: Vec<(usize, Vec<f64>)> = Vec::new();
     for trip in &trips.trips {
-        let (x0, z0, _) = trip.points[0];
-        let (x1, _, _) = trip.points[trip.points.len() - 1];
+        let (x0, z0, _, _) = trip.points[0];
+        let (x1, _, _, _) = trip.points[trip.points.len() - 1];
         let d = x1 - x0;
         let n = (d / segment_length_m).round() as usize;
         if n == 0 {
@@ -303,7 +367,11 @@ fn route_from_micro_trips(
         carry_s = 0.0;
         let scale = n as f64 * segment_length_m / d;
         let x_start = nodes as f64 * segment_length_m;
-        for (k, &(x, z, v)) in trip.points.iter().enumerate() {
+        let times = (0..=n)
+            .map(|j| trip.time_at(x0 + j as f64 * segment_length_m / scale))
+            .collect();
+        timed.push((nodes, times));
+        for (k, &(x, z, v, _)) in trip.points.iter().enumerate() {
             if k == 0 && !dist.is_empty() {
                 continue; // the previous trip's end point, same place
             }
@@ -345,6 +413,17 @@ fn route_from_micro_trips(
         dwell[node - 1] += t;
     }
     route.dwell_s = Some(dwell);
+    if let Some(v) = route.recorded_speed_mps.as_mut() {
+        for (first, times) in &timed {
+            let last = first + times.len() - 1;
+            if last >= v.len() {
+                continue;
+            }
+            let dt: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+            let fitted = time_true_speeds(&v[*first..=last], &dt, segment_length_m);
+            v[*first..=last].copy_from_slice(&fitted);
+        }
+    }
     Ok(route)
 }
 

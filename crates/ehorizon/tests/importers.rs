@@ -184,3 +184,53 @@ fn cruise_profile_follows_the_documented_shape() {
     )
     .is_err());
 }
+
+/// A cycle with two stops: every standstill lands on a node with speed 0 and its standing time as
+/// the node's dwell; the leading standstill joins the last stop; the time is kept.
+#[test]
+fn drive_cycle_stops_land_on_nodes_with_their_dwell() {
+    // 5 s standing, 0→10 m/s in 10 s, 30 s cruise, 10→0 in 10 s, stand 25 s, again, stand 7 s.
+    let mut text = String::from("cycSecs,cycMps,cycGrade\n");
+    let mut t = 0;
+    let mut push = |v: f64, text: &mut String| {
+        *text += &format!("{t},{v},0\n");
+        t += 1;
+    };
+    for _ in 0..5 {
+        push(0.0, &mut text);
+    }
+    for _ in 0..2 {
+        for k in 0..10 {
+            push(k as f64, &mut text);
+        }
+        for _ in 0..30 {
+            push(10.0, &mut text);
+        }
+        for k in (1..=10).rev() {
+            push(k as f64, &mut text);
+        }
+        for _ in 0..25 {
+            push(0.0, &mut text);
+        }
+    }
+    let total_s = (t - 1) as f64;
+    let r = route_from_drive_cycle(&write("stops.csv", &text), 50.0).unwrap();
+    let dwell = r.dwell_s.clone().unwrap();
+    assert_eq!(r.stop_count(), 2, "{dwell:?}");
+    // Standing: 5 s before the first move (it starts from a sample at 0), 25 s at the first stop,
+    // 24 s at the last (the cycle ends there); the leading 5 s join the last stop.
+    let stops: Vec<f64> = dwell.iter().copied().filter(|&d| d > 0.0).collect();
+    assert_eq!(stops, vec![25.0, 29.0]);
+    let plan = SpeedPlan::recorded(&r).unwrap();
+    for (i, &d) in dwell.iter().enumerate() {
+        if d > 0.0 {
+            assert_eq!(plan.target_mps[i + 1], 0.0, "node {}", i + 1);
+        }
+    }
+    let times = plan.node_times_s(50.0);
+    let planned = times[times.len() - 1];
+    assert!(
+        (planned / total_s - 1.0).abs() < 0.02,
+        "{planned} s vs {total_s} s"
+    );
+}
