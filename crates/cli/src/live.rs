@@ -23,7 +23,7 @@ use ems::{Controller, Observation};
 use hev_model::{Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
-use crate::live_record::{Level, LiveRecorder, StateRow};
+use crate::live_record::{Level, LiveRecorder, NodeTarget, StateRow};
 
 /// Where the speed targets come from.
 pub enum Targets {
@@ -68,6 +68,17 @@ impl Targets {
             }
         }
         self.limits()
+    }
+
+    /// Standstill at node `i` (the end of segment `i − 1`), s.
+    pub fn dwell_at_node(&self, i: usize) -> f64 {
+        match self {
+            Targets::Profile { dwell_s, .. } => i
+                .checked_sub(1)
+                .and_then(|k| dwell_s.get(k).copied())
+                .unwrap_or(0.0),
+            Targets::Constant(_) => 0.0,
+        }
     }
 
     /// Target at node `i` (the start of segment `i`), m/s; None past the profile's end.
@@ -207,7 +218,10 @@ impl Live {
     /// Ends the run: closes the recording, if any (its path and segment count).
     pub fn finish(self) -> anyhow::Result<Option<(std::path::PathBuf, usize)>> {
         let end = self.last_segment.and_then(|s| self.targets.node(s + 1));
-        self.recorder.map(|r| r.finish(end)).transpose()
+        let end_dwell = self
+            .last_segment
+            .map_or(0.0, |s| self.targets.dwell_at_node(s + 1));
+        self.recorder.map(|r| r.finish(end, end_dwell)).transpose()
     }
 
     fn warn(&mut self, t: f64, message: String) {
@@ -375,7 +389,10 @@ impl Live {
                 &self.horizon,
                 &self.previous_horizon,
                 previous_segment,
-                target,
+                NodeTarget {
+                    speed_mps: target,
+                    dwell_s: self.targets.dwell_at_node(segment),
+                },
             );
             if stalled {
                 r.log(

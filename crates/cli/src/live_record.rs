@@ -53,6 +53,14 @@ pub enum Level {
     Warning = 3,
 }
 
+/// The speed target and the stop at the node a segment starts from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NodeTarget {
+    pub speed_mps: f64,
+    /// Standstill at the node, s.
+    pub dwell_s: f64,
+}
+
 pub struct LiveRecorder {
     out: McapOut<BufWriter<File>>,
     partial: PathBuf,
@@ -196,8 +204,12 @@ impl LiveRecorder {
         horizon: &[Option<f64>],
         previous: &[Option<f64>],
         previous_segment: Option<usize>,
-        target_mps: f64,
+        node: NodeTarget,
     ) {
+        let NodeTarget {
+            speed_mps: target_mps,
+            dwell_s: node_dwell_s,
+        } = node;
         self.guard(|me| {
             let t = me.stamp(t_s);
             while me.profiled <= segment {
@@ -236,7 +248,8 @@ impl LiveRecorder {
                         node: i,
                         distance_m: i as f64 * me.info.segment_length_m,
                         speed_mps: target_mps,
-                        dwell_s: 0.0,
+                        // A stop at a node the loop skipped is not known to it.
+                        dwell_s: if i == segment { node_dwell_s } else { 0.0 },
                     },
                 )?;
                 me.altitude_m += grade * me.info.segment_length_m;
@@ -262,9 +275,13 @@ impl LiveRecorder {
         })
     }
 
-    /// Closes the route (the end node's target is `end_target_mps`), writes the final info and
-    /// renames the file into place. Returns the path and the number of segments.
-    pub fn finish(mut self, end_target_mps: Option<f64>) -> anyhow::Result<(PathBuf, usize)> {
+    /// Closes the route (the end node's target is `end_target_mps`, its stop `end_dwell_s`), writes
+    /// the final info and renames the file into place. Returns the path and the number of segments.
+    pub fn finish(
+        mut self,
+        end_target_mps: Option<f64>,
+        end_dwell_s: f64,
+    ) -> anyhow::Result<(PathBuf, usize)> {
         if let Some(e) = &self.failed {
             anyhow::bail!(
                 "recording failed during the run ({e}); {} keeps what was written before",
@@ -280,7 +297,7 @@ impl LiveRecorder {
                 node: n,
                 distance_m: n as f64 * self.info.segment_length_m,
                 speed_mps: end_target_mps.unwrap_or(self.last_target_mps),
-                dwell_s: 0.0,
+                dwell_s: end_dwell_s,
             },
         )?;
         self.info.segments = n;
