@@ -1,6 +1,8 @@
 //! Reproduces thesis Table 15: every controller on the four scenarios with the thesis' best
 //! combination (v_entry 70, v_max 90, v_min 50 km/h) and SoC settings of Figs. 31–34, printed as a
-//! Markdown table: `cargo run --release -p ems --example compare_scenarios`.
+//! Markdown table: `cargo run --release -p ems --example compare_scenarios [VEHICLE_TOML]`
+//! (default: the thesis profile, which Table 15 is about; give
+//! `data/vehicles/ioniq-hybrid-2020/vehicle.toml` for the real car).
 
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
@@ -13,7 +15,10 @@ use ems::{initial_state, run_closed_loop, Controller, LoopConfig, Summary};
 use hev_model::Vehicle;
 
 fn main() {
-    let vehicle = Vehicle::ioniq().unwrap();
+    let vehicle = match std::env::args().nth(1) {
+        Some(path) => Vehicle::load(path).unwrap(),
+        None => Vehicle::ioniq_thesis().unwrap(),
+    };
     let rb = RuleBasedParams::load(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../data/controllers/rule-based.toml"

@@ -15,6 +15,7 @@ pub mod rule_based;
 pub mod summary;
 pub mod table11;
 pub mod thesis_strategy;
+pub mod validation;
 
 pub use closed_loop::{
     initial_state, run_closed_loop, run_closed_loop_with, LoopConfig, LoopResult, MessageSource,

@@ -1,6 +1,10 @@
-//! Runs the step in a tight loop (for profilers): `cargo run --release -p hev-model --example step_loop`.
+//! Runs the step in a tight loop (for profilers):
+//! `cargo run --release -p hev-model --example step_loop [VEHICLE_TOML]` (default: the real car).
 fn main() {
-    let v = hev_model::Vehicle::ioniq().unwrap();
+    let v = match std::env::args().nth(1) {
+        Some(p) => hev_model::Vehicle::load(p).unwrap(),
+        None => hev_model::Vehicle::ioniq().unwrap(),
+    };
     let seg = hev_model::Segment {
         length_m: 50.0,
         grade: 0.0,
@@ -11,7 +15,7 @@ fn main() {
     };
     let s = hev_model::VehicleState::new(19.44, 0.6, 4);
     let mut acc = 0.0;
-    for i in 0..5_000_000u32 {
+    for i in 0..200_000u32 {
         let o = v.step(
             std::hint::black_box(&s),
             std::hint::black_box((i % 3) as f64 * 0.0),
