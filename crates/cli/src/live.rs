@@ -142,11 +142,61 @@ struct Command<'a> {
 pub struct LiveStats {
     pub lines: u64,
     pub frames: u64,
+    /// Lines skipped: not UTF-8, longer than [`MAX_LINE_BYTES`], not JSON of the input format.
     pub bad_lines: u64,
     pub bad_frames: u64,
+    /// States skipped: non-finite or out of range (position, speed, SoC, gear).
+    pub bad_states: u64,
     pub replans: u64,
     pub fallback_segments: u64,
     pub deadline_misses: u64,
+}
+
+/// Longest input line the loop takes, bytes; a longer one is counted and skipped.
+pub const MAX_LINE_BYTES: usize = 64 * 1024;
+/// How much of a bad input the warnings quote, characters.
+const QUOTE_CHARS: usize = 80;
+
+/// Reads one line of at most [`MAX_LINE_BYTES`] into `buf` (newline dropped). `None` at the end of
+/// the input; `Some(true)` when the line was longer (the rest up to its newline is discarded,
+/// never held in memory).
+pub fn read_bounded_line(
+    r: &mut impl std::io::BufRead,
+    buf: &mut Vec<u8>,
+) -> std::io::Result<Option<bool>> {
+    buf.clear();
+    let (mut any, mut cut) = (false, false);
+    loop {
+        let chunk = match r.fill_buf() {
+            Ok(c) => c,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+        };
+        if chunk.is_empty() {
+            return Ok(any.then_some(cut));
+        }
+        any = true;
+        let (take, done) = match chunk.iter().position(|&b| b == b'\n') {
+            Some(i) => (i, true),
+            None => (chunk.len(), false),
+        };
+        let room = MAX_LINE_BYTES.saturating_sub(buf.len());
+        buf.extend_from_slice(&chunk[..take.min(room)]);
+        cut |= take > room;
+        r.consume(take + usize::from(done));
+        if done {
+            return Ok(Some(cut));
+        }
+    }
+}
+
+/// The start of a bad input for a warning: the whole of it if short, else its first characters.
+fn quote(text: &str) -> String {
+    let mut q: String = text.chars().take(QUOTE_CHARS).collect();
+    if q.len() < text.len() {
+        q.push('…');
+    }
+    format!("{q:?}")
 }
 
 fn parse_hex(s: &str) -> Option<[u8; 8]> {
@@ -231,6 +281,59 @@ impl Live {
         }
     }
 
+    /// Handles one input line as bytes (not UTF-8, or cut at [`MAX_LINE_BYTES`]: counted and
+    /// skipped); returns false on `end`.
+    pub fn line_bytes(
+        &mut self,
+        bytes: &[u8],
+        cut: bool,
+        out: &mut dyn Write,
+    ) -> std::io::Result<bool> {
+        let why = if cut {
+            Some(format!("longer than {MAX_LINE_BYTES} bytes"))
+        } else {
+            std::str::from_utf8(bytes)
+                .err()
+                .map(|e| format!("not UTF-8 ({e})"))
+        };
+        match why {
+            None => self.line(std::str::from_utf8(bytes).unwrap_or_default(), out),
+            Some(why) => {
+                self.stats.lines += 1;
+                self.stats.bad_lines += 1;
+                let msg = format!("line {}: {why}; skipped", self.stats.lines);
+                self.warn(0.0, msg);
+                Ok(true)
+            }
+        }
+    }
+
+    /// Why a state cannot be used, if it cannot: the loop skips it and keeps the last one.
+    fn state_problem(&self, s: &StateIn) -> Option<String> {
+        let max_position = ehorizon::route::MAX_SEGMENTS as f64 * self.segment_length_m;
+        let gears = self.vehicle.gear_count();
+        if !(s.position_m.is_finite() && (0.0..=max_position).contains(&s.position_m)) {
+            Some(format!(
+                "position_m = {} is outside [0, {max_position}]",
+                s.position_m
+            ))
+        } else if !(s.speed_mps.is_finite()
+            && (0.0..=hev_model::step::SPEED_CEILING_MPS).contains(&s.speed_mps))
+        {
+            Some(format!(
+                "speed_mps = {} is outside [0, {}]",
+                s.speed_mps,
+                hev_model::step::SPEED_CEILING_MPS
+            ))
+        } else if !(s.soc.is_finite() && (0.0..=1.0).contains(&s.soc)) {
+            Some(format!("soc = {} is outside [0, 1] (a fraction)", s.soc))
+        } else if !(1..=gears).contains(&(s.gear as usize)) {
+            Some(format!("gear = {} is outside 1..={gears}", s.gear))
+        } else {
+            None
+        }
+    }
+
     /// Handles one input line; returns false on `end`.
     pub fn line(&mut self, text: &str, out: &mut dyn Write) -> std::io::Result<bool> {
         let text = text.trim();
@@ -243,8 +346,9 @@ impl Live {
             Err(e) => {
                 self.stats.bad_lines += 1;
                 let msg = format!(
-                    "line {}: not a valid input line ({e}); skipped",
-                    self.stats.lines
+                    "line {}: not a valid input line ({e}): {}; skipped",
+                    self.stats.lines,
+                    quote(text)
                 );
                 self.warn(0.0, msg);
                 return Ok(true);
@@ -269,22 +373,19 @@ impl Live {
                 }
                 Err(why) => {
                     self.stats.bad_frames += 1;
-                    let msg = format!("line {}: frame {hex:?} {why}; skipped", self.stats.lines);
+                    let msg = format!(
+                        "line {}: frame {} {why}; skipped",
+                        self.stats.lines,
+                        quote(hex)
+                    );
                     self.warn(t, msg);
                 }
             }
         }
         if let Some(s) = line.state {
-            if !(s.position_m.is_finite()
-                && s.position_m >= 0.0
-                && s.speed_mps.is_finite()
-                && s.soc.is_finite())
-            {
-                self.stats.bad_lines += 1;
-                let msg = format!(
-                    "line {}: state with non-finite or negative values; skipped",
-                    self.stats.lines
-                );
+            if let Some(why) = self.state_problem(&s) {
+                self.stats.bad_states += 1;
+                let msg = format!("line {}: state {why}; skipped", self.stats.lines);
                 self.warn(t, msg);
                 return Ok(true);
             }

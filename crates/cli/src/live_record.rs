@@ -53,6 +53,9 @@ pub enum Level {
     Warning = 3,
 }
 
+/// Most segments one state may advance the recording by (20 km at 50 m); a longer jump ends it.
+pub const MAX_RECORDED_GAP_SEGMENTS: usize = 400;
+
 /// The speed target and the stop at the node a segment starts from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodeTarget {
@@ -212,6 +215,20 @@ impl LiveRecorder {
         } = node;
         self.guard(|me| {
             let t = me.stamp(t_s);
+            // Bounded per call: a position that jumps far ahead ends the recording (the loop
+            // goes on) instead of writing segments without end.
+            let gap = segment.saturating_sub(me.profiled);
+            if gap > MAX_RECORDED_GAP_SEGMENTS {
+                me.write_log(
+                    t_s,
+                    Level::Warning,
+                    format!("segment {segment}: the position jumped {gap} segments ahead; recording ends here"),
+                )?;
+                me.out.flush()?;
+                anyhow::bail!(
+                    "position jumped {gap} segments ahead (more than {MAX_RECORDED_GAP_SEGMENTS}); recording stopped"
+                );
+            }
             while me.profiled <= segment {
                 let i = me.profiled;
                 let grade = if i == segment {

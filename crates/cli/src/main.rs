@@ -299,7 +299,26 @@ struct Setup {
     abc: RecedingAbcConfig,
 }
 
+/// Most worker threads a command may ask for.
+const MAX_THREADS: usize = 256;
+/// Most plant sub-steps per segment.
+const MAX_SUBSTEPS: usize = 100;
+
+/// `--threads N` within 1..=MAX_THREADS.
+fn check_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    match threads {
+        Some(t) if t == 0 || t > MAX_THREADS => {
+            bail!("--threads {t}: must be 1 to {MAX_THREADS}")
+        }
+        _ => Ok(()),
+    }
+}
+
 fn setup(a: &RunArgs) -> anyhow::Result<Setup> {
+    check_threads(a.threads)?;
+    if a.substeps == 0 || a.substeps > MAX_SUBSTEPS {
+        bail!("--substeps {}: must be 1 to {MAX_SUBSTEPS}", a.substeps);
+    }
     if let Some(t) = a.threads {
         rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -619,6 +638,7 @@ fn cmd_sweep(a: &SweepArgs) -> anyhow::Result<()> {
         );
         return Ok(());
     }
+    check_threads(a.threads)?;
     if let Some(t) = a.threads {
         rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -706,12 +726,20 @@ fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
     match &a.udp {
         None => {
             let stdin = std::io::stdin();
-            let mut buf = String::new();
+            let mut input = stdin.lock();
+            let mut buf = Vec::new();
             loop {
-                buf.clear();
-                use std::io::BufRead;
-                if stdin.lock().read_line(&mut buf)? == 0 || !live.line(&buf, &mut out)? {
-                    break;
+                match live::read_bounded_line(&mut input, &mut buf) {
+                    Ok(None) => break,
+                    Ok(Some(cut)) => {
+                        if !live.line_bytes(&buf, cut, &mut out)? {
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        eprintln!("warning: stdin: {e}; ending the run as at the end of input");
+                        break;
+                    }
                 }
             }
         }
@@ -722,8 +750,8 @@ fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
             let mut buf = vec![0u8; 65536];
             'recv: loop {
                 let (n, _) = sock.recv_from(&mut buf)?;
-                for line in String::from_utf8_lossy(&buf[..n]).lines() {
-                    if !live.line(line, &mut out)? {
+                for line in buf[..n].split(|&b| b == b'\n') {
+                    if !live.line_bytes(line, false, &mut out)? {
                         break 'recv;
                     }
                 }
@@ -738,6 +766,9 @@ fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
 }
 
 fn cmd_bench(a: &BenchArgs) -> anyhow::Result<()> {
+    if a.dp_every == 0 {
+        bail!("--dp-every 0: must be at least 1 (DP every N replans)");
+    }
     let s = setup(&a.run)?;
     let (rec, name) = match &a.route {
         Some(p) => (read_route(p, a.run.recover)?, p.display().to_string()),
@@ -775,8 +806,79 @@ fn cmd_bench(a: &BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The files a command reads and the files it writes (flag, path), for [`atomic::check_outputs`].
+fn files_of(c: &Command) -> (Vec<&Path>, Vec<(&'static str, &Path)>) {
+    fn opt<'a>(flag: &'static str, p: &'a Option<PathBuf>) -> Option<(&'static str, &'a Path)> {
+        p.as_deref().map(|p| (flag, p))
+    }
+    fn run_in(r: &RunArgs) -> impl Iterator<Item = &Path> {
+        r.vehicle
+            .as_deref()
+            .into_iter()
+            .chain(r.rule_based.as_deref())
+    }
+    match c {
+        Command::Route(a) => (
+            [&a.csv, &a.cycle, &a.gpx]
+                .into_iter()
+                .filter_map(|p| p.as_deref())
+                .collect(),
+            vec![("-o", a.output.as_path())],
+        ),
+        Command::Replay(a) => (
+            std::iter::once(a.route.as_path())
+                .chain(run_in(&a.run))
+                .collect(),
+            [opt("-o", &a.output), opt("--json", &a.json)]
+                .into_iter()
+                .flatten()
+                .collect(),
+        ),
+        Command::Compare(a) => (
+            std::iter::once(a.route.as_path())
+                .chain(run_in(&a.run))
+                .collect(),
+            [opt("--json", &a.json), opt("--csv", &a.csv)]
+                .into_iter()
+                .flatten()
+                .collect(),
+        ),
+        Command::Bench(a) => (
+            a.route
+                .as_deref()
+                .into_iter()
+                .chain(run_in(&a.run))
+                .collect(),
+            opt("--json", &a.json).into_iter().collect(),
+        ),
+        Command::Run(a) => (
+            a.speed_from
+                .as_deref()
+                .into_iter()
+                .chain(a.vehicle.as_deref())
+                .collect(),
+            opt("--record", &a.record).into_iter().collect(),
+        ),
+        Command::Plot(a) => (
+            std::iter::once(a.trace.as_path())
+                .chain(a.vehicle.as_deref())
+                .collect(),
+            vec![("-o", a.output.as_path())],
+        ),
+        Command::Demo(_) | Command::Sweep(_) => (Vec::new(), Vec::new()),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = atomic::clean_up_on_signals() {
+        eprintln!("warning: {e:#}");
+    }
+    let (inputs, outputs) = files_of(&cli.command);
+    if let Err(e) = atomic::check_outputs(&inputs, &outputs) {
+        eprintln!("error: {e:#}");
+        return ExitCode::from(2);
+    }
     let r = match &cli.command {
         Command::Route(a) => cmd_route(a),
         Command::Replay(a) => cmd_replay(a),

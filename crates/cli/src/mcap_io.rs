@@ -102,38 +102,69 @@ pub struct ReadResult {
     pub damage: Option<String>,
 }
 
-/// Reads all messages, checking chunk CRCs. A file that is not MCAP is an error; a damaged one
-/// returns what could be read before the damage.
+/// Largest record (and decompressed chunk) the reader accepts, bytes. hevmpc writes chunks of
+/// a few hundred KiB; anything larger is damage, refused before it is allocated.
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
+/// Largest recording the readers open, bytes (a 5 000 km route is about 300 MB).
+pub const MAX_FILE_BYTES: u64 = 2 << 30;
+
+/// Reads all messages of a regular file, streaming: chunk CRCs are checked before any message of
+/// the chunk is used, records and chunks larger than [`MAX_RECORD_BYTES`] are refused before they
+/// are allocated. A file that is not MCAP is an error; a damaged one returns the messages of the
+/// chunks before the damage.
 pub fn read_all(path: &Path) -> anyhow::Result<ReadResult> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
+    let file =
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+    let meta = file
+        .metadata()
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    if !meta.is_file() {
+        return Err(anyhow!("{}: not a regular file", path.display()));
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(anyhow!(
+            "{}: {} bytes, more than the {} bytes a recording may have",
+            path.display(),
+            meta.len(),
+            MAX_FILE_BYTES
+        ));
+    }
+    let mut source = std::io::BufReader::new(file.take(MAX_FILE_BYTES));
+    let mut magic = [0u8; 8];
+    use std::io::Read;
+    if source.read_exact(&mut magic).is_err() || magic != *mcap::MAGIC {
         return Err(anyhow!("{}: not an MCAP file (bad magic)", path.display()));
     }
-    let opts = enumset::EnumSet::only(mcap::read::Options::ValidateChunkCrcs);
+    let opts = mcap::sans_io::LinearReaderOptions::default()
+        .with_skip_start_magic(true)
+        .with_prevalidate_chunk_crcs(true)
+        .with_record_length_limit(MAX_RECORD_BYTES);
+    let reader = mcap::io::MessageReader::new_with_options(source, opts);
     let mut messages = Vec::new();
     let mut damage = None;
-    match mcap::MessageStream::new_with_options(&bytes, opts) {
-        Err(e) => damage = Some(e.to_string()),
-        Ok(stream) => {
-            for m in stream {
-                match m {
-                    Ok(m) => messages.push(ReadMessage {
-                        topic: m.channel.topic.clone(),
-                        schema_encoding: m
-                            .channel
-                            .schema
-                            .as_ref()
-                            .map(|s| s.encoding.clone())
-                            .unwrap_or_default(),
-                        data: m.data.into_owned(),
-                    }),
-                    Err(e) => {
-                        damage = Some(e.to_string());
-                        break;
-                    }
+    // The parser is third-party code reading hostile bytes: a panic in it is damage, not a crash.
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        for m in reader {
+            match m {
+                Ok(m) => messages.push(ReadMessage {
+                    topic: m.channel.topic.clone(),
+                    schema_encoding: m
+                        .channel
+                        .schema
+                        .as_ref()
+                        .map(|s| s.encoding.clone())
+                        .unwrap_or_default(),
+                    data: m.data.into_owned(),
+                }),
+                Err(e) => {
+                    damage = Some(e.to_string());
+                    break;
                 }
             }
         }
+    }));
+    if outcome.is_err() {
+        damage = Some("the MCAP parser failed on malformed data".to_string());
     }
     Ok(ReadResult { messages, damage })
 }

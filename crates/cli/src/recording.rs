@@ -223,6 +223,14 @@ impl RouteRecording {
                 );
             }
             match m.topic.as_str() {
+                // A live recording writes a provisional info (0 segments) first and the final one
+                // at its end; any other second info is refused, not silently preferred.
+                TOPIC_INFO if info.as_ref().is_some_and(|i: &RouteInfo| i.segments > 0) => {
+                    bail!(
+                        "{}: a second {TOPIC_INFO} record (a recording has one)",
+                        ctx()
+                    )
+                }
                 TOPIC_INFO => info = Some(serde_json::from_slice(&m.data).with_context(ctx)?),
                 TOPIC_PROFILE => profile.push(serde_json::from_slice(&m.data).with_context(ctx)?),
                 TOPIC_SPEED => speeds.push(serde_json::from_slice(&m.data).with_context(ctx)?),
@@ -249,6 +257,51 @@ impl RouteRecording {
         }
         profile.sort_by_key(|p| p.segment);
         speeds.sort_by_key(|s| s.node);
+        if let Some(w) = profile.windows(2).find(|w| w[0].segment == w[1].segment) {
+            bail!(
+                "{file}: {TOPIC_PROFILE} segment {} is recorded twice",
+                w[0].segment
+            );
+        }
+        if let Some(w) = speeds.windows(2).find(|w| w[0].node == w[1].node) {
+            bail!("{file}: {TOPIC_SPEED} node {} is recorded twice", w[0].node);
+        }
+        let l = info.segment_length_m;
+        if !(l.is_finite() && (1.0..=1000.0).contains(&l)) {
+            bail!("{file}: {TOPIC_INFO} segment_length_m = {l} is out of range [1, 1000] m");
+        }
+        let v_max = info.max_speed_mps;
+        if !(v_max.is_finite() && v_max > 0.0 && v_max <= 100.0) {
+            bail!("{file}: {TOPIC_INFO} max_speed_mps = {v_max} is out of range (0, 100]");
+        }
+        if info.segments > ehorizon::route::MAX_SEGMENTS {
+            bail!(
+                "{file}: {TOPIC_INFO} segments = {} is more than the {} a route may have",
+                info.segments,
+                ehorizon::route::MAX_SEGMENTS
+            );
+        }
+        if info.segments > 0 {
+            let total = info.segments;
+            if let Some(p) = profile.iter().find(|p| p.segment >= total) {
+                bail!(
+                    "{file}: {TOPIC_PROFILE} segment {} is beyond the route's {total} segments",
+                    p.segment
+                );
+            }
+            if let Some(s) = speeds.iter().find(|s| s.node > total) {
+                bail!(
+                    "{file}: {TOPIC_SPEED} node {} is beyond the route's {total} segments",
+                    s.node
+                );
+            }
+            if let Some(a) = adasis.iter().find(|a| a.segment >= total) {
+                bail!(
+                    "{file}: {TOPIC_ADASIS} segment {} is beyond the route's {total} segments",
+                    a.segment
+                );
+            }
+        }
         // The readable route: contiguous segments with both their profile and both speed nodes.
         let mut n = 0;
         while n < profile.len()
@@ -258,6 +311,12 @@ impl RouteRecording {
             && speeds[n + 1].node == n + 1
         {
             n += 1;
+        }
+        // Damage cuts the horizon messages too: they come in segment order, so only the segments
+        // before the last one with a readable message are complete.
+        if r.damage.is_some() {
+            let complete = adasis.iter().map(|a| a.segment).max().unwrap_or(0);
+            n = n.min(complete);
         }
         if info.segments == 0 {
             // A live recording whose run did not end cleanly (`hevmpc run --record`).
@@ -277,11 +336,7 @@ impl RouteRecording {
             n = info.segments;
         }
         if n == 0 {
-            bail!("{file}: the route is empty");
-        }
-        let l = info.segment_length_m;
-        if !(l.is_finite() && l > 0.0) {
-            bail!("{file}: {TOPIC_INFO} segment_length_m = {l} is not a positive length");
+            bail!("{file}: the route is empty (no segment is readable whole)");
         }
         for p in &profile[..n] {
             if !(p.grade.is_finite() && p.grade.abs() <= 0.5) {
@@ -351,20 +406,22 @@ impl RouteRecording {
             dwell_s: speeds[1..=n].iter().map(|s| s.dwell_s).collect(),
         };
         let mut messages = vec![Vec::new(); n];
+        let mut horizon_messages = 0usize;
         for a in adasis {
             if a.segment < n {
                 messages[a.segment].push(a.message);
+                horizon_messages += 1;
             }
         }
         let note = match (r.damage, info.segments) {
             (Some(d), 0) => Some(format!(
-                "{file}: unfinished live recording, damaged ({d}); replaying its readable {n} segments"
+                "{file}: unfinished live recording, damaged ({d}); replaying its readable {n} segments, whose chunks pass their CRC ({horizon_messages} horizon messages)"
             )),
             (None, 0) => Some(format!(
-                "{file}: unfinished live recording; replaying its {n} segments"
+                "{file}: unfinished live recording; replaying its {n} segments ({horizon_messages} horizon messages)"
             )),
             (Some(d), total) => Some(format!(
-                "{file}: damaged ({d}); replaying the readable {n} of {total} segments"
+                "{file}: damaged ({d}); replaying the readable first {n} of {total} segments, whose chunks pass their CRC ({horizon_messages} horizon messages)"
             )),
             (None, _) => None,
         };

@@ -5,9 +5,35 @@ use std::path::Path;
 use crate::error::RouteError;
 use crate::route::{LatLon, Route};
 
+/// Largest route file the importers read, bytes.
+pub const MAX_INPUT_BYTES: u64 = 128 << 20;
+/// Most data rows a CSV route or cycle may have (a 1 Hz cycle of 23 days).
+pub const MAX_INPUT_ROWS: usize = 2_000_000;
+
 fn read_text(path: &Path) -> Result<String, RouteError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| RouteError::input(&path.display().to_string(), format!("cannot read: {e}")))?;
+    use std::io::Read;
+    let file = path.display().to_string();
+    let f = std::fs::File::open(path)
+        .map_err(|e| RouteError::input(&file, format!("cannot read: {e}")))?;
+    let meta = f
+        .metadata()
+        .map_err(|e| RouteError::input(&file, format!("cannot read: {e}")))?;
+    if !meta.is_file() {
+        return Err(RouteError::input(&file, "not a regular file"));
+    }
+    if meta.len() > MAX_INPUT_BYTES {
+        return Err(RouteError::input(
+            &file,
+            format!(
+                "{} bytes, more than the {MAX_INPUT_BYTES} bytes a route file may have",
+                meta.len()
+            ),
+        ));
+    }
+    let mut text = String::new();
+    f.take(MAX_INPUT_BYTES)
+        .read_to_string(&mut text)
+        .map_err(|e| RouteError::input(&file, format!("cannot read: {e}")))?;
     // FASTSim's cycle files often start with a UTF-8 byte-order mark.
     Ok(match text.strip_prefix('\u{feff}') {
         Some(rest) => rest.to_string(),
@@ -34,6 +60,12 @@ fn numeric_csv(path: &Path, text: &str) -> Result<NumericCsv, RouteError> {
     let mut rows = Vec::new();
     for rec in rdr.records() {
         let rec = rec.map_err(|e| RouteError::input(&file, format!("bad row: {e}")))?;
+        if rows.len() == MAX_INPUT_ROWS {
+            return Err(RouteError::input(
+                &file,
+                format!("more than {MAX_INPUT_ROWS} data rows"),
+            ));
+        }
         let line = rec.position().map_or(0, |p| p.line() as usize);
         let mut vals = Vec::with_capacity(rec.len());
         for (i, cell) in rec.iter().enumerate() {
@@ -348,7 +380,18 @@ fn route_from_micro_trips(
         let (x0, z0, _, _) = trip.points[0];
         let (x1, _, _, _) = trip.points[trip.points.len() - 1];
         let d = x1 - x0;
-        let n = (d / segment_length_m).round() as usize;
+        let segments = (d / segment_length_m).round();
+        if nodes as f64 + segments > crate::route::MAX_SEGMENTS as f64 || segments.is_nan() {
+            return Err(RouteError::input(
+                source,
+                format!(
+                    "the cycle drives more than {} segments of {segment_length_m} m (a micro-trip of {d:.0} m ends after {:.0} m)",
+                    crate::route::MAX_SEGMENTS,
+                    nodes as f64 * segment_length_m + d
+                ),
+            ));
+        }
+        let n = segments as usize;
         if n == 0 {
             // Too short to drive on segments: its time (about 2d/v) joins the stop before it.
             let v_peak = trip.points.iter().map(|p| p.2).fold(0.0, f64::max);
@@ -525,6 +568,15 @@ pub fn route_from_gpx(path: &Path, segment_length_m: f64) -> Result<Route, Route
         ));
     }
     let total = dist[dist.len() - 1];
+    if total / segment_length_m > crate::route::MAX_SEGMENTS as f64 || total.is_nan() {
+        return Err(RouteError::input(
+            &file,
+            format!(
+                "track of {total:.0} m is more than {} segments of {segment_length_m} m",
+                crate::route::MAX_SEGMENTS
+            ),
+        ));
+    }
     let n = (total / GPX_GRID_M).floor() as usize;
     let grid: Vec<f64> = (0..=n)
         .map(|i| i as f64 * GPX_GRID_M)

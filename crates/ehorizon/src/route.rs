@@ -46,6 +46,13 @@ pub(crate) fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     ys[i] + f * (ys[i + 1] - ys[i])
 }
 
+/// Steepest mean grade of a segment, rise/run (the model's limit).
+pub const MAX_GRADE: f64 = 0.5;
+
+/// Most segments a route may have: 10 000 km at 50 m. Checked before anything is allocated, so
+/// a hostile length (a cycle with a 10¹² s gap, a section of 10¹² m) is an error, not an abort.
+pub const MAX_SEGMENTS: usize = 200_000;
+
 fn check_segment_length(l: f64) -> Result<(), RouteError> {
     if !(l.is_finite() && (1.0..=1000.0).contains(&l)) {
         return Err(RouteError::param(
@@ -98,7 +105,16 @@ impl Route {
             ));
         }
         let total = distance_m[distance_m.len() - 1] - distance_m[0];
-        let n = (total / segment_length_m).round() as usize;
+        let segments = (total / segment_length_m).round();
+        if segments > MAX_SEGMENTS as f64 || segments.is_nan() {
+            return Err(RouteError::input(
+                source,
+                format!(
+                    "route of {total:.0} m is {segments:.0} segments of {segment_length_m} m; at most {MAX_SEGMENTS} are supported"
+                ),
+            ));
+        }
+        let n = segments as usize;
         if n == 0 {
             return Err(RouteError::input(
                 source,
@@ -111,10 +127,26 @@ impl Route {
             .iter()
             .map(|&x| interp(distance_m, altitude_m, x))
             .collect();
-        let grade = alt
+        let grade: Vec<f64> = alt
             .windows(2)
             .map(|w| (w[1] - w[0]) / segment_length_m)
             .collect();
+        // The same bound every reader of a recording applies: a route is written only if it can
+        // be replayed.
+        if let Some((i, g)) = grade.iter().enumerate().find(|(_, g)| g.abs() > MAX_GRADE) {
+            return Err(RouteError::input(
+                source,
+                format!(
+                    "segment {i} ({:.0}–{:.0} m) has a grade of {:.1} % (altitude {:.1} → {:.1} m), beyond ±{:.0} %",
+                    node_x[i] - x0,
+                    node_x[i + 1] - x0,
+                    g * 100.0,
+                    alt[i],
+                    alt[i + 1],
+                    MAX_GRADE * 100.0
+                ),
+            ));
+        }
         let coordinates = coordinates.map(|c| {
             let lat: Vec<f64> = c.iter().map(|p| p.lat_deg).collect();
             let lon: Vec<f64> = c.iter().map(|p| p.lon_deg).collect();

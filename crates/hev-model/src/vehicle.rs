@@ -510,14 +510,16 @@ impl Vehicle {
         self.gear_ratios.len()
     }
 
-    /// Overall ratio wheel → gearbox input in gear `g` (1-based).
+    /// Overall ratio wheel → gearbox input in gear `g` (1-based; a gear outside the box is
+    /// taken as the nearest one, as the step does).
     pub fn overall_ratio(&self, gear: usize) -> f64 {
-        self.overall[gear - 1]
+        self.overall[gear.clamp(1, self.gear_count()) - 1]
     }
 
     /// Gearbox input speed, rad/s, at vehicle speed `v` m/s in gear `g` (eq. 25, 29).
+    /// A gear outside the box is taken as the nearest one, as the step does.
     pub fn input_speed_rad_s(&self, speed_mps: f64, gear: usize) -> f64 {
-        speed_mps * self.speed_factor[gear - 1]
+        speed_mps * self.speed_factor[gear.clamp(1, self.gear_count()) - 1]
     }
 }
 
