@@ -314,19 +314,19 @@ impl Live {
         let gears = self.vehicle.gear_count();
         if !(s.position_m.is_finite() && (0.0..=max_position).contains(&s.position_m)) {
             Some(format!(
-                "position_m = {} is outside [0, {max_position}]",
+                "position_m = {:?} is outside [0, {max_position}]",
                 s.position_m
             ))
         } else if !(s.speed_mps.is_finite()
             && (0.0..=hev_model::step::SPEED_CEILING_MPS).contains(&s.speed_mps))
         {
             Some(format!(
-                "speed_mps = {} is outside [0, {}]",
+                "speed_mps = {:?} is outside [0, {}]",
                 s.speed_mps,
                 hev_model::step::SPEED_CEILING_MPS
             ))
         } else if !(s.soc.is_finite() && (0.0..=1.0).contains(&s.soc)) {
-            Some(format!("soc = {} is outside [0, 1] (a fraction)", s.soc))
+            Some(format!("soc = {:?} is outside [0, 1] (a fraction)", s.soc))
         } else if !(1..=gears).contains(&(s.gear as usize)) {
             Some(format!("gear = {} is outside 1..={gears}", s.gear))
         } else {

@@ -79,6 +79,9 @@ struct LiveArgs {
     /// Vehicle TOML (default: the shipped Ioniq).
     #[arg(long)]
     vehicle: Option<PathBuf>,
+    /// Rule-based parameters TOML for the stall fallback (default: data/controllers/rule-based.toml).
+    #[arg(long)]
+    rule_based: Option<PathBuf>,
     /// Lowest SoC, % (default: the vehicle's).
     #[arg(long)]
     soc_min: Option<f64>,
@@ -140,6 +143,9 @@ struct SweepArgs {
     /// Vehicle TOML (default: the shipped Ioniq).
     #[arg(long)]
     vehicle: Option<PathBuf>,
+    /// Rule-based parameters TOML (default: data/controllers/rule-based.toml).
+    #[arg(long)]
+    rule_based: Option<PathBuf>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -658,7 +664,11 @@ fn cmd_sweep(a: &SweepArgs) -> anyhow::Result<()> {
     }
     let shard = sweep::parse_shard(&a.shard)?;
     let vehicle = Vehicle::load(a.vehicle.clone().unwrap_or_else(Vehicle::default_path))?;
-    let rb = RuleBasedParams::load(&repo_path("data/controllers/rule-based.toml"))?;
+    let rb = RuleBasedParams::load(
+        &a.rule_based
+            .clone()
+            .unwrap_or_else(|| repo_path("data/controllers/rule-based.toml")),
+    )?;
     let (done, skipped) = sweep::run(&grid, &vehicle, &rb, &a.out, shard, a.max_cells, !a.quiet)?;
     println!(
         "shard {}/{}: {done} cells run, {skipped} already finished; results in {}",
@@ -674,7 +684,11 @@ fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
     if let Some(m) = a.soc_min {
         vehicle = vehicle.with_soc_window(percent("soc-min", m)?, vehicle.battery.soc_max)?;
     }
-    let rb = RuleBasedParams::load(&repo_path("data/controllers/rule-based.toml"))?;
+    let rb = RuleBasedParams::load(
+        &a.rule_based
+            .clone()
+            .unwrap_or_else(|| repo_path("data/controllers/rule-based.toml")),
+    )?;
     let (targets, rec_len) = match (&a.speed_from, a.set_speed) {
         (Some(p), None) => {
             let (rec, _) = RouteRecording::read(p, false)?;

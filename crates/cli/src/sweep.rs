@@ -283,7 +283,50 @@ fn run_cell(
     })
 }
 
+/// A stable 64-bit FNV-1a digest of the parts, as 16 hex digits.
+fn fnv1a(parts: &[&str]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for p in parts {
+        for b in p.bytes().chain(std::iter::once(0xff)) {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
+
+/// What a cell's result depends on besides the cell: controller, seed, the vehicle (all its
+/// parameters and map values, not its path), the rule-based tuning and the program version. A
+/// result is reused only under the same fingerprint.
+pub fn fingerprint(
+    vehicle: &Vehicle,
+    rb: &ems::rule_based::RuleBasedParams,
+    controller: &str,
+    seed: u64,
+) -> String {
+    let mut v = vehicle.clone();
+    v.source = PathBuf::new();
+    fnv1a(&[
+        controller,
+        &seed.to_string(),
+        &format!("{v:?}"),
+        &format!("{rb:?}"),
+        env!("CARGO_PKG_VERSION"),
+    ])
+}
+
+/// The key of a cell's result under a configuration fingerprint.
+fn result_key(c: &Cell, config: &str) -> String {
+    format!("{}_cfg{config}", c.key())
+}
+
+/// The cell part and the configuration part of a result key.
+fn split_key(key: &str) -> (&str, &str) {
+    key.rsplit_once("_cfg").unwrap_or((key, ""))
+}
+
 /// Runs this shard's unfinished cells (at most `max_cells` of them); returns (done now, skipped).
+/// A cell counts as finished only if its result was made with the same configuration.
 pub fn run(
     grid: &Grid,
     vehicle: &Vehicle,
@@ -293,6 +336,7 @@ pub fn run(
     max_cells: Option<usize>,
     progress: bool,
 ) -> anyhow::Result<(usize, usize)> {
+    let config = fingerprint(vehicle, rb, &grid.controller, grid.seed);
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let (k, n) = shard;
     let file = shard_file(dir, k, n);
@@ -305,10 +349,13 @@ pub fn run(
         .filter(|(i, _)| i % n == k - 1)
         .map(|(_, c)| c)
         .collect();
-    let skipped = mine.iter().filter(|c| done.contains(&c.key())).count();
+    let skipped = mine
+        .iter()
+        .filter(|c| done.contains(&result_key(c, &config)))
+        .count();
     let mut todo: Vec<Cell> = mine
         .into_iter()
-        .filter(|c| !done.contains(&c.key()))
+        .filter(|c| !done.contains(&result_key(c, &config)))
         .collect();
     if let Some(m) = max_cells {
         todo.truncate(m);
@@ -345,8 +392,9 @@ pub fn run(
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     todo.par_iter().try_for_each(|c| -> anyhow::Result<()> {
-        let r = run_cell(vehicle, rb, &grid.controller, grid.seed, c)
+        let mut r = run_cell(vehicle, rb, &grid.controller, grid.seed, c)
             .with_context(|| format!("cell {}", c.key()))?;
+        r.key = result_key(c, &config);
         let mut f = out
             .lock()
             .map_err(|_| anyhow::anyhow!("results file lock poisoned"))?;
@@ -361,9 +409,12 @@ pub fn run(
 }
 
 /// Joins every shard file in `dir` into results.csv and results.json (sorted by key, one row per
-/// cell). Returns the number of cells.
+/// cell). Refuses a folder whose results come from more than one configuration, and duplicate
+/// rows of one cell that disagree. Returns the number of cells.
 pub fn merge(dir: &Path) -> anyhow::Result<usize> {
     let mut rows: BTreeMap<String, CellResult> = BTreeMap::new();
+    let mut origin: BTreeMap<String, PathBuf> = BTreeMap::new();
+    let mut configs: BTreeMap<String, PathBuf> = BTreeMap::new();
     let mut files = 0;
     for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
         let p = e?.path();
@@ -374,6 +425,43 @@ pub fn merge(dir: &Path) -> anyhow::Result<usize> {
         if name.starts_with("results.shard-") && name.ends_with(".csv") {
             files += 1;
             for r in read_results(&p)? {
+                let config = split_key(&r.key).1.to_string();
+                if let Some((other, first)) = configs.iter().find(|(c, _)| **c != config) {
+                    bail!(
+                        "{}: results of two configurations ({} in {}, {} in {}): a sweep folder holds one configuration (controller, seed, vehicle, tuning, version); rerun into a fresh --out",
+                        dir.display(),
+                        other,
+                        first.display(),
+                        config,
+                        p.display()
+                    );
+                }
+                configs.entry(config).or_insert_with(|| p.clone());
+                if let Some(prev) = rows.get(&r.key) {
+                    // Timing may differ between two runs of a cell; results may not.
+                    let same = |a: &CellResult, b: &CellResult| {
+                        CellResult {
+                            latency_p99_ms: 0.0,
+                            ..a.clone()
+                        } == CellResult {
+                            latency_p99_ms: 0.0,
+                            ..b.clone()
+                        }
+                    };
+                    if !same(prev, &r) {
+                        bail!(
+                            "{}: cell {} has conflicting results in {} and {} ({} g vs {} g)",
+                            dir.display(),
+                            split_key(&r.key).0,
+                            origin[&r.key].display(),
+                            p.display(),
+                            prev.fuel_g,
+                            r.fuel_g
+                        );
+                    }
+                    continue;
+                }
+                origin.insert(r.key.clone(), p.clone());
                 rows.insert(r.key.clone(), r);
             }
         }
