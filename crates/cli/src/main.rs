@@ -3,6 +3,8 @@
 mod atomic;
 mod bench;
 mod controllers;
+#[cfg(test)]
+mod fuzz;
 mod live;
 mod live_record;
 mod mcap_io;
