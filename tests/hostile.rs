@@ -338,18 +338,18 @@ fn class7_no_leftovers_on_a_directory_output_or_a_signal() {
     while !tmp_exists() && t0.elapsed().as_secs() < 60 && c.try_wait().unwrap().is_none() {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    let was_writing = tmp_exists();
-    unsafe_free_kill(c.id());
+    // Writing 80 000 segments takes about a second; the poll sees its temporary file.
+    assert!(tmp_exists(), "the write was not caught in progress");
+    send_sigterm(c.id());
     let status = c.wait().unwrap();
-    if was_writing && !status.success() {
-        assert!(!tmp_exists(), "temporary left after SIGTERM");
-        assert!(!out.exists());
-    }
+    assert_eq!(status.code(), Some(128 + 15), "exit after SIGTERM: {status:?}");
+    assert!(!tmp_exists(), "temporary left after SIGTERM");
+    assert!(!out.exists());
     no_leftovers(&d);
 }
 
 /// Sends SIGTERM with the system's `kill` (no libc binding needed).
-fn unsafe_free_kill(pid: u32) {
+fn send_sigterm(pid: u32) {
     let _ = std::process::Command::new("kill")
         .arg("-TERM")
         .arg(pid.to_string())

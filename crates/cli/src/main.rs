@@ -490,11 +490,15 @@ fn cmd_route(a: &RouteArgs) -> anyhow::Result<()> {
         p.coast = !a.no_coast;
         SpeedPlan::cruise(&route, &p)?
     };
+    let stops = match route.stop_count() {
+        0 => String::new(),
+        n => format!(", {n} stops standing {:.0} s", route.total_dwell_s()),
+    };
     let rec = RouteRecording::record(route, speed, ProviderConfig::default())?;
     rec.write(&a.output)?;
     let msgs: usize = rec.messages.iter().map(Vec::len).sum();
     println!(
-        "wrote {}: {} ({:.1} km, {} segments of {} m, altitude {:.0}–{:.0} m, {} horizon messages)",
+        "wrote {}: {} ({:.1} km, {} segments of {} m, altitude {:.0}–{:.0} m{stops}, {} horizon messages)",
         a.output.display(),
         rec.info.name,
         rec.info.length_m / 1000.0,

@@ -339,9 +339,11 @@ impl RouteRecording {
             bail!("{file}: the route is empty (no segment is readable whole)");
         }
         for p in &profile[..n] {
-            if !(p.grade.is_finite() && p.grade.abs() <= 0.5) {
+            // The importers' bound: what `route` writes, `replay` reads.
+            let max = ehorizon::route::MAX_GRADE;
+            if !(p.grade.is_finite() && p.grade.abs() <= max) {
                 bail!(
-                    "{file}: {TOPIC_PROFILE} segment {} grade = {} is out of range (±0.5)",
+                    "{file}: {TOPIC_PROFILE} segment {} grade = {} is out of range (±{max})",
                     p.segment,
                     p.grade
                 );
