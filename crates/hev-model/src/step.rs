@@ -109,7 +109,12 @@ impl PreparedSegment {
     /// End speed the segment aims for, m/s (the next segment's entry speed unless the powertrain
     /// or the brakes fall short).
     pub fn aimed_end_speed_mps(&self) -> f64 {
-        self.first.v1
+        // A stop at the end: the next segment starts standing.
+        if self.dwell > 0.0 {
+            0.0
+        } else {
+            self.first.v1
+        }
     }
 }
 
