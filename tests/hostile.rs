@@ -342,7 +342,11 @@ fn class7_no_leftovers_on_a_directory_output_or_a_signal() {
     assert!(tmp_exists(), "the write was not caught in progress");
     send_sigterm(c.id());
     let status = c.wait().unwrap();
-    assert_eq!(status.code(), Some(128 + 15), "exit after SIGTERM: {status:?}");
+    assert_eq!(
+        status.code(),
+        Some(128 + 15),
+        "exit after SIGTERM: {status:?}"
+    );
     assert!(!tmp_exists(), "temporary left after SIGTERM");
     assert!(!out.exists());
     no_leftovers(&d);
@@ -383,6 +387,28 @@ fn class8_sweep_resume_and_merge_respect_the_configuration() {
     );
     let err = fails(bin().args(["sweep", "--merge", "--out"]).arg(&out));
     assert!(err.contains("two configurations"), "{err}");
+    // Two shards that disagree on one cell: refused, not one of them picked.
+    let one = d.join("one");
+    ok(bin()
+        .arg("sweep")
+        .arg("--grid")
+        .arg(&grid)
+        .arg("--out")
+        .arg(&one)
+        .arg("--quiet"));
+    let shard = one.join("results.shard-1-of-1.csv");
+    let text = std::fs::read_to_string(&shard).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut cells: Vec<String> = lines[1].split(',').map(String::from).collect();
+    cells[7] = "1.000".into(); // fuel_g
+    lines[1] = cells.join(",");
+    std::fs::write(
+        one.join("results.shard-1-of-2.csv"),
+        lines.join("\n") + "\n",
+    )
+    .unwrap();
+    let err = fails(bin().args(["sweep", "--merge", "--out"]).arg(&one));
+    assert!(err.contains("conflicting results"), "{err}");
     no_leftovers(&d);
 }
 
