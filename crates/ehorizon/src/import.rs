@@ -162,13 +162,14 @@ pub fn route_from_distance_csv(path: &Path, segment_length_m: f64) -> Result<Rou
 /// Speed below which a drive-cycle sample counts as standing still, m/s.
 pub const STANDSTILL_MPS: f64 = 1e-3;
 
-/// 1 Hz drive cycle with grade, in either `cycSecs,cycMps,cycGrade` or
-/// `time_seconds,speed_meters_per_second,grade` layout (grade as a fraction). Distance is the
+/// 1 Hz drive cycle with grade, in the `cycSecs,cycMps,cycGrade` (FASTSim's cycles, with or
+/// without a byte-order mark and CRLF line ends), `time_s,mps,grade` (FASTSim's real-trip files)
+/// or `time_seconds,speed_meters_per_second,grade` layout (grade as a fraction). Distance is the
 /// trapezoidal integral of speed; the recorded speed becomes the speed target.
 ///
 /// Stops are kept: the cycle is cut into micro-trips at its standstills, each micro-trip is
-/// stretched to a whole number of segments (at most half a segment longer or shorter) so that
-/// every stop falls on a node, and the standstill time becomes that node's dwell. A micro-trip
+/// stretched to a whole number of segments (at most half a segment longer or shorter; its grade
+/// kept, its climb stretched with it) so that every stop falls on a node, and the standstill time becomes that node's dwell. A micro-trip
 /// shorter than half a segment is not driven: its time is added to the stop before it. The
 /// standstill before the first move is added to the last stop (the same total in another place:
 /// a route starts moving).
@@ -176,8 +177,10 @@ pub fn route_from_drive_cycle(path: &Path, segment_length_m: f64) -> Result<Rout
     let text = read_text(path)?;
     let (headers, rows) = numeric_csv(path, &text)?;
     let file = path.display().to_string();
+    // FASTSim 2's built-in cycles, FASTSim's real-trip files (TSDC), and the long spelling.
     let layouts = [
         ["cycSecs", "cycMps", "cycGrade"],
+        ["time_s", "mps", "grade"],
         ["time_seconds", "speed_meters_per_second", "grade"],
     ];
     let Some((c, names)) = layouts.iter().find_map(|l| {
@@ -187,7 +190,7 @@ pub fn route_from_drive_cycle(path: &Path, segment_length_m: f64) -> Result<Rout
         return Err(RouteError::input(
             &file,
             format!(
-                "expected columns cycSecs,cycMps,cycGrade or time_seconds,speed_meters_per_second,grade; found {}",
+                "expected columns cycSecs,cycMps,cycGrade or time_s,mps,grade or time_seconds,speed_meters_per_second,grade; found {}",
                 headers.join(",")
             ),
         ));
@@ -419,10 +422,11 @@ fn route_from_micro_trips(
                 continue; // the previous trip's end point, same place
             }
             dist.push(x_start + (x - x0) * scale);
-            alt.push(last_z + (z - z0));
+            // Stretched with the distance, so that the cycle's grade is kept.
+            alt.push(last_z + (z - z0) * scale);
             speed.push(v);
         }
-        last_z += trip.points[trip.points.len() - 1].1 - z0;
+        last_z += (trip.points[trip.points.len() - 1].1 - z0) * scale;
         nodes += n;
         let standing = trip.points[trip.points.len() - 1].2 <= STANDSTILL_MPS;
         stops.push((nodes, trip.dwell_after_s + leading_carry, standing));

@@ -234,3 +234,33 @@ fn drive_cycle_stops_land_on_nodes_with_their_dwell() {
         "{planned} s vs {total_s} s"
     );
 }
+
+/// FASTSim's own files as they are: a byte-order mark and CRLF line ends (its built-in cycles),
+/// and the `time_s,mps,grade` header of its real-trip files.
+#[test]
+fn fastsim_cycle_files_load_as_they_are() {
+    let mut body = String::new();
+    for t in 0..=60 {
+        let v = (t as f64).min(15.0);
+        body += &format!("{t},{v},0.01\r\n");
+    }
+    let bom = write(
+        "bom.csv",
+        &format!(
+            "\u{feff}cycSecs,cycMps,cycGrade,cycRoadType\r\n{}",
+            body.replace(",0.01\r\n", ",0.01,0\r\n")
+        ),
+    );
+    let trip = write("trip.csv", &format!("time_s,mps,grade\r\n{body}"));
+    let a = route_from_drive_cycle(&bom, 50.0).unwrap();
+    let b = route_from_drive_cycle(&trip, 50.0).unwrap();
+    assert_eq!(a.grade, b.grade);
+    assert_eq!(a.recorded_speed_mps, b.recorded_speed_mps);
+    assert!((a.grade[5] - 0.01).abs() < 1e-9);
+    let e =
+        route_from_drive_cycle(&write("other.csv", "secs,speed\n0,0\n1,1\n"), 50.0).unwrap_err();
+    assert!(
+        e.to_string().contains("time_s,mps,grade") && e.to_string().contains("secs,speed"),
+        "{e}"
+    );
+}

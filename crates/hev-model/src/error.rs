@@ -6,7 +6,8 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     /// The file could not be read.
-    #[error("{file}: cannot read: {source}")]
+    /// (The OS reason is the source: printed once, after this, in the error chain.)
+    #[error("{file}: cannot read")]
     Io {
         file: PathBuf,
         #[source]
