@@ -289,16 +289,14 @@ impl Live {
         cut: bool,
         out: &mut dyn Write,
     ) -> std::io::Result<bool> {
-        let why = if cut {
-            Some(format!("longer than {MAX_LINE_BYTES} bytes"))
+        let text = if cut {
+            Err(format!("longer than {MAX_LINE_BYTES} bytes"))
         } else {
-            std::str::from_utf8(bytes)
-                .err()
-                .map(|e| format!("not UTF-8 ({e})"))
+            std::str::from_utf8(bytes).map_err(|e| format!("not UTF-8 ({e})"))
         };
-        match why {
-            None => self.line(std::str::from_utf8(bytes).unwrap_or_default(), out),
-            Some(why) => {
+        match text {
+            Ok(text) => self.line(text, out),
+            Err(why) => {
                 self.stats.lines += 1;
                 self.stats.bad_lines += 1;
                 let msg = format!("line {}: {why}; skipped", self.stats.lines);

@@ -276,13 +276,6 @@ struct DemoArgs {
     seed: u64,
 }
 
-fn repo_path(rel: &str) -> PathBuf {
-    // Installed binaries run from anywhere; the repository's data are next to the sources.
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(rel)
-}
-
 fn percent(name: &str, v: f64) -> anyhow::Result<f64> {
     if !(v.is_finite() && (0.0..=100.0).contains(&v)) {
         bail!("--{name} {v}: SoC is given in %, 0 to 100");
@@ -355,11 +348,7 @@ fn setup(a: &RunArgs) -> anyhow::Result<Setup> {
             soc_max * 100.0
         );
     }
-    let rb_path = a
-        .rule_based
-        .clone()
-        .unwrap_or_else(|| repo_path("data/controllers/rule-based.toml"));
-    let rule_based = RuleBasedParams::load(&rb_path)?;
+    let rule_based = RuleBasedParams::load_or_default(a.rule_based.as_deref())?;
     let deadline_s = match a.deadline_ms {
         Some(d) if d.is_finite() && d > 0.0 => Some(d / 1000.0),
         Some(d) => bail!("--deadline-ms {d}: must be a positive number of milliseconds"),
@@ -670,11 +659,7 @@ fn cmd_sweep(a: &SweepArgs) -> anyhow::Result<()> {
     }
     let shard = sweep::parse_shard(&a.shard)?;
     let vehicle = Vehicle::load(a.vehicle.clone().unwrap_or_else(Vehicle::default_path))?;
-    let rb = RuleBasedParams::load(
-        &a.rule_based
-            .clone()
-            .unwrap_or_else(|| repo_path("data/controllers/rule-based.toml")),
-    )?;
+    let rb = RuleBasedParams::load_or_default(a.rule_based.as_deref())?;
     let (done, skipped) = sweep::run(&grid, &vehicle, &rb, &a.out, shard, a.max_cells, !a.quiet)?;
     println!(
         "shard {}/{}: {done} cells run, {skipped} already finished; results in {}",
@@ -690,11 +675,7 @@ fn cmd_run(a: &LiveArgs) -> anyhow::Result<()> {
     if let Some(m) = a.soc_min {
         vehicle = vehicle.with_soc_window(percent("soc-min", m)?, vehicle.battery.soc_max)?;
     }
-    let rb = RuleBasedParams::load(
-        &a.rule_based
-            .clone()
-            .unwrap_or_else(|| repo_path("data/controllers/rule-based.toml")),
-    )?;
+    let rb = RuleBasedParams::load_or_default(a.rule_based.as_deref())?;
     let (targets, rec_len) = match (&a.speed_from, a.set_speed) {
         (Some(p), None) => {
             let (rec, _) = RouteRecording::read(p, false)?;

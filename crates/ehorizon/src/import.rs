@@ -364,13 +364,7 @@ fn route_from_micro_trips(
     trips: &MicroTrips,
     segment_length_m: f64,
 ) -> Result<Route, RouteError> {
-    if !(segment_length_m.is_finite() && (1.0..=1000.0).contains(&segment_length_m)) {
-        return Err(RouteError::param(
-            "segment_length_m",
-            segment_length_m,
-            "must be between 1 and 1000 m",
-        ));
-    }
+    crate::route::check_segment_length(segment_length_m)?;
     let (mut dist, mut alt, mut speed) = (Vec::new(), Vec::new(), Vec::new());
     // (node index, dwell s, ends standing) of every micro-trip end.
     let mut stops: Vec<(usize, f64, bool)> = Vec::new();

@@ -53,7 +53,7 @@ pub const MAX_GRADE: f64 = 0.5;
 /// a hostile length (a cycle with a 10¹² s gap, a section of 10¹² m) is an error, not an abort.
 pub const MAX_SEGMENTS: usize = 200_000;
 
-fn check_segment_length(l: f64) -> Result<(), RouteError> {
+pub(crate) fn check_segment_length(l: f64) -> Result<(), RouteError> {
     if !(l.is_finite() && (1.0..=1000.0).contains(&l)) {
         return Err(RouteError::param(
             "segment_length_m",

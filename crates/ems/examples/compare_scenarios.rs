@@ -19,11 +19,7 @@ fn main() {
         Some(path) => Vehicle::load(path).unwrap(),
         None => Vehicle::ioniq_thesis().unwrap(),
     };
-    let rb = RuleBasedParams::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../data/controllers/rule-based.toml"
-    )))
-    .unwrap();
+    let rb = RuleBasedParams::load(&RuleBasedParams::default_path()).unwrap();
     // (scenario, SoC_init, SoC_min, thesis MATLAB new controller g, thesis rule-based g)
     let cases = [
         (Scenario::Hill, 0.7, 0.5, 254.9, 295.0),

@@ -12,11 +12,7 @@ use hev_model::{units, Vehicle};
 
 fn main() {
     let v = Vehicle::ioniq().expect("real-car profile");
-    let rb = RuleBasedParams::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../data/controllers/rule-based.toml"
-    )))
-    .expect("rule-based tuning");
+    let rb = RuleBasedParams::load(&RuleBasedParams::default_path()).expect("rule-based tuning");
     println!("| cycle | EPA anchor | L/100 km | controller | model g (corr.) | L/100 km | Δ vs EPA | ΔSoC %-pt | duration s (cycle) | stops |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for a in &ANCHORS {

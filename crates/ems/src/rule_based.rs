@@ -84,6 +84,19 @@ pub enum ParamsError {
 }
 
 impl RuleBasedParams {
+    /// The shipped tuning file, found relative to this crate (for tools and tests).
+    pub fn default_path() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/controllers/rule-based.toml")
+    }
+
+    /// `path`, or the shipped tuning when none is given.
+    pub fn load_or_default(path: Option<&Path>) -> Result<Self, ParamsError> {
+        match path {
+            Some(p) => Self::load(p),
+            None => Self::load(&Self::default_path()),
+        }
+    }
+
     pub fn load(path: &Path) -> Result<Self, ParamsError> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| ParamsError::File {

@@ -36,11 +36,7 @@ fn receding_abc_is_charge_sustaining_beats_rule_based_and_meets_deadlines() {
         &cfg,
     )
     .unwrap();
-    let params = RuleBasedParams::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../data/controllers/rule-based.toml"
-    )))
-    .unwrap();
+    let params = RuleBasedParams::load(&RuleBasedParams::default_path()).unwrap();
     let rb = run_closed_loop(
         &vehicle,
         &route,
@@ -71,11 +67,7 @@ fn receding_abc_is_charge_sustaining_beats_rule_based_and_meets_deadlines() {
 /// The shipped rule-based tuning keeps each full thesis scenario charge-sustaining (§6.3).
 #[test]
 fn shipped_rule_based_tuning_is_charge_sustaining_on_the_four_scenarios() {
-    let params = RuleBasedParams::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../data/controllers/rule-based.toml"
-    )))
-    .unwrap();
+    let params = RuleBasedParams::load(&RuleBasedParams::default_path()).unwrap();
     for s in Scenario::ALL {
         let (soc, soc_min) = if s == Scenario::Hill {
             (0.7, 0.5)

@@ -12,11 +12,7 @@ use ems::{run_closed_loop, Controller, LoopConfig, Summary};
 use hev_model::{units, Vehicle, VehicleState};
 
 fn rule_based_params() -> RuleBasedParams {
-    RuleBasedParams::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../data/controllers/rule-based.toml"
-    )))
-    .unwrap()
+    RuleBasedParams::load(&RuleBasedParams::default_path()).unwrap()
 }
 
 fn drive(vehicle: &Vehicle, route: &Route, speed: &SpeedPlan, c: &mut dyn Controller) -> Summary {
