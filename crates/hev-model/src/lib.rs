@@ -11,6 +11,7 @@ pub mod error;
 pub mod mapgen;
 pub mod maps;
 pub mod params;
+pub mod shipped;
 pub mod step;
 pub mod step_types;
 pub mod table;

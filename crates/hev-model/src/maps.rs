@@ -10,11 +10,16 @@ use std::path::Path;
 use crate::error::ModelError;
 use crate::table::{Axis, Table1, Table2};
 
-fn read_rows(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), ModelError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+/// The text of a map file on disk.
+pub fn read_text(path: &Path) -> Result<String, ModelError> {
+    std::fs::read_to_string(path).map_err(|source| ModelError::Io {
         file: path.to_path_buf(),
         source,
-    })?;
+    })
+}
+
+/// The header and rows of a map's CSV `text` (`path` names it in errors).
+fn rows(path: &Path, text: &str) -> Result<(Vec<String>, Vec<Vec<String>>), ModelError> {
     let mut rdr = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .has_headers(true)
@@ -59,9 +64,14 @@ fn axis(path: &Path, field: &str, points: Vec<f64>) -> Result<Axis, ModelError> 
         .map_err(|e| ModelError::invalid(path, field, format!("{points:?}"), e.to_string()))
 }
 
-/// A grid map over (speed rpm, torque Nm) with the speed axis converted to rad/s.
+/// A grid map over (speed rpm, torque Nm) from a file on disk.
 pub fn read_speed_torque_grid(path: &Path) -> Result<Table2, ModelError> {
-    let (headers, rows) = read_rows(path)?;
+    parse_speed_torque_grid(path, &read_text(path)?)
+}
+
+/// A grid map over (speed rpm, torque Nm) with the speed axis converted to rad/s.
+pub fn parse_speed_torque_grid(path: &Path, text: &str) -> Result<Table2, ModelError> {
+    let (headers, rows) = rows(path, text)?;
     if headers.len() < 3 {
         return Err(parse_err(
             path,
@@ -106,7 +116,12 @@ pub fn read_speed_torque_grid(path: &Path) -> Result<Table2, ModelError> {
 
 /// A curve over speed (rpm in the file, rad/s in the table) with one value column.
 pub fn read_speed_curve(path: &Path, column: &str) -> Result<Table1, ModelError> {
-    let (headers, rows) = read_rows(path)?;
+    parse_speed_curve(path, &read_text(path)?, column)
+}
+
+/// A curve over speed (rpm → rad/s) from CSV `text`: the column named `column`.
+pub fn parse_speed_curve(path: &Path, text: &str, column: &str) -> Result<Table1, ModelError> {
+    let (headers, rows) = rows(path, text)?;
     let col = headers.iter().position(|h| h == column).ok_or_else(|| {
         parse_err(
             path,
@@ -142,7 +157,12 @@ pub struct BatteryTables {
 }
 
 pub fn read_battery(path: &Path) -> Result<BatteryTables, ModelError> {
-    let (headers, rows) = read_rows(path)?;
+    parse_battery(path, &read_text(path)?)
+}
+
+/// Battery tables from CSV `text`.
+pub fn parse_battery(path: &Path, text: &str) -> Result<BatteryTables, ModelError> {
+    let (headers, rows) = rows(path, text)?;
     let want = ["soc", "ocv_V", "r_discharge_ohm", "r_charge_ohm"];
     let idx = want
         .iter()

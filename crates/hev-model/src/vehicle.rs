@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use crate::error::ModelError;
 use crate::maps::{self, BatteryTables};
 use crate::params::VehicleFile;
+use crate::shipped;
 use crate::table::{Table1, Table2};
 use crate::units::rpm_to_rad_s;
 
@@ -187,24 +188,64 @@ impl Check<'_> {
 impl Vehicle {
     /// Loads a vehicle TOML and the CSV maps it names (paths relative to the TOML file).
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ModelError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
-            file: path.to_path_buf(),
-            source,
-        })?;
+        Self::load_with(path.as_ref(), &maps::read_text)
+    }
+
+    /// Loads a shipped profile by name ([`shipped::VEHICLES`]), from the copy embedded in the
+    /// program.
+    pub fn shipped(name: &str) -> Result<Self, ModelError> {
+        if !shipped::is_vehicle(name) {
+            return Err(ModelError::invalid(
+                Path::new("<shipped vehicles>"),
+                "name",
+                name,
+                format!(
+                    "is not a shipped profile ({})",
+                    shipped::VEHICLES.join(", ")
+                ),
+            ));
+        }
+        let path = PathBuf::from(shipped::vehicle_source(name));
+        Self::load_with(&path, &|p: &Path| {
+            shipped::text(p).map(str::to_string).ok_or_else(|| {
+                ModelError::invalid(p, "file", p.display(), "is not among the shipped files")
+            })
+        })
+    }
+
+    /// A vehicle named on a command line: a shipped profile's name (`ioniq-hybrid-2020`,
+    /// `ioniq-hybrid-2020-thesis`), else the path of a vehicle TOML.
+    pub fn open(spec: &Path) -> Result<Self, ModelError> {
+        match spec.to_str() {
+            Some(name) if shipped::is_vehicle(name) => Self::shipped(name),
+            _ => Self::load(spec),
+        }
+    }
+
+    /// Loads a vehicle TOML and its maps through `read` (a file system, or the shipped files).
+    fn load_with(
+        path: &Path,
+        read: &dyn Fn(&Path) -> Result<String, ModelError>,
+    ) -> Result<Self, ModelError> {
+        let text = read(path)?;
         let file: VehicleFile = toml::from_str(&text).map_err(|e| ModelError::Parse {
             file: path.to_path_buf(),
             message: e.to_string(),
         })?;
         let dir = path.parent().unwrap_or_else(|| Path::new("."));
-        let mut v = Self::from_file(&file, dir, path)?;
+        let mut v = Self::from_file(&file, dir, path, read)?;
         v.source = path.to_path_buf();
         Ok(v)
     }
 
-    /// Builds and validates a vehicle from parsed parameters; `dir` resolves the map paths and
-    /// `file` names the TOML in error messages.
-    pub fn from_file(p: &VehicleFile, dir: &Path, file: &Path) -> Result<Self, ModelError> {
+    /// Builds and validates a vehicle from parsed parameters; `dir` resolves the map paths,
+    /// `read` reads them and `file` names the TOML in error messages.
+    fn from_file(
+        p: &VehicleFile,
+        dir: &Path,
+        file: &Path,
+        read: &dyn Fn(&Path) -> Result<String, ModelError>,
+    ) -> Result<Self, ModelError> {
         let c = Check { file };
         let t = &p.transmission;
         let n = t.gear_ratios.len();
@@ -269,11 +310,13 @@ impl Vehicle {
             ));
         }
         let rel = |s: &str| -> PathBuf { dir.join(s) };
-        let fuel_map = maps::read_speed_torque_grid(&rel(&e.fuel_map))?;
-        let eng_max = maps::read_speed_curve(&rel(&e.max_torque_curve), "max_torque_Nm")?;
-        let mot_eff = maps::read_speed_torque_grid(&rel(&p.motor.efficiency_map))?;
-        let mot_max = maps::read_speed_curve(&rel(&p.motor.max_torque_curve), "max_torque_Nm")?;
-        let bat = maps::read_battery(&rel(&b.map))?;
+        let grid = |s: &str| maps::parse_speed_torque_grid(&rel(s), &read(&rel(s))?);
+        let curve = |s: &str| maps::parse_speed_curve(&rel(s), &read(&rel(s))?, "max_torque_Nm");
+        let fuel_map = grid(&e.fuel_map)?;
+        let eng_max = curve(&e.max_torque_curve)?;
+        let mot_eff = grid(&p.motor.efficiency_map)?;
+        let mot_max = curve(&p.motor.max_torque_curve)?;
+        let bat = maps::parse_battery(&rel(&b.map), &read(&rel(&b.map))?)?;
         validate_maps(
             &rel(&e.fuel_map),
             &fuel_map,
@@ -463,13 +506,14 @@ impl Vehicle {
         }
     }
 
-    /// The shipped default vehicle file (the real car), found relative to this crate.
+    /// The source tree's copy of the default vehicle file (the real car), for tools that
+    /// regenerate or compare it; programs use [`Vehicle::ioniq`] (the embedded copy).
     pub fn default_path() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../data/vehicles/ioniq-hybrid-2020/vehicle.toml")
     }
 
-    /// The shipped thesis profile: the reference thesis' parameters and rules, for reproducing it.
+    /// The source tree's copy of the thesis profile (see [`Vehicle::default_path`]).
     pub fn thesis_path() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../data/vehicles/ioniq-hybrid-2020-thesis/vehicle.toml")
@@ -477,12 +521,12 @@ impl Vehicle {
 
     /// Loads the shipped Ioniq Hybrid 2020 (the real car, validated in docs/validation.md).
     pub fn ioniq() -> Result<Self, ModelError> {
-        Self::load(Self::default_path())
+        Self::shipped(shipped::DEFAULT_VEHICLE)
     }
 
     /// Loads the shipped thesis profile of the Ioniq Hybrid 2020.
     pub fn ioniq_thesis() -> Result<Self, ModelError> {
-        Self::load(Self::thesis_path())
+        Self::shipped(shipped::THESIS_VEHICLE)
     }
 
     /// A copy with another SoC window (thesis Table 14 varies SoC_min per run).

@@ -176,3 +176,45 @@ fn missing_map_file_is_an_io_error_naming_it() {
     let e = error_text(&p);
     assert!(e.contains("nope.csv"), "{e}");
 }
+
+#[test]
+fn embedded_profiles_are_the_files_in_the_tree_and_every_file_of_their_folders() {
+    for name in hev_model::shipped::VEHICLES {
+        let dir = Vehicle::default_path()
+            .parent()
+            .unwrap()
+            .parent()
+            .unwrap()
+            .join(name);
+        let mut embedded = Vehicle::shipped(name).unwrap();
+        let mut on_disk = Vehicle::load(dir.join("vehicle.toml")).unwrap();
+        assert_eq!(
+            embedded.source.display().to_string(),
+            format!("shipped:vehicles/{name}/vehicle.toml")
+        );
+        embedded.source = PathBuf::new();
+        on_disk.source = PathBuf::new();
+        assert_eq!(format!("{embedded:?}"), format!("{on_disk:?}"), "{name}");
+        // A file added to the folder must be added to the embedded list too.
+        for entry in fs::read_dir(&dir).unwrap() {
+            let file = entry.unwrap().file_name().to_string_lossy().to_string();
+            let rel = format!("vehicles/{name}/{file}");
+            let shipped = hev_model::shipped::FILES.iter().find(|f| f.path == rel);
+            let shipped = shipped.unwrap_or_else(|| panic!("{rel} is not embedded"));
+            assert_eq!(shipped.text, fs::read_to_string(dir.join(&file)).unwrap());
+        }
+    }
+}
+
+#[test]
+fn a_name_selects_a_shipped_profile_and_anything_else_is_a_path() {
+    let thesis = Vehicle::open(Path::new("ioniq-hybrid-2020-thesis")).unwrap();
+    assert!(thesis.source.to_string_lossy().starts_with("shipped:"));
+    let e = Vehicle::open(Path::new("ioniq-hybrid-2021")).unwrap_err();
+    assert!(e.to_string().contains("ioniq-hybrid-2021"), "{e}");
+    let e = Vehicle::shipped("nope").unwrap_err().to_string();
+    assert!(
+        e.contains("ioniq-hybrid-2020-thesis"),
+        "lists the shipped names: {e}"
+    );
+}
