@@ -46,6 +46,16 @@ type NumericCsv = (Vec<String>, Vec<(usize, Vec<f64>)>);
 
 /// Header and numeric rows of a CSV (comment lines start with `#`). `row` numbers are file lines.
 fn numeric_csv(path: &Path, text: &str) -> Result<NumericCsv, RouteError> {
+    numeric_columns(path, text, |h| Ok((0..h.len()).collect()))
+}
+
+/// Like [`numeric_csv`], but only the columns `pick` chooses from the header must be numbers;
+/// rows hold their values in `pick`'s order.
+fn numeric_columns(
+    path: &Path,
+    text: &str,
+    pick: impl FnOnce(&[String]) -> Result<Vec<usize>, RouteError>,
+) -> Result<NumericCsv, RouteError> {
     let file = path.display().to_string();
     let mut rdr = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
@@ -57,6 +67,7 @@ fn numeric_csv(path: &Path, text: &str) -> Result<NumericCsv, RouteError> {
         .iter()
         .map(str::to_string)
         .collect();
+    let picked = pick(&headers)?;
     let mut rows = Vec::new();
     for rec in rdr.records() {
         let rec = rec.map_err(|e| RouteError::input(&file, format!("bad row: {e}")))?;
@@ -67,12 +78,14 @@ fn numeric_csv(path: &Path, text: &str) -> Result<NumericCsv, RouteError> {
             ));
         }
         let line = rec.position().map_or(0, |p| p.line() as usize);
-        let mut vals = Vec::with_capacity(rec.len());
-        for (i, cell) in rec.iter().enumerate() {
+        let mut vals = Vec::with_capacity(picked.len());
+        for &i in &picked {
+            let cell = rec.get(i).unwrap_or("");
+            let field = || headers.get(i).cloned().unwrap_or_default();
             let v: f64 = cell.parse().map_err(|_| RouteError::BadValue {
                 file: file.clone(),
                 row: line,
-                field: headers.get(i).cloned().unwrap_or_default(),
+                field: field(),
                 value: cell.to_string(),
                 reason: "not a number".into(),
             })?;
@@ -80,7 +93,7 @@ fn numeric_csv(path: &Path, text: &str) -> Result<NumericCsv, RouteError> {
                 return Err(RouteError::BadValue {
                     file: file.clone(),
                     row: line,
-                    field: headers.get(i).cloned().unwrap_or_default(),
+                    field: field(),
                     value: cell.to_string(),
                     reason: "not finite".into(),
                 });
@@ -92,7 +105,8 @@ fn numeric_csv(path: &Path, text: &str) -> Result<NumericCsv, RouteError> {
     if rows.len() < 2 {
         return Err(RouteError::input(&file, "needs at least two data rows"));
     }
-    Ok((headers, rows))
+    let names = picked.iter().map(|&i| headers[i].clone()).collect();
+    Ok((names, rows))
 }
 
 fn column(headers: &[String], names: &[&str]) -> Option<usize> {
@@ -162,10 +176,11 @@ pub fn route_from_distance_csv(path: &Path, segment_length_m: f64) -> Result<Rou
 /// Speed below which a drive-cycle sample counts as standing still, m/s.
 pub const STANDSTILL_MPS: f64 = 1e-3;
 
-/// 1 Hz drive cycle with grade, in the `cycSecs,cycMps,cycGrade` (FASTSim's cycles, with or
-/// without a byte-order mark and CRLF line ends), `time_s,mps,grade` (FASTSim's real-trip files)
-/// or `time_seconds,speed_meters_per_second,grade` layout (grade as a fraction). Distance is the
-/// trapezoidal integral of speed; the recorded speed becomes the speed target.
+/// 1 Hz drive cycle with grade, in any of FASTSim's layouts: `cycSecs,cycMps,cycGrade` (FASTSim
+/// 2's cycles, with or without a byte-order mark and CRLF line ends), `time_s,mps,grade`
+/// (FASTSim's real-trip files) or `time_seconds,speed_meters_per_second,grade` (grade as a
+/// fraction). Other files say which column is what with [`route_from_drive_cycle_columns`].
+/// Distance is the trapezoidal integral of speed; the recorded speed becomes the speed target.
 ///
 /// Stops are kept: the cycle is cut into micro-trips at its standstills, each micro-trip is
 /// stretched to a whole number of segments (at most half a segment longer or shorter; its grade
@@ -175,52 +190,281 @@ pub const STANDSTILL_MPS: f64 = 1e-3;
 /// a route starts moving).
 pub fn route_from_drive_cycle(path: &Path, segment_length_m: f64) -> Result<Route, RouteError> {
     let text = read_text(path)?;
-    let (headers, rows) = numeric_csv(path, &text)?;
-    let file = path.display().to_string();
-    // FASTSim 2's built-in cycles, FASTSim's real-trip files (TSDC), and the long spelling.
-    let layouts = [
-        ["cycSecs", "cycMps", "cycGrade"],
-        ["time_s", "mps", "grade"],
-        ["time_seconds", "speed_meters_per_second", "grade"],
-    ];
-    let Some((c, names)) = layouts.iter().find_map(|l| {
-        let c: Vec<usize> = l.iter().filter_map(|n| column(&headers, &[n])).collect();
-        (c.len() == 3).then_some((c, l))
-    }) else {
-        return Err(RouteError::input(
-            &file,
-            format!(
-                "expected columns cycSecs,cycMps,cycGrade or time_s,mps,grade or time_seconds,speed_meters_per_second,grade; found {}",
-                headers.join(",")
-            ),
-        ));
+    let (names, rows) = numeric_columns(path, &text, |headers| {
+        FASTSIM_LAYOUTS
+            .iter()
+            .find_map(|l| {
+                let c: Vec<usize> = l.iter().filter_map(|n| column(headers, &[n])).collect();
+                (c.len() == 3).then_some(c)
+            })
+            .ok_or_else(|| unknown_cycle_header(path, headers))
+    })?;
+    let columns = CycleColumns {
+        time: (names[0].clone(), TimeUnit::Second),
+        speed: (names[1].clone(), SpeedUnit::MetrePerSecond),
+        road: Road::Grade(names[2].clone(), GradeUnit::Fraction),
     };
-    let mut samples = Vec::with_capacity(rows.len());
-    for (line, r) in &rows {
-        let (t, v, g) = (r[c[0]], r[c[1]], r[c[2]]);
+    cycle_route(path, &columns, &rows, segment_length_m)
+}
+
+/// The header spellings of FASTSim's cycle files: time, speed (m/s), grade (fraction).
+pub const FASTSIM_LAYOUTS: [[&str; 3]; 3] = [
+    ["cycSecs", "cycMps", "cycGrade"],
+    ["time_s", "mps", "grade"],
+    ["time_seconds", "speed_meters_per_second", "grade"],
+];
+
+fn unknown_cycle_header(path: &Path, headers: &[String]) -> RouteError {
+    let layouts: Vec<String> = FASTSIM_LAYOUTS.iter().map(|l| l.join(",")).collect();
+    RouteError::input(
+        &path.display().to_string(),
+        format!(
+            "found columns {}; expected FASTSim's {}; for other files say which column is what, e.g. `hevmpc route --cycle FILE --columns time=<col>:s,speed=<col>:km/h,grade=<col>:%`",
+            headers.join(","),
+            layouts.join(" or ")
+        ),
+    )
+}
+
+/// A drive cycle whose columns are named by `columns` (see [`CycleColumns::parse`]); otherwise as
+/// [`route_from_drive_cycle`].
+pub fn route_from_drive_cycle_columns(
+    path: &Path,
+    segment_length_m: f64,
+    columns: &CycleColumns,
+) -> Result<Route, RouteError> {
+    let text = read_text(path)?;
+    let wanted: Vec<&str> = columns.names();
+    let (_, rows) = numeric_columns(path, &text, |headers| {
+        wanted
+            .iter()
+            .map(|w| {
+                column(headers, &[w]).ok_or_else(|| {
+                    RouteError::input(
+                        &path.display().to_string(),
+                        format!(
+                            "--columns names `{w}`, but the file's columns are {}",
+                            headers.join(",")
+                        ),
+                    )
+                })
+            })
+            .collect()
+    })?;
+    cycle_route(path, columns, &rows, segment_length_m)
+}
+
+/// Unit of a time column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeUnit {
+    Second,
+}
+
+/// Unit of a speed column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SpeedUnit {
+    MetrePerSecond,
+    KilometrePerHour,
+    MilePerHour,
+}
+
+impl SpeedUnit {
+    fn to_mps(self, v: f64) -> f64 {
+        match self {
+            SpeedUnit::MetrePerSecond => v,
+            SpeedUnit::KilometrePerHour => v / 3.6,
+            SpeedUnit::MilePerHour => v * 0.447_04,
+        }
+    }
+}
+
+/// Unit of a grade column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GradeUnit {
+    /// Rise over run.
+    Fraction,
+    Percent,
+}
+
+/// Unit of an elevation column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LengthUnit {
+    Metre,
+    Foot,
+}
+
+/// Where a cycle's road comes from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Road {
+    /// A grade column.
+    Grade(String, GradeUnit),
+    /// An elevation column: the grade of each second is its rise over the distance driven.
+    Elevation(String, LengthUnit),
+    /// No road column: flat.
+    Flat,
+}
+
+/// Which column of a drive cycle is time, speed and grade (or elevation), in which unit.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CycleColumns {
+    pub time: (String, TimeUnit),
+    pub speed: (String, SpeedUnit),
+    pub road: Road,
+}
+
+impl CycleColumns {
+    /// Parses `time=COL[:s],speed=COL[:m/s|km/h|mph],grade=COL[:fraction|%]` or
+    /// `...,elevation=COL[:m|ft]` (without a grade or elevation the road is flat). Units default
+    /// to s, m/s, fraction and m.
+    pub fn parse(spec: &str) -> Result<Self, RouteError> {
+        let err = |why: String| RouteError::input(&format!("--columns {spec}"), why);
+        let (mut time, mut speed, mut road) = (None, None, Road::Flat);
+        for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (key, rest) = part
+                .split_once('=')
+                .ok_or_else(|| err(format!("`{part}` is not KEY=COLUMN[:UNIT]")))?;
+            let (col, unit) = match rest.rsplit_once(':') {
+                Some((c, u)) => (c.trim(), Some(u.trim())),
+                None => (rest.trim(), None),
+            };
+            if col.is_empty() {
+                return Err(err(format!("`{part}` names no column")));
+            }
+            let col = col.to_string();
+            let bad_unit =
+                |u: &str, allowed: &str| err(format!("{key}: unit `{u}` is not one of {allowed}"));
+            match key.trim() {
+                "time" => {
+                    match unit {
+                        None | Some("s") => {}
+                        Some(u) => return Err(bad_unit(u, "s")),
+                    }
+                    time = Some((col, TimeUnit::Second));
+                }
+                "speed" => {
+                    let u = match unit {
+                        None | Some("m/s") | Some("mps") => SpeedUnit::MetrePerSecond,
+                        Some("km/h") | Some("kmh") | Some("kph") => SpeedUnit::KilometrePerHour,
+                        Some("mph") => SpeedUnit::MilePerHour,
+                        Some(u) => return Err(bad_unit(u, "m/s, km/h, mph")),
+                    };
+                    speed = Some((col, u));
+                }
+                "grade" | "elevation" if road != Road::Flat => {
+                    return Err(err("give a grade or an elevation column, not both".into()))
+                }
+                "grade" => {
+                    let u = match unit {
+                        None | Some("fraction") => GradeUnit::Fraction,
+                        Some("%") | Some("percent") => GradeUnit::Percent,
+                        Some(u) => return Err(bad_unit(u, "fraction, %")),
+                    };
+                    road = Road::Grade(col, u);
+                }
+                "elevation" => {
+                    let u = match unit {
+                        None | Some("m") => LengthUnit::Metre,
+                        Some("ft") => LengthUnit::Foot,
+                        Some(u) => return Err(bad_unit(u, "m, ft")),
+                    };
+                    road = Road::Elevation(col, u);
+                }
+                other => {
+                    return Err(err(format!(
+                        "unknown key `{other}`; keys are time, speed, grade, elevation"
+                    )))
+                }
+            }
+        }
+        Ok(CycleColumns {
+            time: time.ok_or_else(|| err("needs time=COLUMN".into()))?,
+            speed: speed.ok_or_else(|| err("needs speed=COLUMN".into()))?,
+            road,
+        })
+    }
+
+    /// The columns read, in the order time, speed, road.
+    fn names(&self) -> Vec<&str> {
+        let mut n = vec![self.time.0.as_str(), self.speed.0.as_str()];
+        match &self.road {
+            Road::Grade(c, _) | Road::Elevation(c, _) => n.push(c),
+            Road::Flat => {}
+        }
+        n
+    }
+}
+
+/// A route from cycle rows holding (time, speed, road) in `columns`' units.
+fn cycle_route(
+    path: &Path,
+    columns: &CycleColumns,
+    rows: &[(usize, Vec<f64>)],
+    segment_length_m: f64,
+) -> Result<Route, RouteError> {
+    let file = path.display().to_string();
+    let (time_name, speed_name) = (&columns.time.0, &columns.speed.0);
+    // Speeds and times first: an elevation becomes a grade over the distance driven.
+    let mut tv: Vec<(f64, f64)> = Vec::with_capacity(rows.len());
+    for (line, r) in rows {
+        let (t, v) = (r[0], columns.speed.1.to_mps(r[1]));
         if !(0.0..=100.0).contains(&v) {
             return Err(bad(
                 path,
                 *line,
-                names[1],
-                v,
+                speed_name,
+                r[1],
                 "speed must be in [0, 100] m/s",
             ));
         }
-        if g.abs() > 0.5 {
-            return Err(bad(
-                path,
-                *line,
-                names[2],
-                g,
-                "grade beyond ±50 % (grade is a fraction)",
-            ));
-        }
-        if let Some(&(pt, _, _)) = samples.last() {
+        if let Some(&(pt, _)) = tv.last() {
             if t <= pt {
-                return Err(bad(path, *line, names[0], t, "time must increase"));
+                return Err(bad(path, *line, time_name, t, "time must increase"));
             }
         }
+        tv.push((t, v));
+    }
+    let mut samples = Vec::with_capacity(rows.len());
+    let mut last_grade = 0.0;
+    for (i, (line, r)) in rows.iter().enumerate() {
+        let (t, v) = tv[i];
+        let (g, name, raw, why) = match &columns.road {
+            Road::Flat => (0.0, "", 0.0, ""),
+            Road::Grade(c, GradeUnit::Fraction) => (
+                r[2],
+                c.as_str(),
+                r[2],
+                "grade beyond ±50 % (grade is a fraction)",
+            ),
+            Road::Grade(c, GradeUnit::Percent) => (
+                r[2] / 100.0,
+                c.as_str(),
+                r[2],
+                "grade beyond ±50 % (grade in %)",
+            ),
+            Road::Elevation(c, unit) => {
+                let scale = match unit {
+                    LengthUnit::Metre => 1.0,
+                    LengthUnit::Foot => 0.3048,
+                };
+                // The rise to the next sample over the distance driven to it; held at standstill.
+                let g = match (tv.get(i + 1), rows.get(i + 1)) {
+                    (Some(&(t1, v1)), Some((_, r1))) => {
+                        let dx = 0.5 * (v + v1) * (t1 - t);
+                        if dx > 0.5 {
+                            (r1[2] - r[2]) * scale / dx
+                        } else {
+                            last_grade
+                        }
+                    }
+                    _ => last_grade,
+                };
+                (g, c.as_str(), g, "rise over distance driven beyond ±50 %")
+            }
+        };
+        if g.abs() > 0.5 {
+            return Err(bad(path, *line, name, raw, why));
+        }
+        last_grade = g;
         samples.push((t, v, g));
     }
     let trips = micro_trips(&samples);
