@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 mod hostile;
+mod installed;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hevmpc"))
@@ -97,8 +98,8 @@ fn route_then_replay_for_each_scenario() {
             "duration_s",
             "fuel_g",
             "fuel_l_per_100km",
-            "soc_start",
-            "soc_end",
+            "soc_start_pct",
+            "soc_end_pct",
             "fuel_corrected_g",
             "deadline_misses",
         ] {
@@ -110,8 +111,8 @@ fn route_then_replay_for_each_scenario() {
         assert_eq!(v["controller"], "abc");
         assert!((v["distance_m"].as_f64().unwrap() - 2400.0).abs() < 1e-6);
         assert!(
-            (v["soc_end"].as_f64().unwrap() - 0.6).abs() < 0.005,
-            "{s}: charge-sustaining"
+            (v["soc_end_pct"].as_f64().unwrap() - 60.0).abs() < 0.5,
+            "{s}: charge-sustaining (SoC in % in summaries)"
         );
         assert!(trace.exists());
     }

@@ -10,7 +10,7 @@ use ems::{run_closed_loop_with, Controller, Decision, LoopConfig, Observation};
 use hev_model::Vehicle;
 use serde::Serialize;
 
-use crate::recording::RouteRecording;
+use recording::RouteRecording;
 
 /// Delegates to the ABC and, every `every` replans, solves the same horizon with DP.
 struct Probe<'a> {

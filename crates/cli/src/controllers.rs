@@ -1,6 +1,5 @@
 //! Building a controller by name for a recorded route.
 
-use anyhow::bail;
 use ehorizon::{Route, SpeedPlan};
 use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
 use ems::ecms::{tune_lambda, Ecms, Equivalence};
@@ -11,8 +10,56 @@ use ems::thesis_strategy::ThesisStrategy;
 use ems::{Controller, LoopConfig};
 use hev_model::Vehicle;
 
-/// Controller names accepted by `--controller`.
-pub const NAMES: [&str; 6] = ["abc", "thesis", "rule-based", "ecms", "ecms-adaptive", "dp"];
+/// The controllers a replay can run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ControllerKind {
+    /// Receding-horizon ABC over the eHorizon (the product controller).
+    Abc,
+    /// The reference thesis' strategy (one ABC plan for the whole route, Fig. 23).
+    Thesis,
+    /// Production-style rules, charge-sustaining.
+    RuleBased,
+    /// ECMS with the equivalence factor tuned for charge balance on the route.
+    Ecms,
+    /// ECMS with a SoC-feedback equivalence factor (no route knowledge).
+    EcmsAdaptive,
+    /// Dynamic programming over the whole route (the yardstick).
+    Dp,
+}
+
+impl ControllerKind {
+    pub const ALL: [ControllerKind; 6] = [
+        ControllerKind::Abc,
+        ControllerKind::Thesis,
+        ControllerKind::RuleBased,
+        ControllerKind::Ecms,
+        ControllerKind::EcmsAdaptive,
+        ControllerKind::Dp,
+    ];
+
+    /// The name on the command line, in summaries and traces.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Abc => "abc",
+            ControllerKind::Thesis => "thesis",
+            ControllerKind::RuleBased => "rule-based",
+            ControllerKind::Ecms => "ecms",
+            ControllerKind::EcmsAdaptive => "ecms-adaptive",
+            ControllerKind::Dp => "dp",
+        }
+    }
+
+    /// The controller called `name` (as in a sweep grid file).
+    pub fn parse(name: &str) -> anyhow::Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<_> = Self::ALL.iter().map(|k| k.name()).collect();
+                anyhow::anyhow!("controller `{name}` is not one of {}", names.join(", "))
+            })
+    }
+}
 
 /// What a controller was built with (for trace metadata).
 pub struct Built {
@@ -22,7 +69,7 @@ pub struct Built {
 
 #[allow(clippy::too_many_arguments)]
 pub fn build(
-    name: &str,
+    kind: ControllerKind,
     vehicle: &Vehicle,
     route: &Route,
     speed: &SpeedPlan,
@@ -32,8 +79,8 @@ pub fn build(
     abc: &RecedingAbcConfig,
 ) -> anyhow::Result<Built> {
     let lattice = DemandLattice::default();
-    Ok(match name {
-        "abc" => {
+    Ok(match kind {
+        ControllerKind::Abc => {
             let mut c = *abc;
             c.abc.seed = seed;
             let parameters = format!("{c:?}");
@@ -42,7 +89,7 @@ pub fn build(
                 parameters,
             }
         }
-        "thesis" => {
+        ControllerKind::Thesis => {
             let segs = route_segments(route, speed);
             let s0 = ems::initial_state(vehicle, route, speed, cfg.soc_init);
             let t = ThesisStrategy::plan(
@@ -61,11 +108,11 @@ pub fn build(
                 parameters,
             }
         }
-        "rule-based" => Built {
+        ControllerKind::RuleBased => Built {
             controller: Box::new(RuleBased::new(vehicle.clone(), *rule_based)),
             parameters: format!("{rule_based:?}"),
         },
-        "ecms" => {
+        ControllerKind::Ecms => {
             let (lambda, runs) = tune_lambda(vehicle, route, speed, cfg, lattice)?;
             Built {
                 controller: Box::new(Ecms::new(
@@ -76,11 +123,11 @@ pub fn build(
                 parameters: format!("lambda {lambda:.4} (bisection, {runs} runs)"),
             }
         }
-        "ecms-adaptive" => Built {
+        ControllerKind::EcmsAdaptive => Built {
             controller: Box::new(Ecms::adaptive(vehicle.clone(), lattice)),
             parameters: "lambda0 2.5, kp 30".into(),
         },
-        "dp" => {
+        ControllerKind::Dp => {
             let segs = route_segments(route, speed);
             let s0 = ems::initial_state(vehicle, route, speed, cfg.soc_init);
             let target = cfg.soc_target.unwrap_or(cfg.soc_init);
@@ -90,9 +137,5 @@ pub fn build(
                 parameters: format!("SoC grid {DEFAULT_DP_GRID}, lattice {lattice:?}"),
             }
         }
-        other => bail!(
-            "unknown controller `{other}`; choose one of {}",
-            NAMES.join(", ")
-        ),
     })
 }

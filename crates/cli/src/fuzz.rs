@@ -141,7 +141,7 @@ fn route_seed(dir: &Path) -> Vec<u8> {
         .unwrap();
     let speed =
         ehorizon::SpeedPlan::cruise(&route, &ehorizon::CruiseParams::thesis_default()).unwrap();
-    let rec = crate::recording::RouteRecording::record(route, speed, Default::default()).unwrap();
+    let rec = recording::RouteRecording::record(route, speed, Default::default()).unwrap();
     let p = dir.join("seed.mcap");
     rec.write(&p).unwrap();
     std::fs::read(p).unwrap()
@@ -156,9 +156,9 @@ fn fuzz_mcap_route_and_trace_readers() {
     fuzz("mcap", seeds, |b| {
         std::fs::write(&p, b).unwrap();
         for recover in [false, true] {
-            let _ = crate::recording::RouteRecording::read(&p, recover);
+            let _ = recording::RouteRecording::read(&p, recover);
         }
-        let _ = crate::mcap_io::read_all(&p);
+        let _ = recording::mcap_io::read_all(&p);
     });
 }
 
@@ -166,7 +166,7 @@ fn fuzz_mcap_route_and_trace_readers() {
 #[ignore = "time-bounded fuzzing: run by .ci/run"]
 fn fuzz_adasis_decoder_and_reconstructor() {
     let d = scratch("adasis");
-    let rec = crate::recording::RouteRecording::read(
+    let rec = recording::RouteRecording::read(
         &{
             let p = d.join("seed.mcap");
             std::fs::write(&p, route_seed(&d)).unwrap();
@@ -216,14 +216,14 @@ fn fuzz_live_line_parser() {
         deadline_s: Some(0.002),
         ..Default::default()
     };
-    let mut live = crate::live::Live::new(
+    let mut live = crate::live::Live::new(ems::supervisor::Supervisor::new(
         &vehicle,
         ems::rule_based::RuleBasedParams::default(),
-        crate::live::Targets::Constant(19.4),
+        ems::supervisor::Targets::Constant(19.4),
         50.0,
         abc,
         None,
-    );
+    ));
     let mut sink = std::io::sink();
     fuzz("live", seeds, |b| {
         for line in b.split(|&c| c == b'\n') {

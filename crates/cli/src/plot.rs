@@ -11,8 +11,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Deserialize;
 
-use crate::mcap_io::read_all;
-use crate::trace::{TOPIC_POWERTRAIN, TOPIC_STATE};
+use recording::mcap_io::read_all;
+use recording::trace::{TOPIC_POWERTRAIN, TOPIC_STATE};
 
 #[derive(Deserialize)]
 struct State {

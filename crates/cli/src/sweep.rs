@@ -16,7 +16,7 @@ use hev_model::Vehicle;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::atomic::write_text;
+use recording::atomic::write_text;
 
 /// One scenario's axes.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -141,7 +141,7 @@ impl Cell {
 }
 
 /// One finished cell.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct CellResult {
     pub key: String,
     pub scenario: String,
@@ -158,48 +158,23 @@ pub struct CellResult {
     pub deadline_misses: usize,
 }
 
-const HEADER: &str = "key,scenario,v_entry_kmh,v_max_kmh,soc_init_pct,soc_min_pct,controller,fuel_g,soc_end_pct,fuel_corrected_g,duration_s,latency_p99_ms,deadline_misses";
-
-fn to_line(r: &CellResult) -> String {
-    format!(
-        "{},{},{},{},{},{},{},{:.3},{:.4},{:.3},{:.2},{:.3},{}",
-        r.key,
-        r.scenario,
-        r.v_entry_kmh,
-        r.v_max_kmh,
-        r.soc_init_pct,
-        r.soc_min_pct,
-        r.controller,
-        r.fuel_g,
-        r.soc_end_pct,
-        r.fuel_corrected_g,
-        r.duration_s,
-        r.latency_p99_ms,
-        r.deadline_misses
-    )
+/// The header line of a results file (the fields of [`CellResult`]).
+fn header() -> String {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.serialize(CellResult::default())
+        .expect("a result serialises to CSV");
+    let text = String::from_utf8(w.into_inner().expect("in memory")).expect("UTF-8");
+    text.lines().next().unwrap_or_default().to_string()
 }
 
-fn from_line(line: &str) -> Option<CellResult> {
-    let f: Vec<&str> = line.split(',').collect();
-    if f.len() != 13 {
-        return None;
-    }
-    let n = |i: usize| f[i].parse::<f64>().ok();
-    Some(CellResult {
-        key: f[0].into(),
-        scenario: f[1].into(),
-        v_entry_kmh: n(2)?,
-        v_max_kmh: n(3)?,
-        soc_init_pct: n(4)?,
-        soc_min_pct: n(5)?,
-        controller: f[6].into(),
-        fuel_g: n(7)?,
-        soc_end_pct: n(8)?,
-        fuel_corrected_g: n(9)?,
-        duration_s: n(10)?,
-        latency_p99_ms: n(11)?,
-        deadline_misses: f[12].parse().ok()?,
-    })
+/// One result as a CSV line (no newline).
+fn to_line(r: &CellResult) -> String {
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
+    w.serialize(r).expect("a result serialises to CSV");
+    let text = String::from_utf8(w.into_inner().expect("in memory")).expect("UTF-8");
+    text.trim_end().to_string()
 }
 
 /// Finished cells in a results file; a torn last line (interrupted write) is ignored.
@@ -209,7 +184,11 @@ pub fn read_results(path: &Path) -> anyhow::Result<Vec<CellResult>> {
     }
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
-    Ok(text.lines().skip(1).filter_map(from_line).collect())
+    let mut rdr = csv::ReaderBuilder::new()
+        .flexible(true)
+        .from_reader(text.as_bytes());
+    // A row that does not parse is a line torn by an interrupted write: that cell reruns.
+    Ok(rdr.deserialize().filter_map(Result::ok).collect())
 }
 
 /// Parses `K/N` (1 ≤ K ≤ N).
@@ -256,7 +235,7 @@ fn run_cell(
         ..Default::default()
     };
     let mut built = crate::controllers::build(
-        controller,
+        crate::controllers::ControllerKind::parse(controller)?,
         &v,
         &route,
         &speed,
@@ -375,7 +354,7 @@ pub fn run(
         .open(&file)
         .with_context(|| format!("cannot open {}", file.display()))?;
     if fresh {
-        writeln!(f, "{HEADER}")?;
+        writeln!(f, "{}", header())?;
     } else if torn {
         writeln!(f)?;
     }
@@ -469,7 +448,7 @@ pub fn merge(dir: &Path) -> anyhow::Result<usize> {
     if files == 0 {
         bail!("{}: no results.shard-*.csv files to merge", dir.display());
     }
-    let mut csv = format!("{HEADER}\n");
+    let mut csv = format!("{}\n", header());
     for r in rows.values() {
         csv += &to_line(r);
         csv.push('\n');

@@ -11,10 +11,13 @@ pub mod ecms;
 pub mod equivalence;
 pub mod hev_problem;
 pub mod receding_abc;
+pub mod report;
 pub mod rule_based;
 pub mod summary;
+pub mod supervisor;
 pub mod table11;
 pub mod thesis_strategy;
+pub mod trace;
 pub mod validation;
 
 pub use closed_loop::{

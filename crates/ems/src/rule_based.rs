@@ -83,18 +83,28 @@ pub enum ParamsError {
     File { file: String, message: String },
 }
 
+/// The shipped tuning's text (`data/controllers/rule-based.toml`), embedded at build time.
+pub const SHIPPED_TOML: &str = include_str!("../../../data/controllers/rule-based.toml");
+/// How the shipped tuning is named in errors and metadata.
+pub const SHIPPED_SOURCE: &str = "shipped:controllers/rule-based.toml";
+
 impl RuleBasedParams {
-    /// The shipped tuning file, found relative to this crate (for tools and tests).
+    /// The source tree's copy of the shipped tuning file, found relative to this crate (for tools and tests).
     pub fn default_path() -> std::path::PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/controllers/rule-based.toml")
     }
 
-    /// `path`, or the shipped tuning when none is given.
+    /// `path`, or the shipped tuning (embedded in the program) when none is given.
     pub fn load_or_default(path: Option<&Path>) -> Result<Self, ParamsError> {
         match path {
             Some(p) => Self::load(p),
-            None => Self::load(&Self::default_path()),
+            None => Self::shipped(),
         }
+    }
+
+    /// The shipped tuning, `data/controllers/rule-based.toml`, from the copy embedded at build time.
+    pub fn shipped() -> Result<Self, ParamsError> {
+        Self::parse(SHIPPED_TOML, SHIPPED_SOURCE)
     }
 
     pub fn load(path: &Path) -> Result<Self, ParamsError> {
@@ -103,7 +113,13 @@ impl RuleBasedParams {
             file: file.clone(),
             message: e.to_string(),
         })?;
-        let p: RuleBasedParams = toml::from_str(&text).map_err(|e| ParamsError::File {
+        Self::parse(&text, &file)
+    }
+
+    /// Parses and checks a tuning TOML; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<Self, ParamsError> {
+        let file = file.to_string();
+        let p: RuleBasedParams = toml::from_str(text).map_err(|e| ParamsError::File {
             file: file.clone(),
             message: e.to_string(),
         })?;

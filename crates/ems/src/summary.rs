@@ -5,8 +5,8 @@ use hev_model::units::fuel_l_per_100km;
 use hev_model::Vehicle;
 use serde::{Deserialize, Serialize};
 
-use crate::closed_loop::TraceRow;
 use crate::equivalence::fuel_value_g;
+use crate::trace::TraceRow;
 
 /// |ΔSoC| above which a comparison flags the run.
 pub const DELTA_SOC_FLAG: f64 = 0.005;
@@ -27,7 +27,11 @@ pub struct Summary {
     pub duration_s: f64,
     pub fuel_g: f64,
     pub fuel_l_per_100km: f64,
+    /// SoC at the start, fraction 0–1 (in JSON: `soc_start_pct`, %).
+    #[serde(rename = "soc_start_pct", with = "crate::report::pct")]
     pub soc_start: f64,
+    /// SoC at the end, fraction 0–1 (in JSON: `soc_end_pct`, %).
+    #[serde(rename = "soc_end_pct", with = "crate::report::pct")]
     pub soc_end: f64,
     /// Fuel corrected to ΔSoC = 0, g.
     pub fuel_corrected_g: f64,
@@ -86,41 +90,5 @@ impl Summary {
                 trace.iter().map(|r| r.evaluations as f64).sum::<f64>() / trace.len() as f64
             },
         }
-    }
-
-    /// A fixed-width comparison table.
-    pub fn table(rows: &[Summary]) -> String {
-        let mut s = format!(
-            "{:<14} {:>9} {:>9} {:>8} {:>8} {:>10} {:>9} {:>9} {:>7}\n",
-            "controller",
-            "fuel g",
-            "L/100km",
-            "SoC0 %",
-            "SoC1 %",
-            "corr. g",
-            "p99 ms",
-            "max ms",
-            "misses"
-        );
-        for r in rows {
-            s += &format!(
-                "{:<14} {:>9.1} {:>9.2} {:>8.2} {:>8.2} {:>10.1} {:>9.2} {:>9.2} {:>7}{}\n",
-                r.controller,
-                r.fuel_g,
-                r.fuel_l_per_100km,
-                r.soc_start * 100.0,
-                r.soc_end * 100.0,
-                r.fuel_corrected_g,
-                r.latency_ms.p99,
-                r.latency_ms.max,
-                r.deadline_misses,
-                if r.delta_soc_flag {
-                    "  |ΔSoC|>0.5%"
-                } else {
-                    ""
-                }
-            );
-        }
-        s
     }
 }

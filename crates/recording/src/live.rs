@@ -19,11 +19,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use ehorizon::Message;
-use serde::Serialize;
+use ems::supervisor::{Command, Level, NodeTarget, Observer, StateRow};
 use serde_json::json;
 
 use crate::mcap_io::McapOut;
-use crate::recording::{
+use crate::route::{
     declare_route_topics, hex, AdasisRow, ProfileRow, RouteInfo, SpeedRow, TOPIC_ADASIS,
     TOPIC_INFO, TOPIC_PROFILE, TOPIC_SPEED,
 };
@@ -35,34 +35,8 @@ pub const TOPIC_COMMAND: &str = "/ems/command";
 /// Segments between closed chunks (what a crash can lose at most).
 pub const FLUSH_EVERY_SEGMENTS: usize = 10;
 
-/// A vehicle state as received.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct StateRow {
-    pub segment: usize,
-    pub t: f64,
-    pub position_m: f64,
-    pub speed_mps: f64,
-    pub soc: f64,
-    pub gear: u8,
-}
-
-/// Log levels of foxglove.Log.
-#[derive(Debug, Clone, Copy)]
-pub enum Level {
-    Info = 2,
-    Warning = 3,
-}
-
 /// Most segments one state may advance the recording by (20 km at 50 m); a longer jump ends it.
 pub const MAX_RECORDED_GAP_SEGMENTS: usize = 400;
-
-/// The speed target and the stop at the node a segment starts from.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NodeTarget {
-    pub speed_mps: f64,
-    /// Standstill at the node, s.
-    pub dwell_s: f64,
-}
 
 pub struct LiveRecorder {
     out: McapOut<BufWriter<File>>,
@@ -285,7 +259,7 @@ impl LiveRecorder {
     }
 
     /// A command exactly as it was sent.
-    pub fn command<T: Serialize>(&mut self, t_s: f64, cmd: &T) {
+    pub fn command(&mut self, t_s: f64, cmd: &Command) {
         self.guard(|me| {
             let t = me.stamp(t_s);
             me.out.write(TOPIC_COMMAND, t, cmd)
@@ -330,5 +304,40 @@ impl LiveRecorder {
             )
         })?;
         Ok((self.path, n))
+    }
+}
+
+/// The recorder as the live supervisor's observer.
+impl Observer for LiveRecorder {
+    fn frame(&mut self, t_s: f64, next_segment: usize, message: &Message) {
+        LiveRecorder::frame(self, t_s, next_segment, message)
+    }
+    fn state(&mut self, row: &StateRow) {
+        LiveRecorder::state(self, row)
+    }
+    fn segment(
+        &mut self,
+        t_s: f64,
+        segment: usize,
+        horizon: &[Option<f64>],
+        previous: &[Option<f64>],
+        previous_segment: Option<usize>,
+        node: NodeTarget,
+    ) {
+        LiveRecorder::segment(
+            self,
+            t_s,
+            segment,
+            horizon,
+            previous,
+            previous_segment,
+            node,
+        )
+    }
+    fn command(&mut self, t_s: f64, command: &Command) {
+        LiveRecorder::command(self, t_s, command)
+    }
+    fn log(&mut self, t_s: f64, level: Level, message: String) {
+        LiveRecorder::log(self, t_s, level, message)
     }
 }

@@ -82,6 +82,7 @@ pub fn vehicle_state() -> String {
             ("speed_kmh", "number"),
             ("target_speed_mps", "number"),
             ("soc", "number"),
+            ("soc_pct", "number"),
             ("gear", "integer"),
             ("mode", "string"),
         ],

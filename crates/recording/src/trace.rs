@@ -10,7 +10,7 @@ use serde_json::json;
 
 use crate::atomic::write_atomic;
 use crate::mcap_io::McapOut;
-use crate::recording::{hex, RouteRecording, TOPIC_ADASIS};
+use crate::route::{hex, RouteRecording, TOPIC_ADASIS};
 use crate::schemas;
 
 pub const TOPIC_STATE: &str = "/vehicle/state";
@@ -78,7 +78,7 @@ pub fn write_trace(
             out.write(TOPIC_STATE, t, &json!({
                 "segment": i, "position_m": row.position_m, "altitude_m": row.altitude_m, "grade": row.grade,
                 "speed_mps": row.speed_mps, "speed_kmh": row.speed_mps * 3.6, "target_speed_mps": row.target_speed_mps,
-                "soc": row.soc, "gear": row.gear, "mode": row.mode.as_str()
+                "soc": row.soc, "soc_pct": row.soc * 100.0, "gear": row.gear, "mode": row.mode.as_str()
             }))?;
             out.write(TOPIC_POWERTRAIN, t, &json!({
                 "demand": row.demand, "engine_speed_rad_s": row.engine_speed_rad_s, "engine_torque_nm": row.engine_torque_nm,

@@ -1,0 +1,299 @@
+//! The command line: every subcommand's flags (clap). Units at this edge: km/h, %, ms.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::controllers::ControllerKind;
+
+#[derive(Parser)]
+#[command(
+    name = "hevmpc",
+    version,
+    about = "Route-aware energy management for parallel hybrids: record horizons, replay controllers, compare."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Make a route recording (ADASIS-v2-style messages, speed target, metadata) as MCAP.
+    Route(RouteArgs),
+    /// Run a controller on a recorded route; print a summary, write the trace as MCAP.
+    Replay(ReplayArgs),
+    /// Run every controller on one recorded route and print the comparison.
+    Compare(CompareArgs),
+    /// The main job on a shipped default: hill route, receding-horizon ABC vs rule-based.
+    Demo(DemoArgs),
+    /// Run a grid of scenarios × speed profiles × SoC (default: thesis Table 14); resumable, shardable.
+    Sweep(SweepArgs),
+    /// Plot a replay trace: road, speed, SoC, demand, gear, fuel, engine operating points.
+    Plot(PlotArgs),
+    /// Replay a route (default: the hill) and report replan latency, misses, gap to DP, memory.
+    Bench(BenchArgs),
+    /// The deployable loop: ADASIS frames and vehicle states in (stdin or UDP), demand commands out.
+    Run(LiveArgs),
+    /// The data shipped inside the binary (vehicle profiles, rule-based tuning).
+    Data(DataArgs),
+}
+
+/// The vehicle and the rule-based tuning (every command that simulates).
+#[derive(Args, Clone, Default)]
+pub struct ModelArgs {
+    /// Vehicle: a shipped profile's name (ioniq-hybrid-2020, the real car; ioniq-hybrid-2020-thesis)
+    /// or a vehicle TOML (default: ioniq-hybrid-2020, embedded in the binary).
+    #[arg(long)]
+    pub vehicle: Option<PathBuf>,
+    /// Rule-based parameters TOML (default: the shipped tuning, embedded in the binary).
+    #[arg(long)]
+    pub rule_based: Option<PathBuf>,
+}
+
+/// The receding-horizon ABC's options, shared by replays and the live loop.
+#[derive(Args, Clone)]
+pub struct AbcArgs {
+    /// Random seed of the bee colony.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Most model steps a warm-started ABC replan may simulate, capping its latency (0: no cap;
+    /// default: ems::receding_abc::WARM_MAX_EVALUATIONS = 24000; docs/performance.md).
+    #[arg(long)]
+    pub replan_budget: Option<u64>,
+}
+
+#[derive(Args)]
+pub struct LiveArgs {
+    /// Listen for JSON-line datagrams on this UDP address (default: read stdin).
+    #[arg(long)]
+    pub udp: Option<String>,
+    /// Take the speed targets from a route recording.
+    #[arg(long, conflicts_with = "set_speed")]
+    pub speed_from: Option<PathBuf>,
+    /// Constant set speed, km/h.
+    #[arg(long)]
+    pub set_speed: Option<f64>,
+    /// Segment length, m (default: the recording's, else 50).
+    #[arg(long)]
+    pub segment_length: Option<f64>,
+    /// SoC the trip must end at, % (default: the first state's).
+    #[arg(long)]
+    pub soc_target: Option<f64>,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    #[command(flatten)]
+    pub abc: AbcArgs,
+    /// Lowest SoC, % (default: the vehicle's).
+    #[arg(long)]
+    pub soc_min: Option<f64>,
+    /// Record everything seen and done as MCAP, replayable with `hevmpc replay` (written to
+    /// FILE.partial until the run ends; `hevmpc replay --recover` reads a partial one).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Route recording (default: the thesis hill scenario, made in memory).
+    pub route: Option<PathBuf>,
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Solve the same horizon with DP every N replans to measure the plan's gap.
+    #[arg(long, default_value_t = 20)]
+    pub dp_every: usize,
+    /// Report as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct PlotArgs {
+    /// Replay trace (from `hevmpc replay -o`).
+    pub trace: PathBuf,
+    /// Picture to write: .svg or .png.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Vehicle whose engine map is drawn: a shipped profile's name or a vehicle TOML (default:
+    /// ioniq-hybrid-2020).
+    #[arg(long)]
+    pub vehicle: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct SweepArgs {
+    /// Grid TOML (default: thesis Table 14, 72 cells).
+    #[arg(long)]
+    pub grid: Option<PathBuf>,
+    /// Controller for the default grid.
+    #[arg(long, value_enum, default_value_t = ControllerKind::Abc)]
+    pub controller: ControllerKind,
+    /// Results directory (shard files, merged results).
+    #[arg(long, default_value = "out/sweep")]
+    pub out: PathBuf,
+    /// Run the K-th of N parts (1-based), e.g. 3/8.
+    #[arg(long, default_value = "1/1")]
+    pub shard: String,
+    /// Join the shards' results into results.csv and results.json instead of running.
+    #[arg(long)]
+    pub merge: bool,
+    /// Stop after this many new cells (the rest stays for a rerun).
+    #[arg(long)]
+    pub max_cells: Option<usize>,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Args)]
+pub struct RouteArgs {
+    /// Thesis scenario: hill, valley, ascent or descent.
+    #[arg(long, conflicts_with_all = ["csv", "cycle", "gpx"])]
+    pub scenario: Option<String>,
+    /// CSV by distance (distance_m + grade_percent | grade | elevation_m).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// 1 Hz drive cycle with grade: any FASTSim cycle (cycSecs,cycMps,cycGrade; time_s,mps,grade;
+    /// FASTSim 3's time_seconds,speed_meters_per_second,grade), else say the columns with --columns.
+    #[arg(long)]
+    pub cycle: Option<PathBuf>,
+    /// Which columns of --cycle are time, speed and grade (or elevation), with units, e.g.
+    /// `time=t:s,speed=v:km/h,grade=slope:%` or `...,elevation=alt:m` (units: s; m/s, km/h, mph;
+    /// %, fraction; m, ft).
+    #[arg(long, requires = "cycle")]
+    pub columns: Option<String>,
+    /// GPX track.
+    #[arg(long)]
+    pub gpx: Option<PathBuf>,
+    /// Entry speed, km/h.
+    #[arg(long, default_value_t = 70.0)]
+    pub v_entry: f64,
+    /// Maximum speed (descents, coasting cap), km/h.
+    #[arg(long, default_value_t = 90.0)]
+    pub v_max: f64,
+    /// Minimum speed (end of climbs), km/h.
+    #[arg(long, default_value_t = 50.0)]
+    pub v_min: f64,
+    /// Exit speed, km/h (default: v_entry).
+    #[arg(long)]
+    pub v_exit: Option<f64>,
+    /// Scenario section length, m.
+    #[arg(long, default_value_t = 2000.0)]
+    pub section_length: f64,
+    /// Scenario grade, %.
+    #[arg(long, default_value_t = 8.0)]
+    pub grade: f64,
+    /// Segment length, m.
+    #[arg(long, default_value_t = 50.0)]
+    pub segment_length: f64,
+    /// Disable free coasting on descents.
+    #[arg(long)]
+    pub no_coast: bool,
+    /// Output MCAP file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+#[derive(Args, Clone)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Initial SoC, % (the trip must end there).
+    #[arg(long, default_value_t = 60.0)]
+    pub soc_init: f64,
+    /// Lowest SoC, % (default: the vehicle's).
+    #[arg(long)]
+    pub soc_min: Option<f64>,
+    /// Highest SoC, % (default: the vehicle's).
+    #[arg(long)]
+    pub soc_max: Option<f64>,
+    #[command(flatten)]
+    pub abc: AbcArgs,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Replay the readable part of a damaged recording.
+    #[arg(long)]
+    pub recover: bool,
+    /// Fixed replan deadline, ms (default: the time the car needs to cover the segment).
+    #[arg(long)]
+    pub deadline_ms: Option<f64>,
+    /// Plant sub-steps per 50 m segment (model mismatch: the plant integrates finer than the plan).
+    #[arg(long, default_value_t = 1)]
+    pub substeps: usize,
+}
+
+#[derive(Args)]
+pub struct ReplayArgs {
+    /// Route recording (from `hevmpc route`).
+    pub route: PathBuf,
+    #[arg(long, value_enum, default_value_t = ControllerKind::Abc)]
+    pub controller: ControllerKind,
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Trace output (MCAP).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Summary output (JSON).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct CompareArgs {
+    pub route: PathBuf,
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Summaries as a JSON array.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Summaries as CSV.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct DemoArgs {
+    /// Where the route, traces and summaries go.
+    #[arg(long, default_value = "out/demo")]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub model: ModelArgs,
+}
+
+#[derive(Args)]
+pub struct DataArgs {
+    #[command(subcommand)]
+    pub action: DataAction,
+}
+
+#[derive(Subcommand)]
+pub enum DataAction {
+    /// Write the shipped files into DIR (vehicles/…, controllers/…) for editing; then pass
+    /// `--vehicle DIR/vehicles/NAME/vehicle.toml` or `--rule-based DIR/controllers/rule-based.toml`.
+    Export {
+        dir: PathBuf,
+        /// Replace files that exist.
+        #[arg(long)]
+        force: bool,
+    },
+    /// List the shipped files.
+    List,
+}
+
+/// A command's flags as the parser would make them from `args` (defaults filled in), for
+/// commands built from others (demo).
+pub fn parse_as<T: clap::FromArgMatches + clap::Args>(args: &[&str]) -> T {
+    let cmd = T::augment_args(clap::Command::new("hevmpc"));
+    let matches = cmd
+        .try_get_matches_from(std::iter::once("hevmpc").chain(args.iter().copied()))
+        .expect("built-in arguments parse");
+    T::from_arg_matches(&matches).expect("built-in arguments match")
+}

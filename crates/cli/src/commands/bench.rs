@@ -1,0 +1,48 @@
+//! `hevmpc bench`: replan latency, misses, gap to DP and memory on a route.
+
+use anyhow::bail;
+use ehorizon::{CruiseParams, ProviderConfig, Scenario, ScenarioParams, SpeedPlan};
+use recording::{atomic, RouteRecording};
+
+use super::read_route;
+use crate::args::BenchArgs;
+use crate::settings::Setup;
+
+pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
+    if a.dp_every == 0 {
+        bail!("--dp-every 0: must be at least 1 (DP every N replans)");
+    }
+    let s = Setup::from_args(&a.run)?;
+    let (rec, name) = match &a.route {
+        Some(p) => (read_route(p, a.run.recover)?, p.display().to_string()),
+        None => {
+            let route = Scenario::Hill.route(&ScenarioParams::default())?;
+            let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default())?;
+            (
+                RouteRecording::record(route, speed, ProviderConfig::default())?,
+                "scenario:hill (70/90/50 km/h)".to_string(),
+            )
+        }
+    };
+    let r = crate::bench::run(&rec, &name, &s.vehicle, &s.cfg, &s.abc, s.seed, a.dp_every);
+    println!("route               {}", r.route);
+    println!("replans             {} ({} threads)", r.replans, r.threads);
+    println!(
+        "deadline            {:.0} ms per segment (median)",
+        r.deadline_ms
+    );
+    println!(
+        "replan latency      p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; misses {}",
+        r.latency_ms.p50, r.latency_ms.p99, r.latency_ms.max, r.deadline_misses
+    );
+    println!("evaluations/replan  {:.0}", r.evaluations_per_replan);
+    println!(
+        "gap to DP           mean {:.3} %, max {:.3} % over {} sampled horizons",
+        r.dp_gap_percent_mean, r.dp_gap_percent_max, r.dp_gap_samples
+    );
+    println!("peak memory         {:.1} MB", r.peak_memory_mb);
+    if let Some(j) = &a.json {
+        atomic::write_text(j, &serde_json::to_string_pretty(&r)?)?;
+    }
+    Ok(())
+}

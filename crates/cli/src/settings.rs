@@ -1,0 +1,132 @@
+//! Settings resolved once from the flags: the vehicle (shipped or from a file), the rule-based
+//! tuning, the SoC window, threads, deadlines. Flags are in % and ms; everything here is SI and
+//! fractions.
+
+use std::path::Path;
+
+use anyhow::{bail, Context};
+use ems::receding_abc::RecedingAbcConfig;
+use ems::rule_based::RuleBasedParams;
+use ems::LoopConfig;
+use hev_model::Vehicle;
+
+use crate::args::{AbcArgs, ModelArgs, RunArgs};
+
+/// Most worker threads a command may ask for.
+pub const MAX_THREADS: usize = 256;
+/// Most plant sub-steps per segment.
+pub const MAX_SUBSTEPS: usize = 100;
+
+/// `--NAME v` in % → a fraction, refused outside 0–100.
+pub fn percent(name: &str, v: f64) -> anyhow::Result<f64> {
+    if !(v.is_finite() && (0.0..=100.0).contains(&v)) {
+        bail!("--{name} {v}: SoC is given in %, 0 to 100");
+    }
+    Ok(v / 100.0)
+}
+
+/// `--replan-budget`: absent = the default budget, 0 = no cap.
+pub fn replan_budget(flag: Option<u64>) -> Option<u64> {
+    match flag {
+        None => RecedingAbcConfig::default().warm_max_evaluations,
+        Some(0) => None,
+        b => b,
+    }
+}
+
+/// The receding-horizon ABC configured by `--seed` and `--replan-budget`.
+pub fn abc_config(a: &AbcArgs, deadline_s: Option<f64>) -> RecedingAbcConfig {
+    let mut c = RecedingAbcConfig {
+        deadline_s,
+        warm_max_evaluations: replan_budget(a.replan_budget),
+        ..Default::default()
+    };
+    c.abc.seed = a.seed;
+    c
+}
+
+/// `--threads N`: checked (1..=MAX_THREADS) and applied to the global pool.
+pub fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    match threads {
+        Some(t) if t == 0 || t > MAX_THREADS => {
+            bail!("--threads {t}: must be 1 to {MAX_THREADS}")
+        }
+        Some(t) => rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .context("cannot set --threads"),
+        None => Ok(()),
+    }
+}
+
+/// The vehicle of `--vehicle` (a shipped name or a TOML), the shipped real car without it.
+pub fn vehicle(flag: Option<&Path>) -> anyhow::Result<Vehicle> {
+    Ok(match flag {
+        Some(p) => Vehicle::open(p)?,
+        None => Vehicle::ioniq()?,
+    })
+}
+
+/// The vehicle and the rule-based tuning of [`ModelArgs`].
+pub fn model(a: &ModelArgs) -> anyhow::Result<(Vehicle, RuleBasedParams)> {
+    Ok((
+        vehicle(a.vehicle.as_deref())?,
+        RuleBasedParams::load_or_default(a.rule_based.as_deref())?,
+    ))
+}
+
+/// Everything a replay needs besides the route.
+pub struct Setup {
+    pub vehicle: Vehicle,
+    pub rule_based: RuleBasedParams,
+    pub cfg: LoopConfig,
+    /// Receding-horizon ABC settings from the flags (the seed is set per run).
+    pub abc: RecedingAbcConfig,
+    pub seed: u64,
+}
+
+impl Setup {
+    pub fn from_args(a: &RunArgs) -> anyhow::Result<Setup> {
+        if a.substeps == 0 || a.substeps > MAX_SUBSTEPS {
+            bail!("--substeps {}: must be 1 to {MAX_SUBSTEPS}", a.substeps);
+        }
+        set_threads(a.threads)?;
+        let (mut vehicle, rule_based) = model(&a.model)?;
+        let soc_min = a
+            .soc_min
+            .map(|v| percent("soc-min", v))
+            .transpose()?
+            .unwrap_or(vehicle.battery.soc_min);
+        let soc_max = a
+            .soc_max
+            .map(|v| percent("soc-max", v))
+            .transpose()?
+            .unwrap_or(vehicle.battery.soc_max);
+        vehicle = vehicle.with_soc_window(soc_min, soc_max)?;
+        let soc = percent("soc-init", a.soc_init)?;
+        if soc < soc_min || soc > soc_max {
+            bail!(
+                "--soc-init {} % is outside the SoC window {:.0}–{:.0} %",
+                a.soc_init,
+                soc_min * 100.0,
+                soc_max * 100.0
+            );
+        }
+        let deadline_s = match a.deadline_ms {
+            Some(d) if d.is_finite() && d > 0.0 => Some(d / 1000.0),
+            Some(d) => bail!("--deadline-ms {d}: must be a positive number of milliseconds"),
+            None => None,
+        };
+        Ok(Setup {
+            vehicle,
+            rule_based,
+            abc: abc_config(&a.abc, deadline_s),
+            seed: a.abc.seed,
+            cfg: LoopConfig {
+                soc_init: soc,
+                substeps: a.substeps,
+                ..Default::default()
+            },
+        })
+    }
+}
