@@ -1,7 +1,7 @@
 //! Regenerates the shipped Ioniq maps from `data/sources/`: the real-car profile in
 //! `data/vehicles/ioniq-hybrid-2020/` and the thesis profile in `data/vehicles/ioniq-hybrid-2020-thesis/`.
 //!
-//! `cargo run -p hev-model --example build_ioniq_maps [SOURCES_DIR REAL_DIR THESIS_DIR]`
+//! `cargo run -p hev-model --features mapgen --example build_ioniq_maps [SOURCES_DIR REAL_DIR THESIS_DIR]`
 
 use std::path::PathBuf;
 

@@ -8,6 +8,7 @@
 pub mod battery;
 pub mod dynamics;
 pub mod error;
+#[cfg(feature = "mapgen")]
 pub mod mapgen;
 pub mod maps;
 pub mod params;

@@ -76,7 +76,7 @@ fn shipped_maps_are_reproduced_by_the_generator() {
     for (dir, files) in built {
         for (name, text) in files {
             let shipped = fs::read_to_string(dir.join(&name)).unwrap();
-            assert!(shipped == text, "{}/{name} differs from its generator: run `cargo run -p hev-model --example build_ioniq_maps`", dir.display());
+            assert!(shipped == text, "{}/{name} differs from its generator: run `cargo run -p hev-model --features mapgen --example build_ioniq_maps`", dir.display());
         }
     }
     let err = hev_model::mapgen::prius_willans_check(&sources).unwrap();

@@ -1,0 +1,75 @@
+//! Braking: series regeneration up to what the motor and battery take, friction for the rest.
+
+use super::electric::{MotorMemo, MotorUse};
+use super::gear::{GearEval, GearPre};
+use super::EngineRule;
+use crate::battery::PowerLimits;
+use crate::step_types::*;
+use crate::vehicle::Vehicle;
+
+impl Vehicle {
+    /// Series regenerative braking in gear index `g` (0-based) for a traction `force` ≤ 0 N;
+    /// friction takes the rest.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn eval_brake(
+        &self,
+        g: usize,
+        pre: &GearPre,
+        force: f64,
+        v_mean: f64,
+        soc: f64,
+        limits: &PowerLimits,
+        rule: EngineRule,
+    ) -> GearEval {
+        let bat = &self.battery;
+        let ratio = self.overall[g];
+        let eta = self.driveline_eta[g];
+        let mut flags = Clipped::NONE;
+        let mut memo = MotorMemo::default();
+        let (w_in, t_req, t_mmax) = (pre.w_in, pre.t_req, pre.t_mmax);
+        let gen_ok = soc < bat.soc_max && limits.charge_w > 0.0;
+        let mut t_m = 0.0;
+        if t_req < 0.0 {
+            if gen_ok {
+                t_m = t_req.max(-t_mmax);
+                t_m = self.limit_power(
+                    MotorUse::Generating,
+                    w_in,
+                    t_m,
+                    limits.charge_w,
+                    &mut flags,
+                    &mut memo,
+                );
+            } else {
+                flags |= Clipped::SOC_MAX_CHARGE;
+            }
+        }
+        let regen_force = t_m * ratio / (eta * self.wheel_radius_m);
+        let brake = (regen_force - force).clamp(0.0, self.max_brake_force_n);
+        let wheel_force = regen_force - brake;
+        let (eff, p_elec) = self.motor_power_memo(w_in, t_m, &memo);
+        let p_wheel = -force * v_mean;
+        let efficiency = if p_wheel > 0.0 {
+            (-p_elec).max(0.0) / p_wheel
+        } else {
+            0.0
+        };
+        GearEval {
+            gear: g as u8 + 1,
+            feasible: wheel_force <= force + 1e-9 * force.abs().max(1.0),
+            input_speed: w_in,
+            engine_speed: 0.0,
+            engine_torque: 0.0,
+            clutch: Clutch::Open,
+            fuel_rate: self.declutched_fuel_rate(rule),
+            motor_torque: t_m,
+            motor_eff: eff,
+            elec_power: p_elec,
+            wheel_force,
+            brake_force: brake,
+            efficiency,
+            clipped: flags,
+        }
+    }
+}

@@ -1,0 +1,95 @@
+//! Motor power (eq. 7–9) and the battery's power limits on the motor.
+
+use crate::step_types::Clipped;
+use crate::vehicle::Vehicle;
+
+/// Which way the motor's torque is meant to act.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum MotorUse {
+    Motoring,
+    Generating,
+}
+
+/// The last motor operating point whose efficiency was looked up, so that the final power of a
+/// split does not repeat the lookup its power limit already made.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct MotorMemo {
+    pub(super) torque: f64,
+    pub(super) eff: f64,
+    pub(super) power: f64,
+    pub(super) valid: bool,
+}
+
+impl MotorMemo {
+    fn of(torque: f64, eff: f64, power: f64) -> Self {
+        MotorMemo {
+            torque,
+            eff,
+            power,
+            valid: true,
+        }
+    }
+}
+
+impl Vehicle {
+    /// Motor efficiency and terminal power (+ drawn) for torque `t` at speed `w` (eq. 7–9).
+    #[inline]
+    pub(super) fn motor_power(&self, w: f64, t: f64) -> (f64, f64) {
+        if t == 0.0 {
+            // No torque, no power: the efficiency is not defined and not looked up.
+            return (0.0, 0.0);
+        }
+        let eff = self.motor.efficiency.eval(w, t);
+        let p_mech = t * w;
+        let p = if p_mech >= 0.0 {
+            p_mech / eff
+        } else {
+            p_mech * eff
+        };
+        (eff, p)
+    }
+
+    /// [`Self::motor_power`], reusing the memo when it holds the same torque (same result).
+    #[inline]
+    pub(super) fn motor_power_memo(&self, w: f64, t: f64, memo: &MotorMemo) -> (f64, f64) {
+        if memo.valid && memo.torque == t {
+            (memo.eff, memo.power)
+        } else {
+            self.motor_power(w, t)
+        }
+    }
+
+    /// Torque of at most |t| in the motor's `use_` direction (the other sign is cut to 0) whose
+    /// electrical power, drawn when motoring or delivered when generating, stays within `p_max` W.
+    #[inline]
+    pub(super) fn limit_power(
+        &self,
+        use_: MotorUse,
+        w: f64,
+        mut t: f64,
+        p_max: f64,
+        flags: &mut Clipped,
+        memo: &mut MotorMemo,
+    ) -> f64 {
+        let sign = match use_ {
+            MotorUse::Motoring => 1.0,
+            MotorUse::Generating => -1.0,
+        };
+        if sign * t <= 0.0 || w <= 0.0 {
+            return match use_ {
+                MotorUse::Motoring => t.max(0.0),
+                MotorUse::Generating => t.min(0.0),
+            };
+        }
+        for _ in 0..8 {
+            let (eff, p) = self.motor_power(w, t);
+            if sign * p <= p_max {
+                *memo = MotorMemo::of(t, eff, p);
+                return t;
+            }
+            *flags |= Clipped::BATTERY_LIMIT;
+            t *= (p_max / (sign * p)) * (1.0 - 1e-6);
+        }
+        0.0
+    }
+}
