@@ -264,3 +264,94 @@ fn fastsim_cycle_files_load_as_they_are() {
         "{e}"
     );
 }
+
+/// A 1 Hz cycle: accelerate, cruise on a 2 % grade, stop; as (t s, v m/s, grade fraction).
+fn cycle_samples() -> Vec<(f64, f64, f64)> {
+    let mut s = vec![(0.0, 0.0, 0.0)];
+    for t in 1..=10 {
+        s.push((t as f64, 2.0 * t as f64, 0.02));
+    }
+    for t in 11..=60 {
+        s.push((t as f64, 20.0, 0.02));
+    }
+    for t in 61..=70 {
+        s.push((t as f64, 20.0 - 2.0 * (t - 60) as f64, 0.02));
+    }
+    s.push((71.0, 0.0, 0.0));
+    s
+}
+
+#[test]
+fn columns_in_other_units_give_the_same_route_as_fastsim_layout() {
+    use ehorizon::import::{route_from_drive_cycle_columns, CycleColumns};
+    let s = cycle_samples();
+    let mut fastsim = String::from("cycSecs,cycMps,cycGrade\n");
+    let mut other = String::from("label,Zeit,Tempo,Steigung\n");
+    for (t, v, g) in &s {
+        fastsim += &format!("{t},{v},{g}\n");
+        other += &format!("x,{t},{},{}\n", v * 3.6, g * 100.0);
+    }
+    let a = route_from_drive_cycle(&write("fs.csv", &fastsim), 50.0).unwrap();
+    let spec = CycleColumns::parse("time=Zeit:s,speed=Tempo:km/h,grade=Steigung:%").unwrap();
+    let b = route_from_drive_cycle_columns(&write("other.csv", &other), 50.0, &spec).unwrap();
+    assert_eq!(a.segment_count(), b.segment_count());
+    for (x, y) in a.grade.iter().zip(&b.grade) {
+        assert!((x - y).abs() < 1e-9, "{x} vs {y}");
+    }
+    let (va, vb) = (a.recorded_speed_mps.unwrap(), b.recorded_speed_mps.unwrap());
+    for (x, y) in va.iter().zip(&vb) {
+        assert!((x - y).abs() < 1e-6, "{x} vs {y}");
+    }
+}
+
+#[test]
+fn an_elevation_column_becomes_the_grade_over_the_distance_driven() {
+    use ehorizon::import::{route_from_drive_cycle_columns, CycleColumns};
+    let mut text = String::from("t,mph,alt_ft\n");
+    let mut x_m = 0.0;
+    let mut last_v = 0.0;
+    for (t, v, _) in cycle_samples() {
+        x_m += 0.5 * (v + last_v);
+        last_v = v;
+        // A steady 3 % climb, in feet.
+        text += &format!("{t},{},{}\n", v / 0.447_04, 0.03 * x_m / 0.3048);
+    }
+    let spec = CycleColumns::parse("time=t,speed=mph:mph,elevation=alt_ft:ft").unwrap();
+    let r = route_from_drive_cycle_columns(&write("elev-cycle.csv", &text), 50.0, &spec).unwrap();
+    let climb = r.altitude_m.last().unwrap() - r.altitude_m[0];
+    assert!(
+        (climb / r.length_m() - 0.03).abs() < 1e-3,
+        "mean grade {}",
+        climb / r.length_m()
+    );
+}
+
+#[test]
+fn an_unknown_header_lists_its_columns_and_names_the_flag() {
+    let p = write("unknown.csv", "Zeit,Tempo\n0,0\n1,1\n2,2\n");
+    let e = route_from_drive_cycle(&p, 50.0).unwrap_err().to_string();
+    assert!(e.contains("Zeit,Tempo") && e.contains("--columns"), "{e}");
+    assert!(e.contains("cycSecs,cycMps,cycGrade"), "{e}");
+}
+
+#[test]
+fn bad_column_specs_say_what_is_wrong() {
+    use ehorizon::import::{route_from_drive_cycle_columns, CycleColumns};
+    for (spec, needle) in [
+        ("speed=v", "needs time"),
+        ("time=t", "needs speed"),
+        ("time=t,speed=v:furlongs", "furlongs"),
+        ("time=t,speed=v,grade=g:%,elevation=e", "not both"),
+        ("time=t,speed=v,slope=g", "unknown key `slope`"),
+        ("time,speed=v", "KEY=COLUMN"),
+    ] {
+        let e = CycleColumns::parse(spec).unwrap_err().to_string();
+        assert!(e.contains(needle) && e.contains("--columns"), "{spec}: {e}");
+    }
+    let spec = CycleColumns::parse("time=t,speed=nope").unwrap();
+    let p = write("cols.csv", "t,v\n0,0\n1,1\n2,0\n");
+    let e = route_from_drive_cycle_columns(&p, 50.0, &spec)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`nope`") && e.contains("t,v"), "{e}");
+}
