@@ -165,7 +165,7 @@ where
     series(&panels[5], "cumulative fuel g", &x, &[(&fuel, RED, "fuel")])?;
 
     // Engine operating points on the efficiency map.
-    let e = &vehicle.engine;
+    let e = &vehicle.engine();
     let (n_lo, n_hi) = (1000.0, 4000.0);
     let mut chart = ChartBuilder::on(&right)
         .caption(

@@ -96,12 +96,12 @@ impl Setup {
             .soc_min
             .map(|v| percent("soc-min", v))
             .transpose()?
-            .unwrap_or(vehicle.battery.soc_min);
+            .unwrap_or(vehicle.battery().soc_min);
         let soc_max = a
             .soc_max
             .map(|v| percent("soc-max", v))
             .transpose()?
-            .unwrap_or(vehicle.battery.soc_max);
+            .unwrap_or(vehicle.battery().soc_max);
         vehicle = vehicle.with_soc_window(soc_min, soc_max)?;
         let soc = percent("soc-init", a.soc_init)?;
         if soc < soc_min || soc > soc_max {

@@ -221,7 +221,7 @@ fn run_cell(
 ) -> anyhow::Result<CellResult> {
     let scenario =
         Scenario::parse(&c.scenario).with_context(|| format!("unknown scenario {}", c.scenario))?;
-    let v = vehicle.with_soc_window(c.soc_min_pct / 100.0, vehicle.battery.soc_max)?;
+    let v = vehicle.with_soc_window(c.soc_min_pct / 100.0, vehicle.battery().soc_max)?;
     let route = scenario.route(&ScenarioParams {
         section_length_m: c.section_length_m,
         ..Default::default()
@@ -283,8 +283,7 @@ pub fn fingerprint(
     controller: &str,
     seed: u64,
 ) -> String {
-    let mut v = vehicle.clone();
-    v.source = PathBuf::new();
+    let v = vehicle.clone().with_source(PathBuf::new());
     fnv1a(&[
         controller,
         &seed.to_string(),

@@ -12,24 +12,157 @@ pub struct LatLon {
 }
 
 /// A road profile over equal segments. Nodes are the segment boundaries: node i is at i·L.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+///
+/// Its per-segment and per-node vectors always have the lengths they must (n and n + 1): a route
+/// is built only by its validated constructors and read through accessors.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Route {
-    pub name: String,
+    pub(crate) name: String,
     /// Where the route came from (scenario name or file path), for metadata.
-    pub source: String,
+    pub(crate) source: String,
     /// Segment length L, m.
-    pub segment_length_m: f64,
+    pub(crate) segment_length_m: f64,
     /// Mean grade of each segment, rise/run (altitude difference / L).
-    pub grade: Vec<f64>,
+    pub(crate) grade: Vec<f64>,
     /// Altitude at each node, m (one more than segments).
-    pub altitude_m: Vec<f64>,
+    pub(crate) altitude_m: Vec<f64>,
     /// Coordinates at each node, where known.
-    pub coordinates: Option<Vec<LatLon>>,
+    pub(crate) coordinates: Option<Vec<LatLon>>,
     /// Recorded speed at each node, m/s (drive cycles), where known.
-    pub recorded_speed_mps: Option<Vec<f64>>,
+    pub(crate) recorded_speed_mps: Option<Vec<f64>>,
     /// Standstill at the end of each segment, s (the stops of a drive cycle), where known.
     #[serde(default)]
-    pub dwell_s: Option<Vec<f64>>,
+    pub(crate) dwell_s: Option<Vec<f64>>,
+}
+
+/// Read access; a route changes only through its constructors, so its vectors stay consistent.
+impl Route {
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// Where the route came from (scenario name or file path), for metadata.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+    /// Segment length L, m.
+    pub fn segment_length_m(&self) -> f64 {
+        self.segment_length_m
+    }
+    /// Mean grade of each segment, rise/run (altitude difference / L); one per segment.
+    pub fn grade(&self) -> &[f64] {
+        &self.grade
+    }
+    /// Altitude at each node, m (one more than segments).
+    pub fn altitude_m(&self) -> &[f64] {
+        &self.altitude_m
+    }
+    /// Coordinates at each node, where known.
+    pub fn coordinates(&self) -> Option<&[LatLon]> {
+        self.coordinates.as_deref()
+    }
+    /// Recorded speed at each node, m/s (drive cycles), where known.
+    pub fn recorded_speed_mps(&self) -> Option<&[f64]> {
+        self.recorded_speed_mps.as_deref()
+    }
+    /// Standstill at the end of each segment, s (the stops of a drive cycle), where known.
+    pub fn dwell_s(&self) -> Option<&[f64]> {
+        self.dwell_s.as_deref()
+    }
+
+    /// A route from its per-segment grades and per-node altitudes as stored (a route recording):
+    /// checked for lengths (n grades, n + 1 altitudes and coordinates, n dwells), finite values,
+    /// grades within ±[`MAX_GRADE`] and at most [`MAX_SEGMENTS`] segments.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_nodes(
+        name: &str,
+        source: &str,
+        segment_length_m: f64,
+        grade: Vec<f64>,
+        altitude_m: Vec<f64>,
+        coordinates: Option<Vec<LatLon>>,
+        dwell_s: Option<Vec<f64>>,
+    ) -> Result<Route, RouteError> {
+        check_segment_length(segment_length_m)?;
+        let n = grade.len();
+        if n == 0 || n > MAX_SEGMENTS {
+            return Err(RouteError::input(
+                source,
+                format!("{n} segments; a route has 1 to {MAX_SEGMENTS}"),
+            ));
+        }
+        if altitude_m.len() != n + 1 {
+            return Err(RouteError::input(
+                source,
+                format!(
+                    "{} altitudes for {n} segments (needs {})",
+                    altitude_m.len(),
+                    n + 1
+                ),
+            ));
+        }
+        if let Some((i, g)) = grade
+            .iter()
+            .enumerate()
+            .find(|(_, g)| !(g.is_finite() && g.abs() <= MAX_GRADE))
+        {
+            return Err(RouteError::input(
+                source,
+                format!("grade of segment {i} = {g} is not within ±{MAX_GRADE}"),
+            ));
+        }
+        if let Some((i, a)) = altitude_m.iter().enumerate().find(|(_, a)| !a.is_finite()) {
+            return Err(RouteError::input(
+                source,
+                format!("altitude of node {i} is not finite ({a})"),
+            ));
+        }
+        if let Some(c) = &coordinates {
+            if c.len() != n + 1 {
+                return Err(RouteError::input(
+                    source,
+                    format!("{} coordinates for {n} segments (needs {})", c.len(), n + 1),
+                ));
+            }
+        }
+        let route = Route {
+            name: name.to_string(),
+            source: source.to_string(),
+            segment_length_m,
+            grade,
+            altitude_m,
+            coordinates,
+            recorded_speed_mps: None,
+            dwell_s: None,
+        };
+        match dwell_s {
+            Some(d) => route.with_dwell(d),
+            None => Ok(route),
+        }
+    }
+
+    /// The same route with a standstill at the end of each segment, s (one per segment, finite,
+    /// 0 to 86 400).
+    pub fn with_dwell(mut self, dwell_s: Vec<f64>) -> Result<Route, RouteError> {
+        let n = self.segment_count();
+        if dwell_s.len() != n {
+            return Err(RouteError::input(
+                &self.source,
+                format!("{} dwell times for {n} segments", dwell_s.len()),
+            ));
+        }
+        if let Some((i, d)) = dwell_s
+            .iter()
+            .enumerate()
+            .find(|(_, d)| !(d.is_finite() && (0.0..=86_400.0).contains(*d)))
+        {
+            return Err(RouteError::input(
+                &self.source,
+                format!("dwell at the end of segment {i} = {d} s is not within [0, 86400]"),
+            ));
+        }
+        self.dwell_s = Some(dwell_s);
+        Ok(self)
+    }
 }
 
 /// Linear interpolation in a sorted table (clamped).

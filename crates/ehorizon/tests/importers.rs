@@ -21,18 +21,18 @@ fn distance_csv_with_grade_percent_fraction_or_elevation() {
     );
     let r = route_from_distance_csv(&p, 50.0).unwrap();
     assert_eq!(r.segment_count(), 60);
-    assert!((r.grade[25] - 0.05).abs() < 1e-12 && r.grade[5] == 0.0);
-    assert!((r.altitude_m[60] - 50.0).abs() < 1e-9);
+    assert!((r.grade()[25] - 0.05).abs() < 1e-12 && r.grade()[5] == 0.0);
+    assert!((r.altitude_m()[60] - 50.0).abs() < 1e-9);
     let p = write("frac.csv", "distance_m,grade\n0,0.02\n500,0.02\n");
     let r = route_from_distance_csv(&p, 25.0).unwrap();
     assert_eq!(r.segment_count(), 20);
     assert!(
-        (r.altitude_m[20] - 10.0).abs() < 1e-9,
+        (r.altitude_m()[20] - 10.0).abs() < 1e-9,
         "the last row's grade is not used past its distance"
     );
     let p = write("elev.csv", "distance_m,elevation_m\n0,100\n1000,130\n");
     let r = route_from_distance_csv(&p, 50.0).unwrap();
-    assert!(r.grade.iter().all(|g| (g - 0.03).abs() < 1e-12));
+    assert!(r.grade().iter().all(|g| (g - 0.03).abs() < 1e-12));
 }
 
 #[test]
@@ -74,17 +74,17 @@ fn drive_cycles_in_both_layouts() {
     }
     let a = route_from_drive_cycle(&write("c1.csv", &fastsim), 50.0).unwrap();
     let b = route_from_drive_cycle(&write("c2.csv", &other), 50.0).unwrap();
-    assert_eq!(a.grade, b.grade);
+    assert_eq!(a.grade(), b.grade());
     // Distance: ½·20·20 = 200 m accelerating, then 100 s at 20 m/s = 2000 m.
     assert!((a.length_m() - 2200.0).abs() <= 25.0, "{}", a.length_m());
-    let v = a.recorded_speed_mps.as_ref().unwrap();
+    let v = a.recorded_speed_mps().unwrap();
     assert!((v[v.len() - 1] - 20.0).abs() < 1e-9);
     assert!(
         (v[2] - (2.0f64 * 100.0).sqrt()).abs() < 0.6,
         "speed at 100 m {}",
         v[2]
     );
-    assert!((a.grade[20] - 0.02).abs() < 1e-9);
+    assert!((a.grade()[20] - 0.02).abs() < 1e-9);
     let plan = SpeedPlan::recorded(&a).unwrap();
     assert_eq!(plan.target_mps.len(), a.segment_count() + 1);
     let e = route_from_drive_cycle(
@@ -131,7 +131,7 @@ fn gpx_with_a_known_climb_keeps_the_climb_and_loses_the_noise() {
     assert!((r.length_m() - 6000.0).abs() <= 25.0, "{}", r.length_m());
     // Mid-climb segments keep the 6 % grade; flats stay flat; noise is gone.
     // Away from the climb's ends (±300 m), the 6 % grade is kept.
-    let mid = &r.grade[46..74];
+    let mid = &r.grade()[46..74];
     let mean: f64 = mid.iter().sum::<f64>() / mid.len() as f64;
     assert!((mean - 0.06).abs() < 0.002, "climb {mean}");
     assert!(
@@ -139,17 +139,17 @@ fn gpx_with_a_known_climb_keeps_the_climb_and_loses_the_noise() {
         "climb {mid:?}"
     );
     // On the flats the noise is gone to about 0.4 % rms.
-    let flat: Vec<f64> = r.grade[2..34]
+    let flat: Vec<f64> = r.grade()[2..34]
         .iter()
-        .chain(&r.grade[86..118])
+        .chain(&r.grade()[86..118])
         .cloned()
         .collect();
     let rms = (flat.iter().map(|g| g * g).sum::<f64>() / flat.len() as f64).sqrt();
     assert!(rms < 0.005, "flat rms {rms}");
     assert!(flat.iter().all(|g| g.abs() < 0.012), "flat {flat:?}");
-    let gain = r.altitude_m[r.altitude_m.len() - 1] - r.altitude_m[0];
+    let gain = r.altitude_m()[r.altitude_m().len() - 1] - r.altitude_m()[0];
     assert!((gain - 120.0).abs() < 4.0, "gain {gain}");
-    assert!(r.coordinates.is_some());
+    assert!(r.coordinates().is_some());
     let e = route_from_gpx(&write("bad.gpx", "<gpx>nope"), 50.0)
         .unwrap_err()
         .to_string();
@@ -215,7 +215,7 @@ fn drive_cycle_stops_land_on_nodes_with_their_dwell() {
     }
     let total_s = (t - 1) as f64;
     let r = route_from_drive_cycle(&write("stops.csv", &text), 50.0).unwrap();
-    let dwell = r.dwell_s.clone().unwrap();
+    let dwell = r.dwell_s().unwrap();
     assert_eq!(r.stop_count(), 2, "{dwell:?}");
     // Standing: 5 s before the first move (it starts from a sample at 0), 25 s at the first stop,
     // 24 s at the last (the cycle ends there); the leading 5 s join the last stop.
@@ -254,9 +254,9 @@ fn fastsim_cycle_files_load_as_they_are() {
     let trip = write("trip.csv", &format!("time_s,mps,grade\r\n{body}"));
     let a = route_from_drive_cycle(&bom, 50.0).unwrap();
     let b = route_from_drive_cycle(&trip, 50.0).unwrap();
-    assert_eq!(a.grade, b.grade);
-    assert_eq!(a.recorded_speed_mps, b.recorded_speed_mps);
-    assert!((a.grade[5] - 0.01).abs() < 1e-9);
+    assert_eq!(a.grade(), b.grade());
+    assert_eq!(a.recorded_speed_mps(), b.recorded_speed_mps());
+    assert!((a.grade()[5] - 0.01).abs() < 1e-9);
     let e =
         route_from_drive_cycle(&write("other.csv", "secs,speed\n0,0\n1,1\n"), 50.0).unwrap_err();
     assert!(
@@ -295,11 +295,14 @@ fn columns_in_other_units_give_the_same_route_as_fastsim_layout() {
     let spec = CycleColumns::parse("time=Zeit:s,speed=Tempo:km/h,grade=Steigung:%").unwrap();
     let b = route_from_drive_cycle_columns(&write("other.csv", &other), 50.0, &spec).unwrap();
     assert_eq!(a.segment_count(), b.segment_count());
-    for (x, y) in a.grade.iter().zip(&b.grade) {
+    for (x, y) in a.grade().iter().zip(b.grade()) {
         assert!((x - y).abs() < 1e-9, "{x} vs {y}");
     }
-    let (va, vb) = (a.recorded_speed_mps.unwrap(), b.recorded_speed_mps.unwrap());
-    for (x, y) in va.iter().zip(&vb) {
+    let (va, vb) = (
+        a.recorded_speed_mps().unwrap(),
+        b.recorded_speed_mps().unwrap(),
+    );
+    for (x, y) in va.iter().zip(vb) {
         assert!((x - y).abs() < 1e-6, "{x} vs {y}");
     }
 }
@@ -318,7 +321,7 @@ fn an_elevation_column_becomes_the_grade_over_the_distance_driven() {
     }
     let spec = CycleColumns::parse("time=t,speed=mph:mph,elevation=alt_ft:ft").unwrap();
     let r = route_from_drive_cycle_columns(&write("elev-cycle.csv", &text), 50.0, &spec).unwrap();
-    let climb = r.altitude_m.last().unwrap() - r.altitude_m[0];
+    let climb = r.altitude_m().last().unwrap() - r.altitude_m()[0];
     assert!(
         (climb / r.length_m() - 0.03).abs() < 1e-3,
         "mean grade {}",

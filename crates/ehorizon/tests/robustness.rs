@@ -72,7 +72,7 @@ fn a_lost_message_leaves_its_segment_unknown() {
     }
     r.segments_ahead(50.0, 10, &mut ahead);
     assert!(ahead.iter().all(Option::is_some));
-    assert!((ahead[0].unwrap() - route.grade[40]).abs() < 5e-4);
+    assert!((ahead[0].unwrap() - route.grade()[40]).abs() < 5e-4);
 }
 
 #[test]
@@ -165,7 +165,7 @@ fn altitude_is_rebuilt_from_profile_long() {
     for m in &cycles[0] {
         r.push(m).unwrap();
     }
-    assert!((r.altitude_ahead_m(3000.0).unwrap() - route.altitude_m[60]).abs() < 0.05);
+    assert!((r.altitude_ahead_m(3000.0).unwrap() - route.altitude_m()[60]).abs() < 0.05);
     let _: Option<ProfileLong> = None;
 }
 

@@ -14,7 +14,7 @@ fn drive_and_check(route: &Route, cfg: ProviderConfig) -> usize {
         trailing_m: cfg.trailing_m,
         ..Default::default()
     });
-    let l = route.segment_length_m;
+    let l = route.segment_length_m();
     let n = route.segment_count();
     let horizon_segs = (cfg.horizon_m / l).floor() as usize;
     let mut msgs: Vec<Message> = Vec::new();
@@ -32,7 +32,7 @@ fn drive_and_check(route: &Route, cfg: ProviderConfig) -> usize {
         r.segments_ahead(l, expect + 3, &mut ahead);
         for (k, a) in ahead.iter().take(expect).enumerate() {
             let g = a.unwrap_or_else(|| panic!("segment {} unknown at car segment {i}", i + k));
-            let truth = route.grade[i + k];
+            let truth = route.grade()[i + k];
             assert!(
                 (g - truth).abs() <= 0.0005 + 1e-12,
                 "segment {}: {g} vs {truth}",

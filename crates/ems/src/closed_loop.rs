@@ -58,8 +58,8 @@ pub fn initial_state(
 ) -> VehicleState {
     let state = VehicleState::new(speed.target_mps[0], soc, 1);
     let seg = Segment {
-        length_m: route.segment_length_m,
-        grade: route.grade[0],
+        length_m: route.segment_length_m(),
+        grade: route.grade()[0],
         target_speed_mps: speed.target_mps[0],
         max_speed_mps: speed.max_mps,
         coast: false,
@@ -107,7 +107,7 @@ pub fn run_closed_loop_with(
     source: &mut MessageSource<'_>,
 ) -> LoopResult {
     let n = route.segment_count();
-    let l = route.segment_length_m;
+    let l = route.segment_length_m();
     let soc_target = cfg.soc_target.unwrap_or(cfg.soc_init);
     let mut recon = Reconstructor::new(ReconstructorConfig {
         trailing_m: cfg.provider.trailing_m,
@@ -155,7 +155,7 @@ pub fn run_closed_loop_with(
             let target = (v0 * v0 + (v1 * v1 - v0 * v0) * f).sqrt();
             let seg = Segment {
                 length_m: l / k as f64,
-                grade: route.grade[i],
+                grade: route.grade()[i],
                 target_speed_mps: target,
                 max_speed_mps: speed.max_mps.max(target),
                 coast: speed.coast,
@@ -173,8 +173,8 @@ pub fn run_closed_loop_with(
         trace.push(TraceRow {
             segment: i,
             position_m: pos + l,
-            altitude_m: route.altitude_m[i + 1],
-            grade: route.grade[i],
+            altitude_m: route.altitude_m()[i + 1],
+            grade: route.grade()[i],
             time_s: time,
             speed_mps: state.speed_mps,
             target_speed_mps: v1,
@@ -250,13 +250,13 @@ impl ReplanSnapshot {
         }
         let n = segments.min(route.segment_count());
         let mut horizon = Vec::new();
-        recon.segments_ahead(route.segment_length_m, n, &mut horizon);
+        recon.segments_ahead(route.segment_length_m(), n, &mut horizon);
         Ok(ReplanSnapshot {
             state: initial_state(vehicle, route, speed, soc),
             horizon,
             targets_mps: speed.target_mps[1..=n].to_vec(),
             dwell_s: dwell_ahead(speed, 0, n).to_vec(),
-            segment_length_m: route.segment_length_m,
+            segment_length_m: route.segment_length_m(),
             max_speed_mps: speed.max_mps,
             coast: speed.coast,
             soc_target: soc,

@@ -78,7 +78,7 @@ impl Controller for Ecms {
             coast: obs.coast,
             dwell_s: 0.0,
         };
-        let lhv = self.vehicle.engine.lhv_j_per_g;
+        let lhv = self.vehicle.engine().lhv_j_per_g;
         let mut best: (f64, f64) = (f64::INFINITY, 0.0);
         for k in 0..self.lattice.levels {
             let u = self.lattice.value(k);

@@ -24,9 +24,9 @@ pub const USE_EQUIVALENCE: f64 = 1.72;
 /// Fuel (g) a change of stored charge is worth: positive `delta_soc` (charge gained) is a credit,
 /// returned negative; a deficit returns a positive cost. `soc` sets the OCV used.
 pub fn fuel_value_g(vehicle: &Vehicle, delta_soc: f64, soc: f64) -> f64 {
-    let b = &vehicle.battery;
+    let b = &vehicle.battery();
     let energy_j = delta_soc * b.capacity_c() * b.tables.ocv_v.eval(soc);
-    let lhv = vehicle.engine.lhv_j_per_g;
+    let lhv = vehicle.engine().lhv_j_per_g;
     if energy_j >= 0.0 {
         -energy_j * USE_EQUIVALENCE / lhv
     } else {

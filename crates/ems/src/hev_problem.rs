@@ -136,7 +136,7 @@ impl<'a> HevProblem<'a> {
     /// The constant part of [`Self::terminal_penalty_g`], g: subtract it to get the plan's fuel
     /// corrected to the target SoC.
     pub fn terminal_offset_g(&self) -> f64 {
-        let soc_max = self.vehicle.battery.soc_max.max(self.soc_target);
+        let soc_max = self.vehicle.battery().soc_max.max(self.soc_target);
         -fuel_value_g(self.vehicle, soc_max - self.soc_target, self.soc_target)
     }
 }
@@ -185,7 +185,7 @@ impl DpProblem for HevProblem<'_> {
         self.dp_grid
     }
     fn grid_state(&self, stage: usize, j: usize) -> VehicleState {
-        let b = &self.vehicle.battery;
+        let b = &self.vehicle.battery();
         let soc = b.soc_min + (b.soc_max - b.soc_min) * j as f64 / (self.dp_grid - 1) as f64;
         VehicleState {
             soc,
@@ -195,7 +195,7 @@ impl DpProblem for HevProblem<'_> {
         }
     }
     fn grid_position(&self, _stage: usize, s: &VehicleState) -> f64 {
-        let b = &self.vehicle.battery;
+        let b = &self.vehicle.battery();
         (s.soc - b.soc_min) / (b.soc_max - b.soc_min) * (self.dp_grid - 1) as f64
     }
 }
@@ -229,10 +229,10 @@ pub fn segments_from(
 /// when the route is known in advance).
 pub fn route_segments(route: &ehorizon::Route, speed: &ehorizon::SpeedPlan) -> Vec<Segment> {
     segments_from(
-        &route.grade,
+        route.grade(),
         &speed.target_mps[1..],
         &speed.dwell_s,
-        route.segment_length_m,
+        route.segment_length_m(),
         speed.max_mps,
         speed.coast,
     )

@@ -166,7 +166,7 @@ pub struct RuleBased {
 
 impl RuleBased {
     pub fn new(vehicle: Vehicle, params: RuleBasedParams) -> Self {
-        let e = &vehicle.engine;
+        let e = &vehicle.engine();
         let axis = e.max_torque.axis().points().to_vec();
         let engine_max_power_w = axis
             .iter()
@@ -195,7 +195,7 @@ impl Controller for RuleBased {
         let f = v.traction_force_n(&forces, s.speed_mps, target, obs.segment_length_m);
         let v_mean = 0.5 * (s.speed_mps + target);
         let d = (f * v_mean / self.engine_max_power_w).max(0.0);
-        let soc_min = v.battery.soc_min;
+        let soc_min = v.battery().soc_min;
         let boost = p.boost_max
             * ramp_up(d, p.boost_demand_lo, p.boost_demand_hi)
             * ramp_up(

@@ -163,7 +163,7 @@ impl ThesisStrategy {
                     b,
                     boost,
                     Objective::Fuel {
-                        soc_floor: vehicle.battery.soc_min,
+                        soc_floor: vehicle.battery().soc_min,
                     },
                     50,
                     &mut evaluations,

@@ -101,7 +101,7 @@ fn imported_cycles_keep_every_stop_and_their_duration_within_2_percent() {
             route.total_dwell_s()
         );
         let want = validation::cycle_duration_s(cycle).unwrap();
-        let planned = speed.node_times_s(route.segment_length_m);
+        let planned = speed.node_times_s(route.segment_length_m());
         let planned = planned[planned.len() - 1];
         let driven = drive(
             &v,
@@ -139,7 +139,7 @@ fn the_real_car_stops_its_engine_and_spends_the_dwell_on_the_battery() {
     assert_eq!(real.diag.dwell_fuel_g, 0.0);
     assert!((real.diag.accessory_energy_j - 300.0 * real.time_s).abs() < 1e-6);
     // The thesis profile idles through the stop.
-    assert!((thesis.diag.dwell_fuel_g - 30.0 * t.engine.idle_fuel_g_s).abs() < 1e-9);
+    assert!((thesis.diag.dwell_fuel_g - 30.0 * t.engine().idle_fuel_g_s).abs() < 1e-9);
 }
 
 #[test]
@@ -149,7 +149,8 @@ fn the_real_car_road_load_is_the_epa_coast_down() {
     let f = v.resistance_n(units::kmh_to_mps(70.0), 0.0);
     assert!((f - 255.2).abs() < 1.0, "{f}");
     assert!(
-        (v.engine.idle_fuel_g_s - v.engine.fuel_map.eval(v.engine.idle_speed_rad_s, 0.0)).abs()
+        (v.engine().idle_fuel_g_s - v.engine().fuel_map.eval(v.engine().idle_speed_rad_s, 0.0))
+            .abs()
             < 1e-3
     );
 }
@@ -208,14 +209,14 @@ fn trip_energy_balance_closes_within_half_a_percent_on_every_shipped_route() {
             let moving_s = o.time_s - seg.dwell_s.max(0.0);
             let road = f.mean_resistance_n(v0, v1) * seg.length_m;
             let potential = f.slope_n * seg.length_m;
-            let kinetic = 0.5 * v.mass_kg * (o.next.speed_mps.powi(2) - v0 * v0);
+            let kinetic = 0.5 * v.mass_kg() * (o.next.speed_mps.powi(2) - v0 * v0);
             let p_in = (d.engine_torque_nm + d.motor_torque_nm) * d.motor_speed_rad_s * moving_s;
             let driveline = p_in - (d.traction_force_n + d.brake_force_n) * seg.length_m;
             let clutch =
                 d.engine_torque_nm * (d.engine_speed_rad_s - d.motor_speed_rad_s) * moving_s;
             let motor = d.motor_electrical_power_w * moving_s
                 - d.motor_torque_nm * d.motor_speed_rad_s * moving_s;
-            let start = match (d.engine_started, v.engine.stop_start) {
+            let start = match (d.engine_started, v.engine().stop_start) {
                 (true, Some(ss)) => ss.start_energy_j,
                 _ => 0.0,
             };

@@ -15,36 +15,111 @@ pub const MAX_GEARS: usize = 8;
 /// A P2 parallel hybrid ready to simulate. Cheap to clone (maps are small).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Vehicle {
-    pub name: String,
+    pub(crate) name: String,
     /// Where the vehicle was loaded from (for trace metadata); empty if built in memory.
-    pub source: PathBuf,
+    pub(crate) source: PathBuf,
     /// Mass for inertia and grade force, kg.
-    pub mass_kg: f64,
+    pub(crate) mass_kg: f64,
     /// Flat-road resistance F = A + B·v + C·v², from either form the file gives.
-    pub road_load: RoadLoad,
-    pub wheel_radius_m: f64,
-    pub max_brake_force_n: f64,
+    pub(crate) road_load: RoadLoad,
+    pub(crate) wheel_radius_m: f64,
+    pub(crate) max_brake_force_n: f64,
     /// Constant electric load on the battery besides the motor, W.
-    pub accessory_load_w: f64,
-    pub air_density_kg_m3: f64,
-    pub gravity_m_s2: f64,
-    pub gear_ratios: Vec<f64>,
-    pub gear_efficiencies: Vec<f64>,
-    pub final_drive_ratio: f64,
-    pub final_drive_efficiency: f64,
-    pub input_speed_min_rad_s: f64,
-    pub input_speed_max_rad_s: f64,
-    pub engine: EngineModel,
-    pub motor: MotorModel,
-    pub battery: BatteryModel,
-    pub shift_efficiency_hysteresis: f64,
-    pub shift_battery_equivalence: f64,
+    pub(crate) accessory_load_w: f64,
+    pub(crate) air_density_kg_m3: f64,
+    pub(crate) gravity_m_s2: f64,
+    pub(crate) gear_ratios: Vec<f64>,
+    pub(crate) gear_efficiencies: Vec<f64>,
+    pub(crate) final_drive_ratio: f64,
+    pub(crate) final_drive_efficiency: f64,
+    pub(crate) input_speed_min_rad_s: f64,
+    pub(crate) input_speed_max_rad_s: f64,
+    pub(crate) engine: EngineModel,
+    pub(crate) motor: MotorModel,
+    pub(crate) battery: BatteryModel,
+    pub(crate) shift_efficiency_hysteresis: f64,
+    pub(crate) shift_battery_equivalence: f64,
     /// Per gear: gearbox input speed per vehicle speed, (rad/s)/(m/s). Derived at load.
     pub(crate) speed_factor: [f64; MAX_GEARS],
     /// Per gear: overall ratio r_G·r_FD. Derived at load.
     pub(crate) overall: [f64; MAX_GEARS],
     /// Per gear: η_G·η_FD. Derived at load.
     pub(crate) driveline_eta: [f64; MAX_GEARS],
+}
+
+/// Read access to the validated parameters: a vehicle changes only through its constructors and
+/// `with_*` methods, so the per-gear factors derived at load can never go stale.
+impl Vehicle {
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// Where the vehicle was loaded from (for trace metadata); empty if built in memory.
+    pub fn source(&self) -> &Path {
+        &self.source
+    }
+    /// Mass for inertia and grade force, kg.
+    pub fn mass_kg(&self) -> f64 {
+        self.mass_kg
+    }
+    /// Flat-road resistance F = A + B·v + C·v², from either form the file gives.
+    pub fn road_load(&self) -> &RoadLoad {
+        &self.road_load
+    }
+    pub fn wheel_radius_m(&self) -> f64 {
+        self.wheel_radius_m
+    }
+    pub fn max_brake_force_n(&self) -> f64 {
+        self.max_brake_force_n
+    }
+    /// Constant electric load on the battery besides the motor, W.
+    pub fn accessory_load_w(&self) -> f64 {
+        self.accessory_load_w
+    }
+    pub fn air_density_kg_m3(&self) -> f64 {
+        self.air_density_kg_m3
+    }
+    pub fn gravity_m_s2(&self) -> f64 {
+        self.gravity_m_s2
+    }
+    pub fn gear_ratios(&self) -> &[f64] {
+        &self.gear_ratios
+    }
+    pub fn gear_efficiencies(&self) -> &[f64] {
+        &self.gear_efficiencies
+    }
+    pub fn final_drive_ratio(&self) -> f64 {
+        self.final_drive_ratio
+    }
+    pub fn final_drive_efficiency(&self) -> f64 {
+        self.final_drive_efficiency
+    }
+    pub fn input_speed_min_rad_s(&self) -> f64 {
+        self.input_speed_min_rad_s
+    }
+    pub fn input_speed_max_rad_s(&self) -> f64 {
+        self.input_speed_max_rad_s
+    }
+    pub fn engine(&self) -> &EngineModel {
+        &self.engine
+    }
+    pub fn motor(&self) -> &MotorModel {
+        &self.motor
+    }
+    pub fn battery(&self) -> &BatteryModel {
+        &self.battery
+    }
+    pub fn shift_efficiency_hysteresis(&self) -> f64 {
+        self.shift_efficiency_hysteresis
+    }
+    pub fn shift_battery_equivalence(&self) -> f64 {
+        self.shift_battery_equivalence
+    }
+
+    /// A copy that says it came from `source` (a path, or `shipped:…`); for metadata only.
+    pub fn with_source(mut self, source: impl Into<PathBuf>) -> Self {
+        self.source = source.into();
+        self
+    }
 }
 
 /// Engine maps and constants, SI.
@@ -497,8 +572,8 @@ impl Vehicle {
         Ok(v)
     }
 
-    /// Recomputes the per-gear factors the step uses; call after editing transmission fields.
-    pub fn derive_gear_factors(&mut self) {
+    /// Computes the per-gear factors the step uses from the transmission (at construction).
+    fn derive_gear_factors(&mut self) {
         for g in 0..self.gear_count() {
             self.overall[g] = self.gear_ratios[g] * self.final_drive_ratio;
             self.speed_factor[g] = self.overall[g] / self.wheel_radius_m;

@@ -43,7 +43,7 @@ fn gearbox_input_speed_per_gear_at_90_kmh() {
 #[test]
 fn battery_current_for_charge_and_discharge_power() {
     let v = ioniq();
-    let b = &v.battery;
+    let b = &v.battery();
     // SoC 0.6: OCV 271.2 V, R_dis 0.50274 Ω, R_chg 0.46093 Ω (data/vehicles/.../battery.csv).
     // Discharge 10 kW: I = (V − √(V² − 4RP)) / 2R = 39.81 A.
     let i_dis = b.current_for_power(0.6, 10_000.0);
@@ -69,7 +69,7 @@ fn battery_current_for_charge_and_discharge_power() {
 #[test]
 fn soc_change_for_known_current_and_time() {
     let v = ioniq();
-    let b = &v.battery;
+    let b = &v.battery();
     // 20 A discharge for 100 s: I_eff = 20/0.97 A, ΔSoC = −I_eff·t/(3600·5.3) = −0.108064.
     let p = {
         let voc = b.tables.ocv_v.eval(0.6);

@@ -51,7 +51,7 @@ fn check(state: VehicleState, demand: f64, seg: Segment) -> Result<(), TestCaseE
     prop_assert!(o.time_s > 0.0);
     prop_assert!((0.0..=1.0).contains(&o.next.soc));
     prop_assert!((1..=6).contains(&o.next.gear));
-    let b = &v.battery;
+    let b = &v.battery();
     let soc0 = if state.soc.is_finite() {
         state.soc.clamp(0.0, 1.0)
     } else {
@@ -59,7 +59,7 @@ fn check(state: VehicleState, demand: f64, seg: Segment) -> Result<(), TestCaseE
     };
     // The motor never takes the SoC out of its window; the accessories and an engine start draw
     // regardless (the controllers must recharge), so only their charge may go below SoC_min.
-    let start_j = match (d.engine_started, v.engine.stop_start) {
+    let start_j = match (d.engine_started, v.engine().stop_start) {
         (true, Some(ss)) => ss.start_energy_j,
         _ => 0.0,
     };
@@ -91,7 +91,7 @@ fn check(state: VehicleState, demand: f64, seg: Segment) -> Result<(), TestCaseE
     );
     prop_assert!(d.battery_joule_loss_w >= 0.0 && d.battery_coulomb_loss_w >= 0.0);
     // Component limits.
-    let e = &v.engine;
+    let e = &v.engine();
     if d.clutch != Clutch::Open {
         prop_assert!(d.engine_torque_nm >= 0.0);
         prop_assert!(d.engine_speed_rad_s <= e.max_speed_rad_s + 1e-9);
@@ -100,8 +100,8 @@ fn check(state: VehicleState, demand: f64, seg: Segment) -> Result<(), TestCaseE
     } else {
         prop_assert_eq!(d.engine_torque_nm, 0.0);
     }
-    prop_assert!(d.motor_torque_nm.abs() <= v.motor.max_torque.eval(d.motor_speed_rad_s) + 1e-9);
-    prop_assert!(d.brake_force_n >= 0.0 && d.brake_force_n <= v.max_brake_force_n + 1e-9);
+    prop_assert!(d.motor_torque_nm.abs() <= v.motor().max_torque.eval(d.motor_speed_rad_s) + 1e-9);
+    prop_assert!(d.brake_force_n >= 0.0 && d.brake_force_n <= v.max_brake_force_n() + 1e-9);
     prop_assert!(d.motor_electrical_power_w <= b.max_discharge_power_w + 1e-6);
     prop_assert!(-d.motor_electrical_power_w <= b.max_charge_power_w + 1e-6);
     Ok(())

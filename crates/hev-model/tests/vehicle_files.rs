@@ -39,17 +39,17 @@ fn error_text(path: &Path) -> String {
 #[test]
 fn shipped_thesis_profile_loads_with_thesis_values() {
     let v = Vehicle::ioniq_thesis().unwrap();
-    assert_eq!(v.mass_kg, 1600.0);
+    assert_eq!(v.mass_kg(), 1600.0);
     assert_eq!(v.gear_count(), 6);
-    assert_eq!(v.battery.capacity_ah, 5.3);
-    assert_eq!(v.engine.lhv_j_per_g, 43_400.0);
+    assert_eq!(v.battery().capacity_ah, 5.3);
+    assert_eq!(v.engine().lhv_j_per_g, 43_400.0);
     // Motor: 170 Nm peak, 32 kW constant-power region.
     let w = hev_model::units::rpm_to_rad_s(3000.0);
-    assert!((v.motor.max_torque.eval(0.0) - 170.0).abs() < 1e-9);
-    assert!((v.motor.max_torque.eval(w) * w - 32_000.0).abs() < 400.0);
+    assert!((v.motor().max_torque.eval(0.0) - 170.0).abs() < 1e-9);
+    assert!((v.motor().max_torque.eval(w) * w - 32_000.0).abs() < 400.0);
     // Engine: 147 Nm at 4000 rpm, 77 kW at 5700 rpm.
     assert!(
-        (v.engine
+        (v.engine()
             .max_torque
             .eval(hev_model::units::rpm_to_rad_s(4000.0))
             - 147.0)
@@ -57,7 +57,7 @@ fn shipped_thesis_profile_loads_with_thesis_values() {
             < 1e-9
     );
     let w = hev_model::units::rpm_to_rad_s(5700.0);
-    assert!((v.engine.max_torque.eval(w) * w - 77_000.0).abs() < 100.0);
+    assert!((v.engine().max_torque.eval(w) * w - 77_000.0).abs() < 100.0);
 }
 
 #[test]
@@ -186,14 +186,16 @@ fn embedded_profiles_are_the_files_in_the_tree_and_every_file_of_their_folders()
             .parent()
             .unwrap()
             .join(name);
-        let mut embedded = Vehicle::shipped(name).unwrap();
-        let mut on_disk = Vehicle::load(dir.join("vehicle.toml")).unwrap();
+        let embedded = Vehicle::shipped(name).unwrap();
+        let on_disk = Vehicle::load(dir.join("vehicle.toml")).unwrap();
         assert_eq!(
-            embedded.source.display().to_string(),
+            embedded.source().display().to_string(),
             format!("shipped:vehicles/{name}/vehicle.toml")
         );
-        embedded.source = PathBuf::new();
-        on_disk.source = PathBuf::new();
+        let (embedded, on_disk) = (
+            embedded.with_source(PathBuf::new()),
+            on_disk.with_source(PathBuf::new()),
+        );
         assert_eq!(format!("{embedded:?}"), format!("{on_disk:?}"), "{name}");
         // A file added to the folder must be added to the embedded list too.
         for entry in fs::read_dir(&dir).unwrap() {
@@ -209,7 +211,7 @@ fn embedded_profiles_are_the_files_in_the_tree_and_every_file_of_their_folders()
 #[test]
 fn a_name_selects_a_shipped_profile_and_anything_else_is_a_path() {
     let thesis = Vehicle::open(Path::new("ioniq-hybrid-2020-thesis")).unwrap();
-    assert!(thesis.source.to_string_lossy().starts_with("shipped:"));
+    assert!(thesis.source().to_string_lossy().starts_with("shipped:"));
     let e = Vehicle::open(Path::new("ioniq-hybrid-2021")).unwrap_err();
     assert!(e.to_string().contains("ioniq-hybrid-2021"), "{e}");
     let e = Vehicle::shipped("nope").unwrap_err().to_string();

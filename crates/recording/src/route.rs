@@ -111,7 +111,7 @@ impl RouteRecording {
         for i in 0..n {
             let mut out = Vec::new();
             p.advance(
-                i as f64 * route.segment_length_m,
+                i as f64 * route.segment_length_m(),
                 speed.target_mps[i],
                 &mut out,
             );
@@ -120,9 +120,9 @@ impl RouteRecording {
         let (lo, hi) = route.altitude_range_m();
         let info = RouteInfo {
             schema_version: RECORDING_SCHEMA_VERSION,
-            name: route.name.clone(),
-            source: route.source.clone(),
-            segment_length_m: route.segment_length_m,
+            name: route.name().to_string(),
+            source: route.source().to_string(),
+            segment_length_m: route.segment_length_m(),
             segments: n,
             length_m: route.length_m(),
             altitude_min_m: lo,
@@ -143,18 +143,18 @@ impl RouteRecording {
         write_atomic(path, |w| {
             let mut out = McapOut::new(w)?;
             declare_route_topics(&mut out)?;
-            let t = node_times(&self.speed, self.route.segment_length_m);
+            let t = node_times(&self.speed, self.route.segment_length_m());
             let ns = |s: f64| (s * 1e9).round() as u64;
             out.write(TOPIC_INFO, 0, &self.info)?;
-            for (i, g) in self.route.grade.iter().enumerate() {
-                let c = self.route.coordinates.as_ref().map(|c| c[i]);
+            for (i, g) in self.route.grade().iter().enumerate() {
+                let c = self.route.coordinates().map(|c| c[i]);
                 out.write(
                     TOPIC_PROFILE,
                     ns(t[i]),
                     &ProfileRow {
                         segment: i,
                         grade: *g,
-                        altitude_m: self.route.altitude_m[i],
+                        altitude_m: self.route.altitude_m()[i],
                         lat_deg: c.map(|c| c.lat_deg),
                         lon_deg: c.map(|c| c.lon_deg),
                     },
@@ -166,7 +166,7 @@ impl RouteRecording {
                     ns(t[i]),
                     &SpeedRow {
                         node: i,
-                        distance_m: i as f64 * self.route.segment_length_m,
+                        distance_m: i as f64 * self.route.segment_length_m(),
                         speed_mps: *v,
                         dwell_s: if i == 0 {
                             0.0
@@ -391,16 +391,15 @@ impl RouteRecording {
         } else {
             None
         };
-        let route = Route {
-            name: info.name.clone(),
-            source: format!("{file} ({})", info.source),
-            segment_length_m: l,
+        let route = Route::from_nodes(
+            &info.name,
+            &format!("{file} ({})", info.source),
+            l,
             grade,
-            altitude_m: altitude,
+            altitude,
             coordinates,
-            recorded_speed_mps: None,
-            dwell_s: Some(speeds[1..=n].iter().map(|s| s.dwell_s).collect()),
-        };
+            Some(speeds[1..=n].iter().map(|s| s.dwell_s).collect()),
+        )?;
         let speed = SpeedPlan {
             target_mps: speeds[..=n].iter().map(|s| s.speed_mps).collect(),
             max_mps: info.max_speed_mps,

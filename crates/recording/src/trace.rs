@@ -47,7 +47,7 @@ pub fn write_trace(
         out.topic(TOPIC_PLAN, "hevmpc.Plan", &schemas::plan())?;
         out.topic(TOPIC_SOLVER, "hevmpc.Solver", &schemas::solver())?;
         out.topic(TOPIC_LOG, "foxglove.Log", &schemas::foxglove_log())?;
-        let coords = rec.route.coordinates.as_ref();
+        let coords = rec.route.coordinates();
         if coords.is_some() {
             out.topic(
                 TOPIC_LOCATION,

@@ -75,7 +75,7 @@ pub fn trace_meta(
         ("route".to_string(), route.display().to_string()),
         (
             "vehicle".to_string(),
-            s.vehicle.source.display().to_string(),
+            s.vehicle.source().display().to_string(),
         ),
         ("controller".to_string(), kind.name().to_string()),
         ("controller_parameters".to_string(), params.to_string()),

@@ -30,7 +30,7 @@ pub fn run(a: &RouteArgs) -> anyhow::Result<()> {
         (None, None, None, Some(p)) => ehorizon::import::route_from_gpx(p, l)?,
         _ => bail!("give exactly one of --scenario, --csv, --cycle, --gpx"),
     };
-    let speed = if route.recorded_speed_mps.is_some() {
+    let speed = if route.recorded_speed_mps().is_some() {
         SpeedPlan::recorded(&route)?
     } else {
         let mut p =

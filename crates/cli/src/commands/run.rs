@@ -12,7 +12,7 @@ use crate::settings::{self, percent};
 pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
     let (mut vehicle, rb) = settings::model(&a.model)?;
     if let Some(m) = a.soc_min {
-        vehicle = vehicle.with_soc_window(percent("soc-min", m)?, vehicle.battery.soc_max)?;
+        vehicle = vehicle.with_soc_window(percent("soc-min", m)?, vehicle.battery().soc_max)?;
     }
     let (targets, rec_len) = match (&a.speed_from, a.set_speed) {
         (Some(p), None) => {
@@ -24,7 +24,7 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
                     max_mps: rec.speed.max_mps,
                     coast: rec.speed.coast,
                 },
-                Some(rec.route.segment_length_m),
+                Some(rec.route.segment_length_m()),
             )
         }
         (None, Some(v)) if v.is_finite() && v > 0.0 && v <= 250.0 => {
