@@ -46,6 +46,21 @@ pub const SOC_TOLERANCE: f64 = 0.001;
 /// Steep terminal term, g per (unit SoC)².
 pub const SOC_HARD_PENALTY_G: f64 = 2e5;
 
+/// What a plan is judged by.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Objective {
+    /// Fuel, plus the charge-sustaining terminal value of the SoC left (the product planners).
+    ChargeSustaining,
+    /// Fuel only; SoC_min is still enforced by the model (the thesis' brute-force experiment).
+    FuelOnly,
+    /// Fuel only, each demand lowered until the SoC stays above `soc_floor` (the thesis' climb
+    /// colony and its repair, Fig. 23).
+    FuelAboveFloor { soc_floor: f64 },
+    /// No fuel: end at SoC `target`; cost |target − SoC_end| in %-points (the thesis' generation
+    /// colony).
+    SocTarget(f64),
+}
+
 /// One planning problem: drive `segments` from `initial`, end at `soc_target`.
 #[derive(Debug, Clone)]
 pub struct HevProblem<'a> {
@@ -54,8 +69,7 @@ pub struct HevProblem<'a> {
     pub initial: VehicleState,
     pub soc_target: f64,
     pub lattice: Lattice,
-    /// False: fuel only, no terminal SoC treatment (the thesis' brute-force experiment).
-    pub charge_sustaining: bool,
+    pub objective: Objective,
     nominal: Vec<VehicleState>,
     dp_grid: usize,
     /// Per segment, the step prepared for the entry speed the plan reaches when nothing limits
@@ -78,7 +92,7 @@ impl<'a> HevProblem<'a> {
             initial,
             soc_target,
             lattice,
-            charge_sustaining: true,
+            objective: Objective::ChargeSustaining,
             nominal: Vec::new(),
             dp_grid: 0,
             prepared: Vec::new(),
@@ -104,8 +118,13 @@ impl<'a> HevProblem<'a> {
     }
 
     /// The same problem costing fuel only (SoC_min is still enforced by the model).
-    pub fn fuel_only(mut self) -> Self {
-        self.charge_sustaining = false;
+    pub fn fuel_only(self) -> Self {
+        self.with_objective(Objective::FuelOnly)
+    }
+
+    /// The same problem judged by `objective`.
+    pub fn with_objective(mut self, objective: Objective) -> Self {
+        self.objective = objective;
         self
     }
 
@@ -160,16 +179,35 @@ impl Problem for HevProblem<'_> {
         };
         Transition {
             next: o.next,
-            cost: o.fuel_g,
+            cost: match self.objective {
+                Objective::SocTarget(_) => 0.0,
+                _ => o.fuel_g,
+            },
             feasible: true,
         }
     }
     fn terminal_cost(&self, state: &VehicleState) -> f64 {
-        if self.charge_sustaining {
-            self.terminal_penalty_g(state.soc)
-        } else {
-            0.0
+        match self.objective {
+            Objective::ChargeSustaining => self.terminal_penalty_g(state.soc),
+            Objective::FuelOnly | Objective::FuelAboveFloor { .. } => 0.0,
+            Objective::SocTarget(t) => (t - state.soc).abs() * 100.0,
         }
+    }
+    fn repair(&self, stage: usize, s: &VehicleState, mut level: usize) -> usize {
+        if let Objective::FuelAboveFloor { soc_floor } = self.objective {
+            let seg = &self.segments[stage];
+            while level > 0
+                && self
+                    .vehicle
+                    .step(s, self.lattice.value(level), seg)
+                    .next
+                    .soc
+                    < soc_floor
+            {
+                level -= 1;
+            }
+        }
+        level
     }
     fn nonnegative_costs(&self) -> bool {
         true

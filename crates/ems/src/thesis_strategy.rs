@@ -9,73 +9,11 @@
 //!    [−1, 0], cost |SoC_init − SoC_end|) restores the initial SoC, or — where the trip would end
 //!    above it (a descent-only route) — a boost colony spends the surplus down to SoC_init (§6.1).
 
-use abc_opt::{Lattice, Problem, ThesisAbc, ThesisAbcConfig, Transition};
+use abc_opt::{Lattice, ThesisAbc, ThesisAbcConfig};
 use hev_model::{Segment, Vehicle, VehicleState};
 
 use crate::controller::{Controller, Decision, Observation};
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Objective {
-    /// Minimise fuel, keep SoC above the floor.
-    Fuel { soc_floor: f64 },
-    /// Reach the SoC target at the end.
-    SocTarget(f64),
-}
-
-struct SectionProblem<'a> {
-    vehicle: &'a Vehicle,
-    segments: &'a [Segment],
-    initial: VehicleState,
-    lattice: Lattice,
-    objective: Objective,
-}
-
-impl Problem for SectionProblem<'_> {
-    type State = VehicleState;
-    fn stages(&self) -> usize {
-        self.segments.len()
-    }
-    fn initial_state(&self) -> VehicleState {
-        self.initial
-    }
-    fn lattice(&self) -> &Lattice {
-        &self.lattice
-    }
-    fn transition(&self, stage: usize, s: &VehicleState, u: f64) -> Transition<VehicleState> {
-        let o = self.vehicle.step(s, u, &self.segments[stage]);
-        let cost = match self.objective {
-            Objective::Fuel { .. } => o.fuel_g,
-            Objective::SocTarget(_) => 0.0,
-        };
-        Transition {
-            next: o.next,
-            cost,
-            feasible: true,
-        }
-    }
-    fn terminal_cost(&self, s: &VehicleState) -> f64 {
-        match self.objective {
-            Objective::Fuel { .. } => 0.0,
-            // The thesis' generation cost SoC_init − SoC_end, as a magnitude (in %-points).
-            Objective::SocTarget(t) => (t - s.soc).abs() * 100.0,
-        }
-    }
-    fn repair(&self, stage: usize, s: &VehicleState, mut level: usize) -> usize {
-        if let Objective::Fuel { soc_floor } = self.objective {
-            while level > 0
-                && self
-                    .vehicle
-                    .step(s, self.lattice.value(level), &self.segments[stage])
-                    .next
-                    .soc
-                    < soc_floor
-            {
-                level -= 1;
-            }
-        }
-        level
-    }
-}
+use crate::hev_problem::{HevProblem, Objective};
 
 /// The thesis strategy as a pre-planned controller.
 pub struct ThesisStrategy {
@@ -139,13 +77,18 @@ impl ThesisStrategy {
                       objective: Objective,
                       npop: usize,
                       evals: &mut u64| {
-            let p = SectionProblem {
-                vehicle,
-                segments: &segments[a..b],
-                initial: simulate(plan, a),
-                lattice,
-                objective,
+            let target = match objective {
+                Objective::SocTarget(t) => t,
+                _ => soc_target,
             };
+            let p = HevProblem::new(
+                vehicle,
+                segments[a..b].to_vec(),
+                simulate(plan, a),
+                target,
+                lattice,
+            )
+            .with_objective(objective);
             let sol = ThesisAbc::new(ThesisAbcConfig {
                 population: npop,
                 iterations: 50,
@@ -162,7 +105,7 @@ impl ThesisStrategy {
                     a,
                     b,
                     boost,
-                    Objective::Fuel {
+                    Objective::FuelAboveFloor {
                         soc_floor: vehicle.battery().soc_min,
                     },
                     50,
@@ -188,7 +131,7 @@ impl ThesisStrategy {
                     a,
                     b,
                     boost,
-                    Objective::Fuel {
+                    Objective::FuelAboveFloor {
                         soc_floor: soc_target,
                     },
                     50,
