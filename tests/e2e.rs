@@ -942,3 +942,76 @@ fn a_finer_plant_than_the_plan_stays_close() {
     // Model mismatch (the plant integrates 10 m steps, the plan 50 m) costs well under 2 %.
     assert!((fine / coarse - 1.0).abs() < 0.02, "{coarse} vs {fine}");
 }
+
+#[test]
+fn a_cycle_with_other_columns_needs_and_takes_columns() {
+    let d = dir("columns");
+    let csv = d.join("trip.csv");
+    let mut text = String::from("Zeit [s],Tempo [km/h],Steigung [%]\n");
+    for t in 0..=120 {
+        let v = if t < 10 {
+            7.2 * t as f64
+        } else if t > 110 {
+            7.2 * (120 - t) as f64
+        } else {
+            72.0
+        };
+        text += &format!("{t},{v},1.5\n");
+    }
+    std::fs::write(&csv, text).unwrap();
+    let out = d.join("trip.mcap");
+    let err = fails(
+        bin()
+            .args(["route", "--cycle"])
+            .arg(&csv)
+            .arg("-o")
+            .arg(&out),
+    );
+    assert!(
+        err.contains("Zeit [s],Tempo [km/h],Steigung [%]") && err.contains("--columns"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let said = ok(bin()
+        .args(["route", "--cycle"])
+        .arg(&csv)
+        .args([
+            "--columns",
+            "time=Zeit [s]:s,speed=Tempo [km/h]:km/h,grade=Steigung [%]:%",
+            "-o",
+        ])
+        .arg(&out));
+    // 1.5 % over the ~2.2 km driven: about 33 m of climb.
+    assert!(said.contains("altitude 0–3"), "{said}");
+    let s = ok(bin()
+        .arg("replay")
+        .arg(&out)
+        .args(["--controller", "rule-based"]));
+    assert!(s.contains("fuel"), "{s}");
+}
+
+#[test]
+fn shipped_data_lists_and_exports_without_overwriting() {
+    let d = dir("data-export");
+    let list = ok(bin().args(["data", "list"]));
+    assert!(
+        list.contains("vehicles/ioniq-hybrid-2020/vehicle.toml"),
+        "{list}"
+    );
+    assert!(list.contains("controllers/rule-based.toml"), "{list}");
+    ok(bin().args(["data", "export"]).arg(&d));
+    let toml = d.join("vehicles/ioniq-hybrid-2020-thesis/vehicle.toml");
+    std::fs::write(&toml, "edited").unwrap();
+    let err = fails(bin().args(["data", "export"]).arg(&d));
+    assert!(err.contains("--force") && err.contains("exists"), "{err}");
+    assert_eq!(std::fs::read_to_string(&toml).unwrap(), "edited");
+    ok(bin().args(["data", "export", "--force"]).arg(&d));
+    assert_eq!(
+        std::fs::read_to_string(&toml).unwrap(),
+        std::fs::read_to_string(
+            workspace().join("data/vehicles/ioniq-hybrid-2020-thesis/vehicle.toml")
+        )
+        .unwrap()
+    );
+    no_leftovers(&d.join("vehicles/ioniq-hybrid-2020"));
+}
