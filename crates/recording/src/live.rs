@@ -138,8 +138,61 @@ impl LiveRecorder {
         self.last_t_ns
     }
 
+    fn write_log(&mut self, t_s: f64, level: Level, message: String) -> anyhow::Result<()> {
+        let t = self.stamp(t_s);
+        let body = json!({
+            "timestamp": {"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000},
+            "level": level as u8, "message": message, "name": "hevmpc run", "file": "", "line": 0,
+        });
+        self.out.write(TOPIC_LOG, t, &body)
+    }
+
+    /// Closes the route (the end node's target is `end_target_mps`, its stop `end_dwell_s`), writes
+    /// the final info and renames the file into place. Returns the path and the number of segments.
+    pub fn finish(
+        mut self,
+        end_target_mps: Option<f64>,
+        end_dwell_s: f64,
+    ) -> anyhow::Result<(PathBuf, usize)> {
+        if let Some(e) = &self.failed {
+            anyhow::bail!(
+                "recording failed during the run ({e}); {} keeps what was written before",
+                self.partial.display()
+            );
+        }
+        let n = self.profiled;
+        let t = self.last_t_ns;
+        self.out.write(
+            TOPIC_SPEED,
+            t,
+            &SpeedRow {
+                node: n,
+                distance_m: n as f64 * self.info.segment_length_m,
+                speed_mps: end_target_mps.unwrap_or(self.last_target_mps),
+                dwell_s: end_dwell_s,
+            },
+        )?;
+        self.info.segments = n;
+        self.info.length_m = n as f64 * self.info.segment_length_m;
+        (self.info.altitude_min_m, self.info.altitude_max_m) = self.altitude_range_m;
+        self.out.write(TOPIC_INFO, t, &self.info)?;
+        self.out.finish()?;
+        std::fs::rename(&self.partial, &self.path).with_context(|| {
+            format!(
+                "cannot rename {} to {}",
+                self.partial.display(),
+                self.path.display()
+            )
+        })?;
+        Ok((self.path, n))
+    }
+}
+
+/// What the live supervisor reports, recorded. A write that fails ends the recording (once,
+/// with a warning), never the loop.
+impl Observer for LiveRecorder {
     /// A decoded frame that will be consumed before `segment`'s replan.
-    pub fn frame(&mut self, t_s: f64, segment: usize, m: &Message) {
+    fn frame(&mut self, t_s: f64, segment: usize, m: &Message) {
         self.guard(|me| {
             let t = me.stamp(t_s);
             let row = AdasisRow {
@@ -151,20 +204,11 @@ impl LiveRecorder {
         })
     }
 
-    pub fn log(&mut self, t_s: f64, level: Level, message: String) {
+    fn log(&mut self, t_s: f64, level: Level, message: String) {
         self.guard(|me| me.write_log(t_s, level, message))
     }
 
-    fn write_log(&mut self, t_s: f64, level: Level, message: String) -> anyhow::Result<()> {
-        let t = self.stamp(t_s);
-        let body = json!({
-            "timestamp": {"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000},
-            "level": level as u8, "message": message, "name": "hevmpc run", "file": "", "line": 0,
-        });
-        self.out.write(TOPIC_LOG, t, &body)
-    }
-
-    pub fn state(&mut self, row: &StateRow) {
+    fn state(&mut self, row: &StateRow) {
         self.guard(|me| {
             let t = me.stamp(row.t);
             me.out.write(TOPIC_LIVE_STATE, t, row)
@@ -174,7 +218,7 @@ impl LiveRecorder {
     /// The road and speed target of the segments up to and including `segment`, from the horizon
     /// the loop planned on (`horizon[k]` = grade of segment `segment + k`; `previous` = the
     /// horizon of the last replan, for segments the input skipped) and the target of its node.
-    pub fn segment(
+    fn segment(
         &mut self,
         t_s: f64,
         segment: usize,
@@ -259,85 +303,10 @@ impl LiveRecorder {
     }
 
     /// A command exactly as it was sent.
-    pub fn command(&mut self, t_s: f64, cmd: &Command) {
+    fn command(&mut self, t_s: f64, cmd: &Command) {
         self.guard(|me| {
             let t = me.stamp(t_s);
             me.out.write(TOPIC_COMMAND, t, cmd)
         })
-    }
-
-    /// Closes the route (the end node's target is `end_target_mps`, its stop `end_dwell_s`), writes
-    /// the final info and renames the file into place. Returns the path and the number of segments.
-    pub fn finish(
-        mut self,
-        end_target_mps: Option<f64>,
-        end_dwell_s: f64,
-    ) -> anyhow::Result<(PathBuf, usize)> {
-        if let Some(e) = &self.failed {
-            anyhow::bail!(
-                "recording failed during the run ({e}); {} keeps what was written before",
-                self.partial.display()
-            );
-        }
-        let n = self.profiled;
-        let t = self.last_t_ns;
-        self.out.write(
-            TOPIC_SPEED,
-            t,
-            &SpeedRow {
-                node: n,
-                distance_m: n as f64 * self.info.segment_length_m,
-                speed_mps: end_target_mps.unwrap_or(self.last_target_mps),
-                dwell_s: end_dwell_s,
-            },
-        )?;
-        self.info.segments = n;
-        self.info.length_m = n as f64 * self.info.segment_length_m;
-        (self.info.altitude_min_m, self.info.altitude_max_m) = self.altitude_range_m;
-        self.out.write(TOPIC_INFO, t, &self.info)?;
-        self.out.finish()?;
-        std::fs::rename(&self.partial, &self.path).with_context(|| {
-            format!(
-                "cannot rename {} to {}",
-                self.partial.display(),
-                self.path.display()
-            )
-        })?;
-        Ok((self.path, n))
-    }
-}
-
-/// The recorder as the live supervisor's observer.
-impl Observer for LiveRecorder {
-    fn frame(&mut self, t_s: f64, next_segment: usize, message: &Message) {
-        LiveRecorder::frame(self, t_s, next_segment, message)
-    }
-    fn state(&mut self, row: &StateRow) {
-        LiveRecorder::state(self, row)
-    }
-    fn segment(
-        &mut self,
-        t_s: f64,
-        segment: usize,
-        horizon: &[Option<f64>],
-        previous: &[Option<f64>],
-        previous_segment: Option<usize>,
-        node: NodeTarget,
-    ) {
-        LiveRecorder::segment(
-            self,
-            t_s,
-            segment,
-            horizon,
-            previous,
-            previous_segment,
-            node,
-        )
-    }
-    fn command(&mut self, t_s: f64, command: &Command) {
-        LiveRecorder::command(self, t_s, command)
-    }
-    fn log(&mut self, t_s: f64, level: Level, message: String) {
-        LiveRecorder::log(self, t_s, level, message)
     }
 }
