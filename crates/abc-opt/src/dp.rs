@@ -1,16 +1,21 @@
 //! Dynamic programming over a discretised state, with the problem's own transition.
 //!
-//! The problem names one continuous coordinate of its state to discretise (for a hybrid: SoC) and
-//! gives, for each stage and grid point, a representative full state (the other components, e.g.
-//! speed and gear, from a nominal trajectory). The value function J_i(x, u_prev) is computed by
-//! backward recursion with the cost-to-go linearly interpolated in x; the previous control is part
-//! of the DP state, so the slew limit is honoured exactly. A forward pass then re-simulates from
-//! the true initial state, choosing at each stage the control that minimises stage cost plus
+//! The problem names one continuous coordinate of its state to discretise (for a hybrid: SoC),
+//! optionally a few discrete modes (for a hybrid with stop/start: engine off or on), and gives,
+//! for each stage, grid point and mode, a representative full state (the other components, e.g.
+//! speed and gear, from a nominal trajectory). The value function J_i(mode, u_prev, x) is computed
+//! by backward recursion with the cost-to-go linearly interpolated in x; the previous control is
+//! part of the DP state, so the slew limit is honoured exactly. A forward pass then re-simulates
+//! from the true initial state, choosing at each stage the control that minimises stage cost plus
 //! interpolated cost-to-go, so the returned path is feasible under the real model and its cost is
 //! the real cost. Optimal within grid resolution (and exact when states fall on grid points).
 //!
-//! Memory: (N+1) × L_prev × G values of 8 bytes, where L_prev is the number of levels when a slew
-//! limit applies (else 1) and G the grid size; checked against `memory_limit_bytes` before running.
+//! Memory: one value layer is modes × L_prev × G values of 8 bytes (L_prev: the number of levels
+//! when a slew limit applies, else 1; G: the grid size). When all N + 1 layers fit in
+//! `full_table_bytes` they are kept; otherwise only every K-th layer (K ≈ √N) is kept by the
+//! backward pass, and the forward pass recomputes the K layers of each block from its checkpoint
+//! just before driving through it — the same values, so the same plan, for ≈ 2√N layers of memory
+//! and one more backward pass of time. `memory_limit_bytes` bounds what is allocated either way.
 
 use std::time::Instant;
 
@@ -28,18 +33,34 @@ pub trait DpProblem: Problem {
     fn grid_state(&self, stage: usize, j: usize) -> Self::State;
     /// The coordinate of `state` at `stage`, in fractional grid units (clamped by the caller).
     fn grid_position(&self, stage: usize, state: &Self::State) -> f64;
+    /// Number of discrete modes of the state besides the grid coordinate (default 1).
+    fn modes(&self) -> usize {
+        1
+    }
+    /// A full state at `stage` on grid point `j` in `mode` (default: [`Self::grid_state`]).
+    fn grid_state_in_mode(&self, stage: usize, j: usize, _mode: usize) -> Self::State {
+        self.grid_state(stage, j)
+    }
+    /// The mode of `state` at `stage`, in 0..modes() (default 0).
+    fn mode_of(&self, _stage: usize, _state: &Self::State) -> usize {
+        0
+    }
 }
 
 /// Dynamic programming settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DynamicProgramming {
+    /// Most bytes the value layers may take.
     pub memory_limit_bytes: usize,
+    /// Up to this size all layers are kept (no recomputation); beyond it, checkpoints.
+    pub full_table_bytes: usize,
 }
 
 impl Default for DynamicProgramming {
     fn default() -> Self {
         DynamicProgramming {
             memory_limit_bytes: 1 << 30,
+            full_table_bytes: 256 << 20,
         }
     }
 }
@@ -47,7 +68,7 @@ impl Default for DynamicProgramming {
 /// Why DP refused to run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DpError {
-    #[error("value table needs {need} bytes, limit is {limit} (stages × levels × grid × 8)")]
+    #[error("value layers need {need} bytes, limit is {limit} (checkpointed: about 2√stages × modes × levels × grid × 8)")]
     TooLarge { need: usize, limit: usize },
     #[error("grid needs at least 2 points, has {0}")]
     Grid(usize),
@@ -62,95 +83,164 @@ fn interp(row: &[f64], x: f64) -> f64 {
     row[i] + f * (row[i + 1] - row[i])
 }
 
-impl DynamicProgramming {
-    /// Bytes the value table of `p` needs.
-    pub fn table_bytes<P: DpProblem>(p: &P) -> usize {
+/// Shape of one value layer: J[mode][prev][x].
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    modes: usize,
+    /// Previous-control slots (levels with a slew limit, else 1).
+    prev: usize,
+    grid: usize,
+    levels: usize,
+}
+
+impl Layout {
+    fn of<P: DpProblem>(p: &P) -> Self {
         let lat = p.lattice();
-        let lp = if lat.slew.is_some() { lat.levels } else { 1 };
-        (p.stages() + 1) * lp * p.grid_len() * 8
+        Layout {
+            modes: p.modes().max(1),
+            prev: if lat.slew.is_some() { lat.levels } else { 1 },
+            grid: p.grid_len(),
+            levels: lat.levels,
+        }
+    }
+    fn layer_len(&self) -> usize {
+        self.modes * self.prev * self.grid
+    }
+    /// The row over x of (mode, control u) in a layer of the next stage.
+    #[inline]
+    fn row<'a>(&self, layer: &'a [f64], mode: usize, u: usize) -> &'a [f64] {
+        let prev = if self.prev > 1 { u } else { 0 };
+        &layer[(mode * self.prev + prev) * self.grid..][..self.grid]
+    }
+}
+
+/// How the backward pass keeps its layers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Plan {
+    /// Layers kept between checkpoints (N: all of them).
+    block: usize,
+    /// Layers allocated at most.
+    layers: usize,
+}
+
+fn storage_plan(stages: usize, layer_bytes: usize, full_table_bytes: usize) -> Plan {
+    let all = stages + 1;
+    if all.saturating_mul(layer_bytes) <= full_table_bytes {
+        return Plan {
+            block: stages.max(1),
+            layers: all,
+        };
+    }
+    let block = ((stages as f64).sqrt().ceil() as usize).max(1);
+    // Checkpoints at 0, K, 2K, … and N, plus one block's layers for the forward pass.
+    let checkpoints = stages.div_ceil(block) + 1;
+    Plan {
+        block,
+        layers: checkpoints + block,
+    }
+}
+
+impl DynamicProgramming {
+    /// Bytes the value layers of `p` take with these settings.
+    pub fn table_bytes<P: DpProblem>(&self, p: &P) -> usize {
+        let layer_bytes = Layout::of(p).layer_len() * 8;
+        storage_plan(p.stages(), layer_bytes, self.full_table_bytes).layers * layer_bytes
     }
 
     pub fn solve<P: DpProblem>(&self, p: &P) -> Result<Solution, DpError> {
+        self.solve_with_progress(p, &mut |_, _| {})
+    }
+
+    /// [`Self::solve`], telling `progress(stages done, stages to do)` as it goes (a stage of the
+    /// backward pass, of a recomputed block, or of the forward pass each count one).
+    pub fn solve_with_progress<P: DpProblem>(
+        &self,
+        p: &P,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Solution, DpError> {
         let t0 = Instant::now();
         let n = p.stages();
         let lat = *p.lattice();
-        let g = p.grid_len();
-        if g < 2 {
-            return Err(DpError::Grid(g));
+        let shape = Layout::of(p);
+        if shape.grid < 2 {
+            return Err(DpError::Grid(shape.grid));
         }
-        let need = Self::table_bytes(p);
+        let need = self.table_bytes(p);
         if need > self.memory_limit_bytes {
             return Err(DpError::TooLarge {
                 need,
                 limit: self.memory_limit_bytes,
             });
         }
-        let l = lat.levels;
-        let lp = if lat.slew.is_some() { l } else { 1 };
-        let stride = lp * g;
-        // j[i][prev][x]
-        let mut j = vec![0.0f64; (n + 1) * stride];
-        {
-            let last = &mut j[n * stride..];
-            for x in 0..g {
-                let v = p.terminal_cost(&p.grid_state(n, x));
-                for prev in 0..lp {
-                    last[prev * g + x] = v;
-                }
-            }
-        }
+        let plan = storage_plan(n, shape.layer_len() * 8, self.full_table_bytes);
+        let recompute = plan.block < n;
+        let total = n + n + if recompute { n } else { 0 };
+        let mut done = 0;
         let mut evals: u64 = 0;
-        for i in (0..n).rev() {
-            let (head, tail) = j.split_at_mut((i + 1) * stride);
-            let next = &tail[..stride];
-            let cur = &mut head[i * stride..];
-            // For each grid point: q[u] = stage cost + cost-to-go; then J[prev] = min over window.
-            let cols: Vec<Vec<f64>> = (0..g)
-                .into_par_iter()
-                .map(|x| {
-                    let s = p.grid_state(i, x);
-                    let q: Vec<f64> = (0..l)
-                        .map(|u| {
-                            let t = p.transition(i, &s, lat.value(u));
-                            let pos = p.grid_position(i + 1, &t.next);
-                            let row = &next[(if lp > 1 { u } else { 0 }) * g..][..g];
-                            t.cost
-                                + if t.feasible { 0.0 } else { INFEASIBLE_PENALTY }
-                                + interp(row, pos)
-                        })
-                        .collect();
-                    (0..lp)
-                        .map(|prev| {
-                            let (lo, hi) = lat.window(if lp > 1 { Some(prev) } else { None });
-                            q[lo..=hi].iter().cloned().fold(f64::INFINITY, f64::min)
-                        })
-                        .collect()
-                })
-                .collect();
-            for (x, col) in cols.iter().enumerate() {
-                for (prev, v) in col.iter().enumerate() {
-                    cur[prev * g + x] = *v;
+        // Backward pass: keep the layers at multiples of the block and the last one.
+        let mut terminal = vec![0.0f64; shape.layer_len()];
+        for m in 0..shape.modes {
+            for x in 0..shape.grid {
+                let v = p.terminal_cost(&p.grid_state_in_mode(n, x, m));
+                for prev in 0..shape.prev {
+                    terminal[(m * shape.prev + prev) * shape.grid + x] = v;
                 }
             }
-            evals += (g * l) as u64;
         }
-        // Forward pass on the true state.
+        let keep = |i: usize| !recompute || i % plan.block == 0 || i == n;
+        let mut kept: std::collections::BTreeMap<usize, Vec<f64>> = Default::default();
+        let mut next = terminal;
+        for i in (0..n).rev() {
+            let cur = backward_stage(p, &lat, shape, i, &next, &mut evals);
+            if keep(i + 1) {
+                kept.insert(i + 1, next);
+            }
+            next = cur;
+            done += 1;
+            progress(done, total);
+        }
+        kept.insert(0, next);
+        // Forward pass on the true state, block by block.
         let mut s = p.initial_state();
         let mut prev = lat.initial_level;
         let mut levels = Vec::with_capacity(n);
         let mut cost = 0.0;
         let mut feasible = true;
+        let mut block_layers: Vec<Vec<f64>> = Vec::new();
+        let mut block_start = 0;
         for i in 0..n {
+            // J_{i+1}: kept, or recomputed with its block from the block's end checkpoint.
+            let next: &[f64] = if let Some(l) = kept.get(&(i + 1)) {
+                l
+            } else {
+                if !(block_start..block_start + block_layers.len()).contains(&(i + 1)) {
+                    let end = ((i + 1) / plan.block + 1) * plan.block;
+                    let end = end.min(n);
+                    block_start = (i + 1) / plan.block * plan.block + 1;
+                    block_layers.clear();
+                    let mut layer = kept[&end].clone();
+                    let mut stack = Vec::with_capacity(end - block_start);
+                    for k in (block_start..end).rev() {
+                        layer = backward_stage(p, &lat, shape, k, &layer, &mut evals);
+                        stack.push(layer.clone());
+                        done += 1;
+                        progress(done, total);
+                    }
+                    stack.reverse();
+                    block_layers = stack;
+                }
+                &block_layers[i + 1 - block_start]
+            };
             let (lo, hi) = lat.window(prev);
-            let next = &j[(i + 1) * stride..][..stride];
             let mut best = (f64::INFINITY, lo, None);
             for u in lo..=hi {
                 let t = p.transition(i, &s, lat.value(u));
                 evals += 1;
                 let pos = p.grid_position(i + 1, &t.next);
-                let row = &next[(if lp > 1 { u } else { 0 }) * g..][..g];
-                let v =
-                    t.cost + if t.feasible { 0.0 } else { INFEASIBLE_PENALTY } + interp(row, pos);
+                let mode = p.mode_of(i + 1, &t.next).min(shape.modes - 1);
+                let v = t.cost
+                    + if t.feasible { 0.0 } else { INFEASIBLE_PENALTY }
+                    + interp(shape.row(next, mode, u), pos);
                 if v < best.0 {
                     best = (v, u, Some(t));
                 }
@@ -161,8 +251,11 @@ impl DynamicProgramming {
             s = t.next;
             levels.push(best.1 as u16);
             prev = Some(best.1);
+            done += 1;
+            progress(done, total);
         }
         cost += p.terminal_cost(&s);
+        progress(total, total);
         Ok(Solution {
             controls: levels.iter().map(|&k| lat.value(k as usize)).collect(),
             levels,
@@ -177,4 +270,49 @@ impl DynamicProgramming {
             }],
         })
     }
+}
+
+/// J_i from J_{i+1}: for each mode and grid point, q[u] = stage cost + interpolated cost-to-go
+/// for every level; then J_i[mode][prev][x] = the least q over the slew window of prev.
+fn backward_stage<P: DpProblem>(
+    p: &P,
+    lat: &crate::lattice::Lattice,
+    shape: Layout,
+    i: usize,
+    next: &[f64],
+    evals: &mut u64,
+) -> Vec<f64> {
+    let g = shape.grid;
+    let cols: Vec<Vec<f64>> = (0..shape.modes * g)
+        .into_par_iter()
+        .map(|mx| {
+            let (m, x) = (mx / g, mx % g);
+            let s = p.grid_state_in_mode(i, x, m);
+            let q: Vec<f64> = (0..shape.levels)
+                .map(|u| {
+                    let t = p.transition(i, &s, lat.value(u));
+                    let pos = p.grid_position(i + 1, &t.next);
+                    let mode = p.mode_of(i + 1, &t.next).min(shape.modes - 1);
+                    t.cost
+                        + if t.feasible { 0.0 } else { INFEASIBLE_PENALTY }
+                        + interp(shape.row(next, mode, u), pos)
+                })
+                .collect();
+            (0..shape.prev)
+                .map(|prev| {
+                    let (lo, hi) = lat.window(if shape.prev > 1 { Some(prev) } else { None });
+                    q[lo..=hi].iter().cloned().fold(f64::INFINITY, f64::min)
+                })
+                .collect()
+        })
+        .collect();
+    let mut cur = vec![0.0f64; shape.layer_len()];
+    for (mx, col) in cols.iter().enumerate() {
+        let (m, x) = (mx / g, mx % g);
+        for (prev, v) in col.iter().enumerate() {
+            cur[(m * shape.prev + prev) * g + x] = *v;
+        }
+    }
+    *evals += (shape.modes * g * shape.levels) as u64;
+    cur
 }

@@ -41,10 +41,14 @@ fn dp_refuses_a_table_beyond_its_memory_bound() {
     let p = ChargeBudget::random(50, 21, Some(1), 1);
     let dp = DynamicProgramming {
         memory_limit_bytes: 1000,
+        ..Default::default()
     };
     let e = dp.solve(&p).unwrap_err().to_string();
     assert!(e.contains("bytes"), "{e}");
-    assert_eq!(DynamicProgramming::table_bytes(&p), 51 * 21 * 7 * 8);
+    assert_eq!(
+        DynamicProgramming::default().table_bytes(&p),
+        51 * 21 * 7 * 8
+    );
 }
 
 /// On the hybrid-shaped climb (smooth, budget-constrained) the colony matches DP.
@@ -191,4 +195,32 @@ fn default_abc_beats_thesis_abc_at_thesis_size() {
         sum_default <= sum_thesis,
         "default {sum_default} vs thesis {sum_thesis}"
     );
+}
+
+#[test]
+fn checkpointed_dp_gives_the_plan_of_the_full_table_in_less_memory() {
+    for (stages, slew) in [(97, Some(1)), (50, None), (1, Some(2)), (2, Some(1))] {
+        let p = ChargeBudget::random(stages, 9, slew, 7);
+        let full = DynamicProgramming::default();
+        let checkpointed = DynamicProgramming {
+            full_table_bytes: 0,
+            ..Default::default()
+        };
+        let a = full.solve(&p).unwrap();
+        let mut calls = (0, 0);
+        let b = checkpointed
+            .solve_with_progress(&p, &mut |done, total| calls = (done, total))
+            .unwrap();
+        assert_eq!(a.levels, b.levels, "{stages} stages");
+        assert_eq!(a.cost, b.cost);
+        assert_eq!(calls.0, calls.1, "progress ends at its total");
+        if stages > 4 {
+            assert!(
+                checkpointed.table_bytes(&p) * 3 < full.table_bytes(&p),
+                "{} vs {} bytes",
+                checkpointed.table_bytes(&p),
+                full.table_bytes(&p)
+            );
+        }
+    }
 }
