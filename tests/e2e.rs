@@ -154,13 +154,21 @@ fn compare_runs_every_controller() {
         .arg(&json)
         .arg("--csv")
         .arg(&csv));
-    for name in ["abc", "thesis", "rule-based", "ecms", "ecms-adaptive", "dp"] {
+    for name in [
+        "abc",
+        "thesis",
+        "rule-based",
+        "ecms",
+        "ecms-adaptive",
+        "dp",
+        "rh-dp",
+    ] {
         assert!(out.contains(name), "{out}");
     }
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert_eq!(v.as_array().unwrap().len(), 6);
-    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 7);
+    assert_eq!(v.as_array().unwrap().len(), 7);
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 8);
     // DP is the yardstick: nothing beats it by more than its grid resolution.
     let corrected: Vec<f64> = v
         .as_array()

@@ -84,7 +84,7 @@ cd "{d}"
     // The exported files are the embedded ones: the same run gives the same result.
     assert_eq!(replay, json("exported.json"));
     let compare = std::fs::read_to_string(d.join("compare.csv")).unwrap();
-    assert_eq!(compare.lines().count(), 7, "{compare}");
+    assert_eq!(compare.lines().count(), 8, "{compare}");
     let commands = std::fs::read_to_string(d.join("commands.jsonl")).unwrap();
     assert_eq!(commands.lines().count(), 2, "{commands}");
     assert!(d.join("sweep/results.csv").exists());

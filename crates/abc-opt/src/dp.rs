@@ -187,7 +187,7 @@ impl DynamicProgramming {
                 }
             }
         }
-        let keep = |i: usize| !recompute || i % plan.block == 0 || i == n;
+        let keep = |i: usize| !recompute || i.is_multiple_of(plan.block) || i == n;
         let mut kept: std::collections::BTreeMap<usize, Vec<f64>> = Default::default();
         let mut next = terminal;
         for i in (0..n).rev() {

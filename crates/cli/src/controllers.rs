@@ -25,16 +25,19 @@ pub enum ControllerKind {
     EcmsAdaptive,
     /// Dynamic programming over the whole route (the yardstick).
     Dp,
+    /// Dynamic programming over the ABC's horizon at every segment (optimiser vs information).
+    RhDp,
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 6] = [
+    pub const ALL: [ControllerKind; 7] = [
         ControllerKind::Abc,
         ControllerKind::Thesis,
         ControllerKind::RuleBased,
         ControllerKind::Ecms,
         ControllerKind::EcmsAdaptive,
         ControllerKind::Dp,
+        ControllerKind::RhDp,
     ];
 
     /// The name on the command line, in summaries and traces.
@@ -46,6 +49,7 @@ impl ControllerKind {
             ControllerKind::Ecms => "ecms",
             ControllerKind::EcmsAdaptive => "ecms-adaptive",
             ControllerKind::Dp => "dp",
+            ControllerKind::RhDp => "rh-dp",
         }
     }
 
@@ -135,6 +139,16 @@ pub fn build(
             Built {
                 controller: Box::new(dp),
                 parameters: format!("SoC grid {DEFAULT_DP_GRID}, lattice {lattice:?}"),
+            }
+        }
+        ControllerKind::RhDp => {
+            let c = ems::receding_dp::RecedingDpConfig {
+                deadline_s: abc.deadline_s,
+                ..Default::default()
+            };
+            Built {
+                controller: Box::new(ems::receding_dp::RecedingDp::new(vehicle.clone(), c)),
+                parameters: format!("{c:?}"),
             }
         }
     })

@@ -41,6 +41,16 @@ pub struct Decision {
     pub evaluations: u64,
 }
 
+/// The part of a whole-route plan a decision reports: from `segment`, as far as the horizon
+/// reaches (a pre-planned controller's plan over the rest of the route would make every trace
+/// quadratic in the route's length).
+pub fn plan_ahead(plan: &[f64], obs: &Observation<'_>) -> Vec<f64> {
+    let end = (obs.segment + obs.horizon.len().max(1)).min(plan.len());
+    plan.get(obs.segment..end)
+        .map(<[f64]>::to_vec)
+        .unwrap_or_default()
+}
+
 /// Observe, decide the next segment.
 pub trait Controller {
     fn name(&self) -> &str;

@@ -7,8 +7,9 @@ use hev_model::{Segment, Vehicle, VehicleState};
 use crate::controller::{Controller, Decision, Observation};
 use crate::hev_problem::{DemandLattice, HevProblem};
 
-/// SoC grid points DP uses by default (0.3 %-point spacing over a 20–80 % window).
-pub const DEFAULT_DP_GRID: usize = 201;
+/// SoC grid points DP uses by default (0.15 %-point spacing over a 20–80 % window; converged
+/// within 0.05 % against 801 points on three of the four scenarios, docs/results.md).
+pub const DEFAULT_DP_GRID: usize = 401;
 
 pub struct DpController {
     plan: Vec<f64>,
@@ -45,11 +46,7 @@ impl Controller for DpController {
         let demand = self.plan.get(obs.segment).copied().unwrap_or(0.0);
         Decision {
             demand,
-            plan: self
-                .plan
-                .get(obs.segment..)
-                .map(<[f64]>::to_vec)
-                .unwrap_or_default(),
+            plan: crate::controller::plan_ahead(&self.plan, obs),
             plan_cost_g: self.solution.cost,
             ..Default::default()
         }

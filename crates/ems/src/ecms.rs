@@ -98,10 +98,12 @@ impl Controller for Ecms {
     }
 }
 
-/// The fixed λ for a route (the offline-tuned best case): by bisection on closed-loop runs, the λ
-/// that ends at the target SoC. Where that does not pin λ down — the SoC window's edge makes every
-/// λ below some value end at the target, as with SoC_min = SoC_init — a golden-section search picks
-/// the λ with the least fuel corrected to ΔSoC = 0 instead. Returns λ and the runs it took.
+/// The fixed λ for a route (the offline-tuned best case), charge-balanced: closed-loop runs over
+/// a log-spaced scan of λ in [0.05, 20], each bracket whose end SoC straddles the target refined
+/// by bisection; of the λ that end within ±0.25 %-points of the target, the one with the least
+/// fuel. The end SoC is not monotone in λ once the engine stops and starts, so a bisection over
+/// the whole range alone can miss the balanced λ. Where no λ balances the trip, the one that
+/// comes closest (the summary then flags |ΔSoC|). Returns λ and the runs it took.
 pub fn tune_lambda(
     vehicle: &Vehicle,
     route: &ehorizon::Route,
@@ -109,51 +111,51 @@ pub fn tune_lambda(
     cfg: &crate::LoopConfig,
     lattice: DemandLattice,
 ) -> Result<(f64, usize), ehorizon::RouteError> {
+    /// End SoC within this of the target counts as balanced.
+    const BALANCED: f64 = 0.0025;
+    const SCAN: usize = 24;
     let target = cfg.soc_target.unwrap_or(cfg.soc_init);
-    let run = |lambda: f64| -> Result<crate::Summary, ehorizon::RouteError> {
-        let mut c = Ecms::new(vehicle.clone(), Equivalence::Fixed(lambda), lattice);
-        Ok(crate::run_closed_loop(vehicle, route, speed, &mut c, cfg)?.summary)
-    };
-    const LO: f64 = 0.5;
-    const HI: f64 = 8.0;
-    // Higher λ makes battery energy dearer: end SoC rises with λ.
-    let (mut lo, mut hi) = (LO, HI);
     let mut runs = 0;
-    while hi - lo > 1e-3 && runs < 30 {
-        let mid = 0.5 * (lo + hi);
+    let mut run = |lambda: f64| -> Result<(f64, f64), ehorizon::RouteError> {
         runs += 1;
-        if run(mid)?.soc_end < target - 1e-4 {
-            lo = mid;
-        } else {
-            hi = mid;
+        let mut c = Ecms::new(vehicle.clone(), Equivalence::Fixed(lambda), lattice);
+        let s = crate::run_closed_loop(vehicle, route, speed, &mut c, cfg)?.summary;
+        Ok((s.soc_end - target, s.fuel_g))
+    };
+    let (lo, hi): (f64, f64) = (0.05, 20.0);
+    let scan: Vec<f64> = (0..SCAN)
+        .map(|k| lo * (hi / lo).powf(k as f64 / (SCAN - 1) as f64))
+        .collect();
+    let mut tried: Vec<(f64, f64, f64)> = Vec::new();
+    for &l in &scan {
+        let (d, f) = run(l)?;
+        tried.push((l, d, f));
+    }
+    // Refine every bracket where the end SoC crosses the target.
+    for k in 0..SCAN - 1 {
+        let ((mut a, da, _), (mut b, _, _)) = (tried[k], tried[k + 1]);
+        if (da < 0.0) == (tried[k + 1].1 < 0.0) {
+            continue;
+        }
+        let below_at_a = da < 0.0;
+        for _ in 0..12 {
+            let m = 0.5 * (a + b);
+            let (d, f) = run(m)?;
+            tried.push((m, d, f));
+            if d.abs() <= BALANCED / 4.0 {
+                break;
+            }
+            if (d < 0.0) == below_at_a {
+                a = m;
+            } else {
+                b = m;
+            }
         }
     }
-    let lambda = 0.5 * (lo + hi);
-    if lambda > LO + 0.01 && lambda < HI - 0.01 {
-        return Ok((lambda, runs));
-    }
-    // Not pinned by ΔSoC = 0: least corrected fuel over [LO, 4].
-    let phi = 0.618_033_988_75;
-    let (mut a, mut b) = (LO, 4.0);
-    let mut x1 = b - phi * (b - a);
-    let mut x2 = a + phi * (b - a);
-    let (mut f1, mut f2) = (run(x1)?.fuel_corrected_g, run(x2)?.fuel_corrected_g);
-    runs += 2;
-    while b - a > 0.01 {
-        if f1 <= f2 {
-            b = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = b - phi * (b - a);
-            f1 = run(x1)?.fuel_corrected_g;
-        } else {
-            a = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = a + phi * (b - a);
-            f2 = run(x2)?.fuel_corrected_g;
-        }
-        runs += 1;
-    }
-    Ok((0.5 * (a + b), runs))
+    let balanced = tried
+        .iter()
+        .filter(|t| t.1.abs() <= BALANCED)
+        .min_by(|x, y| x.2.total_cmp(&y.2));
+    let best = balanced.or_else(|| tried.iter().min_by(|x, y| x.1.abs().total_cmp(&y.1.abs())));
+    Ok((best.map_or(1.0, |t| t.0), runs))
 }

@@ -3,9 +3,11 @@
 //! - State: the model's [`VehicleState`] (speed, SoC, gear, engine on/off and its dwell clock);
 //!   control: motor demand on a lattice. Stops ahead are in the segments (their dwell).
 //! - Stage cost: fuel burnt over the segment, g (never negative).
-//! - Terminal treatment (charge-sustaining): the SoC difference to the target is valued in fuel by
+//! - Terminal treatment (charge balance): the SoC difference to the target is valued in fuel by
 //!   [`crate::equivalence`] (a deficit costs, a surplus earns less), plus a steep quadratic
-//!   term for a deficit beyond a 0.1 %-point tolerance, so plans end at or above the target. A
+//!   term for a deficit beyond a 0.1 %-point tolerance, so plans end at or above the target; a
+//!   surplus beyond 0.25 %-points earns nothing, so plans spend it wherever that saves fuel and
+//!   end within the ±0.5 %-point band when the route allows it. A
 //!   constant offset keeps the terminal cost non-negative (the optimum does not move), which lets
 //!   the colony abandon hopeless candidates early.
 //! - Defaults: demand in [−1, 1] with step 0.02 and slew one step per 50 m segment, i.e. the
@@ -43,6 +45,9 @@ impl DemandLattice {
 
 /// SoC shortfall tolerated before the steep terminal term applies.
 pub const SOC_TOLERANCE: f64 = 0.001;
+/// SoC surplus that still earns its fuel value; a surplus beyond it earns nothing, so a plan
+/// spends it wherever that saves any fuel (the trip must end within ±0.5 %-points of its target).
+pub const SOC_SURPLUS_CREDITED: f64 = 0.0025;
 /// Steep terminal term, g per (unit SoC)².
 pub const SOC_HARD_PENALTY_G: f64 = 2e5;
 
@@ -129,9 +134,9 @@ impl<'a> HevProblem<'a> {
     }
 
     /// Prepares DP: `grid` SoC points over the vehicle's SoC window; speeds and gears of the grid
-    /// states come from a nominal run at zero demand (speed hardly depends on the demand). The
-    /// engine of every grid state runs, started long ago: DP does not see start costs or the
-    /// stop/start dwell rules, a relaxation that can only make its cost lower (the bound side).
+    /// states come from a nominal run at zero demand (speed hardly depends on the demand). With
+    /// stop/start the engine's on/off state is a second DP coordinate (start costs are seen);
+    /// its clock is taken as past the minimum on/off times, which only the forward pass applies.
     pub fn with_dp_grid(mut self, grid: usize) -> Self {
         let mut s = self.initial;
         self.nominal = Vec::with_capacity(self.segments.len() + 1);
@@ -148,15 +153,15 @@ impl<'a> HevProblem<'a> {
     pub fn terminal_penalty_g(&self, soc: f64) -> f64 {
         let deficit = self.soc_target - soc;
         let beyond = (deficit - SOC_TOLERANCE).max(0.0);
-        let value = fuel_value_g(self.vehicle, -deficit, self.soc_target);
+        let credited = deficit.max(-SOC_SURPLUS_CREDITED);
+        let value = fuel_value_g(self.vehicle, -credited, self.soc_target);
         (value + self.terminal_offset_g()).max(0.0) + SOC_HARD_PENALTY_G * beyond * beyond
     }
 
     /// The constant part of [`Self::terminal_penalty_g`], g: subtract it to get the plan's fuel
     /// corrected to the target SoC.
     pub fn terminal_offset_g(&self) -> f64 {
-        let soc_max = self.vehicle.battery().soc_max.max(self.soc_target);
-        -fuel_value_g(self.vehicle, soc_max - self.soc_target, self.soc_target)
+        -fuel_value_g(self.vehicle, SOC_SURPLUS_CREDITED, self.soc_target)
     }
 }
 
@@ -223,11 +228,25 @@ impl DpProblem for HevProblem<'_> {
         self.dp_grid
     }
     fn grid_state(&self, stage: usize, j: usize) -> VehicleState {
+        self.grid_state_in_mode(stage, j, 1)
+    }
+    /// With engine stop/start the engine's on/off state is a DP mode: a start's fuel and battery
+    /// energy are then seen where they are paid. Without it the engine is always on (one mode).
+    fn modes(&self) -> usize {
+        if self.vehicle.engine().stop_start.is_some() {
+            2
+        } else {
+            1
+        }
+    }
+    /// Grid point `j` of the SoC window in `mode` (0: engine off, 1: on), its clock past every
+    /// dwell rule: DP does not see the minimum on/off times (the forward pass does).
+    fn grid_state_in_mode(&self, stage: usize, j: usize, mode: usize) -> VehicleState {
         let b = &self.vehicle.battery();
         let soc = b.soc_min + (b.soc_max - b.soc_min) * j as f64 / (self.dp_grid - 1) as f64;
         VehicleState {
             soc,
-            engine_on: true,
+            engine_on: mode == 1 || self.modes() == 1,
             engine_state_s: hev_model::step_types::ENGINE_STATE_CAP_S,
             ..self.nominal[stage.min(self.nominal.len() - 1)]
         }
@@ -235,6 +254,9 @@ impl DpProblem for HevProblem<'_> {
     fn grid_position(&self, _stage: usize, s: &VehicleState) -> f64 {
         let b = &self.vehicle.battery();
         (s.soc - b.soc_min) / (b.soc_max - b.soc_min) * (self.dp_grid - 1) as f64
+    }
+    fn mode_of(&self, _stage: usize, s: &VehicleState) -> usize {
+        usize::from(s.engine_on && self.modes() == 2)
     }
 }
 

@@ -11,6 +11,7 @@ pub mod ecms;
 pub mod equivalence;
 pub mod hev_problem;
 pub mod receding_abc;
+pub mod receding_dp;
 pub mod report;
 pub mod rule_based;
 pub mod summary;

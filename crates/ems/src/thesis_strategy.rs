@@ -151,11 +151,7 @@ impl Controller for ThesisStrategy {
     fn decide(&mut self, obs: &Observation<'_>) -> Decision {
         Decision {
             demand: self.plan.get(obs.segment).copied().unwrap_or(0.0),
-            plan: self
-                .plan
-                .get(obs.segment..)
-                .map(<[f64]>::to_vec)
-                .unwrap_or_default(),
+            plan: crate::controller::plan_ahead(&self.plan, obs),
             ..Default::default()
         }
     }

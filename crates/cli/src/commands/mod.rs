@@ -96,15 +96,18 @@ pub fn print_summary(s: &Summary) {
         "fuel              {:.1} g ({:.2} L/100 km)",
         s.fuel_g, s.fuel_l_per_100km
     );
+    let balance = if s.delta_soc_flag {
+        format!(
+            "  (charge balance missed: ΔSoC {:+.2} %-points, band ±0.5)",
+            (s.soc_end - s.soc_start) * 100.0
+        )
+    } else {
+        String::new()
+    };
     println!(
-        "SoC               {:.2} % -> {:.2} %{}",
+        "SoC               {:.2} % -> {:.2} %{balance}",
         s.soc_start * 100.0,
         s.soc_end * 100.0,
-        if s.delta_soc_flag {
-            "  (|ΔSoC| > 0.5 %)"
-        } else {
-            ""
-        }
     );
     println!("fuel at ΔSoC = 0  {:.1} g", s.fuel_corrected_g);
     println!(
