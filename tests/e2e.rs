@@ -1023,3 +1023,63 @@ fn shipped_data_lists_and_exports_without_overwriting() {
     );
     no_leftovers(&d.join("vehicles/ioniq-hybrid-2020"));
 }
+
+/// The rows of the Markdown table under `heading` in `doc`, without the latency column (the
+/// last), as lists of cells.
+fn table_rows(doc: &str, heading: &str) -> Vec<Vec<String>> {
+    let start = doc
+        .find(heading)
+        .unwrap_or_else(|| panic!("docs/results.md has no table `{heading}`"));
+    doc[start..]
+        .lines()
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
+        .skip(2)
+        .map(|l| {
+            let cells: Vec<String> = l.split('|').map(|c| c.trim().to_string()).collect();
+            cells[1..cells.len() - 2].to_vec()
+        })
+        .collect()
+}
+
+#[test]
+fn docs_results_are_what_compare_prints() {
+    // One table of docs/results.md (scripts/results.sh) against a fresh `hevmpc compare`, every
+    // controller but rh-dp (minutes of DP per route; its row is checked by the script alone).
+    let d = dir("results-doc");
+    let doc = std::fs::read_to_string(workspace().join("docs/results.md")).unwrap();
+    let heading = "### real car — descent (SoC 60 %, SoC_min 60 %; J1711 also from 65, 70 %)";
+    let expected: Vec<Vec<String>> = table_rows(&doc, heading)
+        .into_iter()
+        .filter(|r| r[0] != "rh-dp")
+        .collect();
+    assert_eq!(expected.len(), 6, "{expected:?}");
+    let route = d.join("descent.mcap");
+    ok(bin()
+        .args(["route", "--scenario", "descent", "-o"])
+        .arg(&route));
+    let md = d.join("t.md");
+    ok(bin()
+        .arg("compare")
+        .arg(&route)
+        .args([
+            "--controllers",
+            "abc,thesis,rule-based,ecms,ecms-adaptive,dp",
+            "--soc-init",
+            "60",
+            "--soc-min",
+            "60",
+            "--j1711",
+            "65,70",
+            "--threads",
+            "2",
+            "--deadline-ms",
+            "60000",
+            "--seed",
+            "1",
+            "--markdown",
+        ])
+        .arg(&md));
+    let fresh = format!("{heading}\n\n{}", std::fs::read_to_string(&md).unwrap());
+    assert_eq!(table_rows(&fresh, heading), expected);
+}

@@ -226,6 +226,10 @@ pub struct RunArgs {
     /// Plant sub-steps per 50 m segment (model mismatch: the plant integrates finer than the plan).
     #[arg(long, default_value_t = 1)]
     pub substeps: usize,
+    /// SoC grid points of the whole-route DP (`dp`); time and the grid error fall with fewer
+    /// and rise with more (docs/results.md: grid convergence).
+    #[arg(long, default_value_t = ems::dp_controller::DEFAULT_DP_GRID)]
+    pub dp_grid: usize,
 }
 
 #[derive(Args)]
@@ -249,12 +253,23 @@ pub struct CompareArgs {
     pub route: PathBuf,
     #[command(flatten)]
     pub run: RunArgs,
+    /// The controllers to run, comma-separated (default: all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub controllers: Vec<ControllerKind>,
+    /// Also run each controller (but rh-dp) from these initial SoCs, %, and report the SAE
+    /// J1711-style fuel at ΔSoC = 0: the intercept of fuel against ΔSoC over all its runs.
+    #[arg(long, value_delimiter = ',')]
+    pub j1711: Vec<f64>,
     /// Summaries as a JSON array.
     #[arg(long)]
     pub json: Option<PathBuf>,
     /// Summaries as CSV.
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// The comparison as a Markdown table (gap to DP, share of DP's saving over rule-based),
+    /// as docs/results.md shows it.
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
 }
 
 #[derive(Args)]

@@ -1,7 +1,7 @@
 //! Building a controller by name for a recorded route.
 
 use ehorizon::{Route, SpeedPlan};
-use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
+use ems::dp_controller::DpController;
 use ems::ecms::{tune_lambda, Ecms, Equivalence};
 use ems::hev_problem::{route_segments, DemandLattice};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
@@ -81,6 +81,7 @@ pub fn build(
     seed: u64,
     rule_based: &RuleBasedParams,
     abc: &RecedingAbcConfig,
+    dp_grid: usize,
 ) -> anyhow::Result<Built> {
     let lattice = DemandLattice::default();
     Ok(match kind {
@@ -135,10 +136,34 @@ pub fn build(
             let segs = route_segments(route, speed);
             let s0 = ems::initial_state(vehicle, route, speed, cfg.soc_init);
             let target = cfg.soc_target.unwrap_or(cfg.soc_init);
-            let dp = DpController::plan(vehicle, segs, s0, target, lattice, DEFAULT_DP_GRID)?;
+            // A bar for solves long enough to wait for (drawn only on a terminal).
+            let bar = indicatif::ProgressBar::new(0);
+            if segs.len() < 2000 {
+                bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+            } else {
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "DP {bar:40} {percent} %, {elapsed} elapsed, ETA {eta}",
+                    )
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+                );
+            }
+            let dp = DpController::plan_with_progress(
+                vehicle,
+                segs,
+                s0,
+                target,
+                lattice,
+                dp_grid,
+                &mut |done, total| {
+                    bar.set_length(total as u64);
+                    bar.set_position(done as u64);
+                },
+            )?;
+            bar.finish_and_clear();
             Built {
                 controller: Box::new(dp),
-                parameters: format!("SoC grid {DEFAULT_DP_GRID}, lattice {lattice:?}"),
+                parameters: format!("SoC grid {dp_grid}, lattice {lattice:?}"),
             }
         }
         ControllerKind::RhDp => {

@@ -53,10 +53,14 @@ fn files_of(c: &Command) -> (Vec<&Path>, Vec<(&'static str, &Path)>) {
             std::iter::once(a.route.as_path())
                 .chain(model_in(&a.run.model))
                 .collect(),
-            [opt("--json", &a.json), opt("--csv", &a.csv)]
-                .into_iter()
-                .flatten()
-                .collect(),
+            [
+                opt("--json", &a.json),
+                opt("--csv", &a.csv),
+                opt("--markdown", &a.markdown),
+            ]
+            .into_iter()
+            .flatten()
+            .collect(),
         ),
         Command::Bench(a) => (
             a.route

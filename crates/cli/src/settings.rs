@@ -76,6 +76,7 @@ pub fn model(a: &ModelArgs) -> anyhow::Result<(Vehicle, RuleBasedParams)> {
 }
 
 /// Everything a replay needs besides the route.
+#[derive(Clone)]
 pub struct Setup {
     pub vehicle: Vehicle,
     pub rule_based: RuleBasedParams,
@@ -83,6 +84,8 @@ pub struct Setup {
     /// Receding-horizon ABC settings from the flags (the seed is set per run).
     pub abc: RecedingAbcConfig,
     pub seed: u64,
+    /// SoC grid of the whole-route DP.
+    pub dp_grid: usize,
 }
 
 impl Setup {
@@ -112,6 +115,9 @@ impl Setup {
                 soc_max * 100.0
             );
         }
+        if !(2..=100_000).contains(&a.dp_grid) {
+            bail!("--dp-grid {}: must be 2 to 100000 points", a.dp_grid);
+        }
         let deadline_s = match a.deadline_ms {
             Some(d) if d.is_finite() && d > 0.0 => Some(d / 1000.0),
             Some(d) => bail!("--deadline-ms {d}: must be a positive number of milliseconds"),
@@ -122,6 +128,7 @@ impl Setup {
             rule_based,
             abc: abc_config(&a.abc, deadline_s),
             seed: a.abc.seed,
+            dp_grid: a.dp_grid,
             cfg: LoopConfig {
                 soc_init: soc,
                 substeps: a.substeps,

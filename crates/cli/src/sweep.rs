@@ -243,6 +243,7 @@ fn run_cell(
         seed,
         rb,
         &ems::receding_abc::RecedingAbcConfig::default(),
+        ems::dp_controller::DEFAULT_DP_GRID,
     )?;
     let s = run_closed_loop(&v, &route, &speed, built.controller.as_mut(), &cfg)?.summary;
     Ok(CellResult {

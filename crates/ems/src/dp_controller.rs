@@ -26,10 +26,31 @@ impl DpController {
         lattice: DemandLattice,
         grid: usize,
     ) -> Result<Self, abc_opt::dp::DpError> {
+        Self::plan_with_progress(
+            vehicle,
+            segments,
+            initial,
+            soc_target,
+            lattice,
+            grid,
+            &mut |_, _| {},
+        )
+    }
+
+    /// [`Self::plan`], telling `progress(done, total)` as the solve goes (long routes).
+    pub fn plan_with_progress(
+        vehicle: &Vehicle,
+        segments: Vec<Segment>,
+        initial: VehicleState,
+        soc_target: f64,
+        lattice: DemandLattice,
+        grid: usize,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Self, abc_opt::dp::DpError> {
         let problem = HevProblem::new(vehicle, segments, initial, soc_target, lattice.lattice())
             .with_dp_grid(grid)
             .with_prepared(Vec::new());
-        let solution = DynamicProgramming::default().solve(&problem)?;
+        let solution = DynamicProgramming::default().solve_with_progress(&problem, progress)?;
         Ok(DpController {
             plan: solution.controls.clone(),
             solution,

@@ -54,6 +54,87 @@ pub fn table(rows: &[Summary]) -> String {
     s
 }
 
+/// SAE J1711-style charge correction: fuel against ΔSoC over runs from several initial SoCs on
+/// the same route, fitted by least squares; the intercept is the fuel at ΔSoC = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct J1711 {
+    /// Fuel at ΔSoC = 0, g.
+    pub fuel_at_zero_g: f64,
+    /// Fuel per unit ΔSoC, g (negative: charge left costs fuel).
+    pub slope_g: f64,
+    pub runs: usize,
+    /// Spread of ΔSoC over the runs, unit SoC: below 10⁻⁴ the slope is not identifiable and the
+    /// intercept is the runs' mean fuel.
+    pub delta_soc_spread: f64,
+    /// Whether ΔSoC = 0 lies within the runs' ΔSoC (or they all balance): otherwise the
+    /// intercept is an extrapolation, which J1711 does not allow.
+    pub brackets_zero: bool,
+}
+
+impl J1711 {
+    /// Fits `runs` of (ΔSoC as a fraction, fuel g).
+    pub fn fit(runs: &[(f64, f64)]) -> J1711 {
+        let n = runs.len().max(1) as f64;
+        let mx = runs.iter().map(|r| r.0).sum::<f64>() / n;
+        let my = runs.iter().map(|r| r.1).sum::<f64>() / n;
+        let sxx: f64 = runs.iter().map(|r| (r.0 - mx).powi(2)).sum();
+        let sxy: f64 = runs.iter().map(|r| (r.0 - mx) * (r.1 - my)).sum();
+        let (lo, hi) = runs
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| {
+                (a.min(r.0), b.max(r.0))
+            });
+        let spread = if runs.is_empty() { 0.0 } else { hi - lo };
+        let slope = if spread < 1e-4 { 0.0 } else { sxy / sxx };
+        J1711 {
+            fuel_at_zero_g: my - slope * mx,
+            slope_g: slope,
+            runs: runs.len(),
+            delta_soc_spread: spread,
+            brackets_zero: spread < 1e-4 || (lo <= 0.0 && hi >= 0.0),
+        }
+    }
+}
+
+/// A comparison as a Markdown table: fuel, ΔSoC, fuel at ΔSoC = 0 (energy equivalence and, where
+/// fitted, J1711), the gap to DP and the share of DP's saving over rule-based each controller
+/// captures (when both are among the rows), and the replan latency.
+pub fn markdown(rows: &[Summary], j1711: &[Option<J1711>]) -> String {
+    let find = |name: &str| rows.iter().find(|r| r.controller == name);
+    let dp = find("dp").map(|r| r.fuel_corrected_g);
+    let rb = find("rule-based").map(|r| r.fuel_corrected_g);
+    let mut s = String::from(
+        "| controller | fuel g | SoC end % | ΔSoC %-pt | fuel at ΔSoC=0 g | J1711 g | vs DP | share of DP saving | replan p99 ms |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for (i, r) in rows.iter().enumerate() {
+        let j = match j1711.get(i).copied().flatten() {
+            Some(j) if j.brackets_zero => format!("{:.1}", j.fuel_at_zero_g),
+            Some(_) => "no bracket".to_string(),
+            None => "–".to_string(),
+        };
+        let vs_dp = dp.map_or("–".to_string(), |d| {
+            format!("{:+.2} %", (r.fuel_corrected_g / d - 1.0) * 100.0)
+        });
+        let share = match (dp, rb) {
+            (Some(d), Some(b)) if b - d > 1e-9 => {
+                format!("{:.0} %", (b - r.fuel_corrected_g) / (b - d) * 100.0)
+            }
+            _ => "–".to_string(),
+        };
+        s += &format!(
+            "| {} | {:.1} | {:.2} | {:+.2}{} | {:.1} | {j} | {vs_dp} | {share} | {:.1} |\n",
+            r.controller,
+            r.fuel_g,
+            r.soc_end * 100.0,
+            (r.soc_end - r.soc_start) * 100.0,
+            if r.delta_soc_flag { " ⚠" } else { "" },
+            r.fuel_corrected_g,
+            r.latency_ms.p99
+        );
+    }
+    s
+}
+
 /// One CSV line of a summary (units in the column names).
 #[derive(Serialize)]
 struct CsvRow<'a> {
@@ -139,6 +220,38 @@ mod tests {
         assert_eq!(col("soc_start_pct"), "60.0");
         assert_eq!(col("controller"), "abc");
         assert_eq!(col("fuel_g"), "150.0");
+    }
+
+    #[test]
+    fn j1711_recovers_a_known_line_and_the_markdown_shares_add_up() {
+        let j = J1711::fit(&[(-0.02, 110.0), (0.0, 100.0), (0.03, 85.0)]);
+        assert!((j.fuel_at_zero_g - 100.0).abs() < 1e-9 && (j.slope_g + 500.0).abs() < 1e-9);
+        let flat = J1711::fit(&[(0.0, 100.0), (0.0, 102.0)]);
+        assert_eq!((flat.fuel_at_zero_g, flat.slope_g), (101.0, 0.0));
+        assert!(j.brackets_zero && flat.brackets_zero);
+        let one_sided = J1711::fit(&[(0.02, 90.0), (0.03, 85.0)]);
+        assert!(!one_sided.brackets_zero);
+        assert!(markdown(&[summary()], &[Some(one_sided)]).contains("no bracket"));
+        let mk = |name: &str, g: f64| Summary {
+            controller: name.into(),
+            fuel_corrected_g: g,
+            soc_end: 0.6,
+            delta_soc_flag: false,
+            ..summary()
+        };
+        let t = markdown(
+            &[mk("rule-based", 200.0), mk("abc", 181.0), mk("dp", 180.0)],
+            &[None, Some(j), None],
+        );
+        assert!(
+            t.contains("| abc | 150.0 | 60.00 | +0.00 | 181.0 | 100.0 | +0.56 % | 95 % |"),
+            "{t}"
+        );
+        assert!(
+            t.contains("| dp |") && t.contains("| +0.00 % | 100 % |"),
+            "{t}"
+        );
+        assert!(t.contains("| rule-based |") && t.contains("| 0 % |"), "{t}");
     }
 
     #[test]
