@@ -285,6 +285,26 @@ pub fn segments_from(
         .collect()
 }
 
+/// The planning segments of the contiguous known part of an observation's horizon (at most
+/// `max_segments`; none when nothing is known ahead). `grades` is a buffer reused across calls.
+pub fn known_horizon(
+    obs: &crate::controller::Observation<'_>,
+    max_segments: usize,
+    grades: &mut Vec<f64>,
+) -> Vec<Segment> {
+    grades.clear();
+    grades.extend(obs.horizon.iter().take(max_segments).map_while(|g| *g));
+    let n = grades.len();
+    segments_from(
+        grades,
+        &obs.targets_mps[..n],
+        obs.dwell_s,
+        obs.segment_length_m,
+        obs.max_speed_mps,
+        obs.coast,
+    )
+}
+
 /// The whole route's segments with the speed plan's targets (the plant's and the planners' view
 /// when the route is known in advance).
 pub fn route_segments(route: &ehorizon::Route, speed: &ehorizon::SpeedPlan) -> Vec<Segment> {

@@ -14,7 +14,7 @@ use abc_opt::{Abc, AbcConfig};
 use hev_model::{Vehicle, VehicleState};
 
 use crate::controller::{Controller, Decision, Observation};
-use crate::hev_problem::{segments_from, DemandLattice, HevProblem};
+use crate::hev_problem::{known_horizon, DemandLattice, HevProblem};
 
 /// Default transition budget of a warm-started replan (≈ 120 simulations of a 160-segment plan).
 pub const WARM_MAX_EVALUATIONS: u64 = 24_000;
@@ -107,21 +107,14 @@ impl Controller for RecedingAbc {
         lattice.initial_level = self.applied;
         let v = obs.state.speed_mps.max(1.0);
         let deadline = self.cfg.deadline_s.unwrap_or(obs.segment_length_m / v);
-        // The contiguous known part of the horizon.
-        self.grades.clear();
-        self.grades.extend(
-            obs.horizon
-                .iter()
-                .take(self.cfg.max_segments)
-                .map_while(|g| *g),
-        );
+        let segments = known_horizon(obs, self.cfg.max_segments, &mut self.grades);
         let fallback = |plan: &[u16], applied: Option<usize>| -> u16 {
             plan.get(1)
                 .copied()
                 .or(applied.map(|a| a as u16))
                 .unwrap_or(lattice.level_of(0.0) as u16)
         };
-        if self.grades.is_empty() {
+        if segments.is_empty() {
             // Nothing known ahead: keep to the previous plan.
             let l = fallback(&self.plan, self.applied);
             self.plan = self.plan.get(1..).map(<[u16]>::to_vec).unwrap_or_default();
@@ -133,15 +126,6 @@ impl Controller for RecedingAbc {
                 ..Default::default()
             };
         }
-        let n = self.grades.len();
-        let segments = segments_from(
-            &self.grades,
-            &obs.targets_mps[..n],
-            obs.dwell_s,
-            obs.segment_length_m,
-            obs.max_speed_mps,
-            obs.coast,
-        );
         let mut problem =
             HevProblem::new(&self.vehicle, segments, obs.state, obs.soc_target, lattice)
                 .with_prepared(std::mem::take(&mut self.prepared));

@@ -14,7 +14,7 @@ use abc_opt::DynamicProgramming;
 use hev_model::{PreparedSegment, Vehicle};
 
 use crate::controller::{Controller, Decision, Observation};
-use crate::hev_problem::{segments_from, DemandLattice, HevProblem};
+use crate::hev_problem::{known_horizon, DemandLattice, HevProblem};
 
 /// SoC grid of each horizon's DP (0.3 %-point spacing over a 20–80 % window; coarser than the
 /// full-route DP's, to keep a replan near a second).
@@ -78,14 +78,8 @@ impl Controller for RecedingDp {
             .cfg
             .deadline_s
             .unwrap_or(obs.segment_length_m / obs.state.speed_mps.max(1.0));
-        self.grades.clear();
-        self.grades.extend(
-            obs.horizon
-                .iter()
-                .take(self.cfg.max_segments)
-                .map_while(|g| *g),
-        );
-        if self.grades.is_empty() {
+        let segments = known_horizon(obs, self.cfg.max_segments, &mut self.grades);
+        if segments.is_empty() {
             // Nothing known ahead: the previous plan's next action.
             let level = self
                 .plan
@@ -103,15 +97,6 @@ impl Controller for RecedingDp {
                 ..Default::default()
             };
         }
-        let n = self.grades.len();
-        let segments = segments_from(
-            &self.grades,
-            &obs.targets_mps[..n],
-            obs.dwell_s,
-            obs.segment_length_m,
-            obs.max_speed_mps,
-            obs.coast,
-        );
         let mut problem =
             HevProblem::new(&self.vehicle, segments, obs.state, obs.soc_target, lattice)
                 .with_dp_grid(self.cfg.grid)
