@@ -218,16 +218,14 @@ impl DynamicProgramming {
                     let end = end.min(n);
                     block_start = (i + 1) / plan.block * plan.block + 1;
                     block_layers.clear();
-                    let mut layer = kept[&end].clone();
-                    let mut stack = Vec::with_capacity(end - block_start);
                     for k in (block_start..end).rev() {
-                        layer = backward_stage(p, &lat, shape, k, &layer, &mut evals);
-                        stack.push(layer.clone());
+                        let later = block_layers.last().unwrap_or(&kept[&end]);
+                        let layer = backward_stage(p, &lat, shape, k, later, &mut evals);
+                        block_layers.push(layer);
                         done += 1;
                         progress(done, total);
                     }
-                    stack.reverse();
-                    block_layers = stack;
+                    block_layers.reverse();
                 }
                 &block_layers[i + 1 - block_start]
             };

@@ -39,19 +39,24 @@ struct Line {
     end: bool,
 }
 
-/// Counters of a live run.
-#[derive(Debug, Default, Serialize)]
-pub struct LiveStats {
+/// Counters of the input protocol.
+#[derive(Debug, Default, Clone, Copy, Serialize)]
+pub struct LineStats {
     pub lines: u64,
     pub frames: u64,
     /// Lines skipped: not UTF-8, longer than [`MAX_LINE_BYTES`], not JSON of the input format.
     pub bad_lines: u64,
     pub bad_frames: u64,
-    /// States skipped: non-finite or out of range (position, speed, SoC, gear).
-    pub bad_states: u64,
-    pub replans: u64,
-    pub fallback_segments: u64,
-    pub deadline_misses: u64,
+}
+
+/// Counters of a live run: the protocol's and the supervisor's (bad states, replans, fallback
+/// segments, deadline misses).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct LiveStats {
+    #[serde(flatten)]
+    pub lines: LineStats,
+    #[serde(flatten)]
+    pub decisions: ems::supervisor::SupervisorStats,
 }
 
 /// Longest input line the loop takes, bytes; a longer one is counted and skipped.
@@ -116,7 +121,7 @@ fn parse_hex(s: &str) -> Option<[u8; 8]> {
 pub struct Live {
     supervisor: Supervisor,
     recorder: Option<LiveRecorder>,
-    pub stats: LiveStats,
+    stats: LineStats,
 }
 
 impl Live {
@@ -124,7 +129,7 @@ impl Live {
         Live {
             supervisor,
             recorder: None,
-            stats: LiveStats::default(),
+            stats: LineStats::default(),
         }
     }
 
@@ -145,12 +150,12 @@ impl Live {
         self.recorder.log(t, Level::Warning, message);
     }
 
-    fn sync_stats(&mut self) {
-        let s = self.supervisor.stats();
-        self.stats.bad_states = s.bad_states;
-        self.stats.replans = s.replans;
-        self.stats.fallback_segments = s.fallback_segments;
-        self.stats.deadline_misses = s.deadline_misses;
+    /// Everything counted so far.
+    pub fn stats(&self) -> LiveStats {
+        LiveStats {
+            lines: self.stats,
+            decisions: self.supervisor.stats(),
+        }
     }
 
     /// Handles one input line as bytes (not UTF-8, or cut at [`MAX_LINE_BYTES`]: counted and
@@ -231,7 +236,6 @@ impl Live {
                 engine_on: s.engine_on,
             };
             let decided = self.supervisor.state(t, &report, &mut self.recorder);
-            self.sync_stats();
             match decided {
                 Err(why) => {
                     let msg = format!("line {}: state {why}; skipped", self.stats.lines);

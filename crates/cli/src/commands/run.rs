@@ -91,7 +91,7 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
             }
         }
     }
-    eprintln!("stats: {}", serde_json::to_string(&live.stats)?);
+    eprintln!("stats: {}", serde_json::to_string(&live.stats())?);
     if let Some((path, n)) = live.finish()? {
         eprintln!("recorded {n} segments to {}", path.display());
     }
