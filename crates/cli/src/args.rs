@@ -122,19 +122,26 @@ pub struct PlotArgs {
 
 #[derive(Args)]
 pub struct SweepArgs {
+    /// Route files to sweep instead of a grid: folders (searched recursively for .gpx, .csv and
+    /// .mcap route recordings), files or glob patterns (quoted, e.g. 'trips/*.csv'); repeatable.
+    /// One result per route × controller.
+    #[arg(long, conflicts_with = "grid")]
+    pub routes: Vec<String>,
     /// Grid TOML (default: thesis Table 14, 72 cells).
     #[arg(long)]
     pub grid: Option<PathBuf>,
-    /// Controller for the default grid.
-    #[arg(long, value_enum, default_value_t = ControllerKind::Abc)]
-    pub controller: ControllerKind,
+    /// Controllers, comma-separated. A grid takes one (the default grid's; a grid file names
+    /// its own); --routes takes a list, and with rule-based in it every row gets its saving.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "abc")]
+    pub controller: Vec<ControllerKind>,
     /// Results directory (shard files, merged results).
     #[arg(long, default_value = "out/sweep")]
     pub out: PathBuf,
     /// Run the K-th of N parts (1-based), e.g. 3/8.
     #[arg(long, default_value = "1/1")]
     pub shard: String,
-    /// Join the shards' results into results.csv and results.json instead of running.
+    /// Join the shards' results into results.csv and results.json instead of running (and, for
+    /// --routes, the savings summary and plot).
     #[arg(long)]
     pub merge: bool,
     /// Stop after this many new cells (the rest stays for a rerun).
@@ -142,12 +149,60 @@ pub struct SweepArgs {
     pub max_cells: Option<usize>,
     #[command(flatten)]
     pub model: ModelArgs,
+    /// Random seed of the bee colony (--routes and the default grid; a grid file sets its own).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Most model steps a warm-started ABC replan may simulate (--routes; see `replay`).
+    #[arg(long, requires = "routes")]
+    pub replan_budget: Option<u64>,
+    /// Initial SoC, % (--routes; every trip must end there) [default: 60].
+    #[arg(long, requires = "routes")]
+    pub soc_init: Option<f64>,
+    /// Lowest SoC, % (--routes; default: the vehicle's).
+    #[arg(long, requires = "routes")]
+    pub soc_min: Option<f64>,
+    /// Highest SoC, % (--routes; default: the vehicle's).
+    #[arg(long, requires = "routes")]
+    pub soc_max: Option<f64>,
+    /// SoC grid points of the whole-route DP (--routes).
+    #[arg(long, default_value_t = ems::dp_controller::DEFAULT_DP_GRID)]
+    pub dp_grid: usize,
+    /// Segment length of imported routes, m (--routes).
+    #[arg(long, default_value_t = 50.0)]
+    pub segment_length: f64,
+    /// Columns of drive cycles not in a FASTSim layout (--routes; as `route --columns`).
+    #[arg(long, requires = "routes")]
+    pub columns: Option<String>,
+    #[command(flatten)]
+    pub cruise: CruiseArgs,
+    /// Replay the readable part of damaged route recordings (--routes).
+    #[arg(long)]
+    pub recover: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+#[derive(Args, Clone)]
+pub struct CruiseArgs {
+    /// Entry speed, km/h.
+    #[arg(long, default_value_t = 70.0)]
+    pub v_entry: f64,
+    /// Maximum speed (descents, coasting cap), km/h.
+    #[arg(long, default_value_t = 90.0)]
+    pub v_max: f64,
+    /// Minimum speed (end of climbs), km/h.
+    #[arg(long, default_value_t = 50.0)]
+    pub v_min: f64,
+    /// Exit speed, km/h (default: v_entry).
+    #[arg(long)]
+    pub v_exit: Option<f64>,
+    /// Disable free coasting on descents.
+    #[arg(long)]
+    pub no_coast: bool,
 }
 
 #[derive(Args)]
@@ -170,18 +225,8 @@ pub struct RouteArgs {
     /// GPX track.
     #[arg(long)]
     pub gpx: Option<PathBuf>,
-    /// Entry speed, km/h.
-    #[arg(long, default_value_t = 70.0)]
-    pub v_entry: f64,
-    /// Maximum speed (descents, coasting cap), km/h.
-    #[arg(long, default_value_t = 90.0)]
-    pub v_max: f64,
-    /// Minimum speed (end of climbs), km/h.
-    #[arg(long, default_value_t = 50.0)]
-    pub v_min: f64,
-    /// Exit speed, km/h (default: v_entry).
-    #[arg(long)]
-    pub v_exit: Option<f64>,
+    #[command(flatten)]
+    pub cruise: CruiseArgs,
     /// Scenario section length, m.
     #[arg(long, default_value_t = 2000.0)]
     pub section_length: f64,
@@ -191,9 +236,6 @@ pub struct RouteArgs {
     /// Segment length, m.
     #[arg(long, default_value_t = 50.0)]
     pub segment_length: f64,
-    /// Disable free coasting on descents.
-    #[arg(long)]
-    pub no_coast: bool,
     /// Output MCAP file.
     #[arg(short, long)]
     pub output: PathBuf,

@@ -10,6 +10,7 @@ mod controllers;
 mod fuzz;
 mod live;
 mod plot;
+mod route_files;
 mod settings;
 mod sweep;
 

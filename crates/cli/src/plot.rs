@@ -51,7 +51,7 @@ fn register_font() -> anyhow::Result<()> {
     Ok(())
 }
 
-type Err = Box<dyn std::error::Error + 'static>;
+pub type Err = Box<dyn std::error::Error + 'static>;
 
 fn series<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -271,6 +271,43 @@ pub fn plot(trace: &Path, output: &Path, vehicle: &Vehicle) -> anyhow::Result<()
             .map(|f| f.to_string_lossy().to_string())
             .unwrap_or_default()
     );
+    save(
+        output,
+        (1500, 1100),
+        &TraceFigure {
+            title,
+            st,
+            pw,
+            vehicle,
+        },
+    )
+}
+
+/// A picture that can be drawn on any backend (SVG or PNG).
+pub trait Figure {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), Err>
+    where
+        DB::ErrorType: 'static;
+}
+
+struct TraceFigure<'a> {
+    title: String,
+    st: Vec<State>,
+    pw: Vec<Power>,
+    vehicle: &'a Vehicle,
+}
+
+impl Figure for TraceFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), Err>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(root, &self.title, &self.st, &self.pw, self.vehicle)
+    }
+}
+
+/// Draws `figure` into `output` (.svg or .png, by its extension) through a temporary file.
+pub fn save(output: &Path, size: (u32, u32), figure: &impl Figure) -> anyhow::Result<()> {
     let ext = output
         .extension()
         .map(|e| e.to_string_lossy().to_lowercase())
@@ -283,26 +320,13 @@ pub fn plot(trace: &Path, output: &Path, vehicle: &Vehicle) -> anyhow::Result<()
             .unwrap_or_default(),
         std::process::id()
     ));
-    let size = (1500, 1100);
     static FONT: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     FONT.get_or_init(|| register_font().map_err(|e| e.to_string()))
         .clone()
         .map_err(anyhow::Error::msg)?;
     let result = match ext.as_str() {
-        "svg" => draw(
-            SVGBackend::new(&tmp, size).into_drawing_area(),
-            &title,
-            &st,
-            &pw,
-            vehicle,
-        ),
-        "png" => draw(
-            BitMapBackend::new(&tmp, size).into_drawing_area(),
-            &title,
-            &st,
-            &pw,
-            vehicle,
-        ),
+        "svg" => figure.draw(SVGBackend::new(&tmp, size).into_drawing_area()),
+        "png" => figure.draw(BitMapBackend::new(&tmp, size).into_drawing_area()),
         other => bail!(
             "{}: unknown image type `.{other}`; use .svg or .png",
             output.display()

@@ -1,4 +1,5 @@
-//! Route importers: CSV by distance, 1 Hz drive cycles with grade, GPX tracks.
+//! Route importers: CSV by distance, 1 Hz drive cycles with grade, GPX tracks, and
+//! [`route_from_file`], which tells them apart.
 
 use std::path::Path;
 
@@ -39,6 +40,66 @@ fn read_text(path: &Path) -> Result<String, RouteError> {
         Some(rest) => rest.to_string(),
         None => text,
     })
+}
+
+/// The kinds of route file the importers read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RouteFileKind {
+    /// CSV by distance (a `distance_m` column).
+    DistanceCsv,
+    /// 1 Hz drive cycle (CSV in one of [`FASTSIM_LAYOUTS`], or with named columns).
+    DriveCycle,
+    /// GPX track.
+    Gpx,
+}
+
+impl RouteFileKind {
+    /// The kind of `path`, from its extension (`.gpx`, `.csv`) and, for CSV, its header: a
+    /// `distance_m` column makes it a route by distance, anything else a drive cycle. `None` for
+    /// other extensions.
+    pub fn of(path: &Path) -> Result<Option<RouteFileKind>, RouteError> {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        Ok(match ext.as_deref() {
+            Some("gpx") => Some(RouteFileKind::Gpx),
+            Some("csv") => {
+                let text = read_text(path)?;
+                let header = text
+                    .lines()
+                    .find(|l| !l.trim_start().starts_with('#') && !l.trim().is_empty())
+                    .unwrap_or_default();
+                let by_distance = header.split(',').any(|c| c.trim() == "distance_m");
+                Some(if by_distance {
+                    RouteFileKind::DistanceCsv
+                } else {
+                    RouteFileKind::DriveCycle
+                })
+            }
+            _ => None,
+        })
+    }
+}
+
+/// A route from any file the importers read ([`RouteFileKind::of`] says which importer);
+/// `columns` names a drive cycle's columns when it is not in a FASTSim layout.
+pub fn route_from_file(
+    path: &Path,
+    segment_length_m: f64,
+    columns: Option<&CycleColumns>,
+) -> Result<Route, RouteError> {
+    match RouteFileKind::of(path)? {
+        Some(RouteFileKind::Gpx) => route_from_gpx(path, segment_length_m),
+        Some(RouteFileKind::DistanceCsv) => route_from_distance_csv(path, segment_length_m),
+        Some(RouteFileKind::DriveCycle) => match columns {
+            Some(c) => route_from_drive_cycle_columns(path, segment_length_m, c),
+            None => route_from_drive_cycle(path, segment_length_m),
+        },
+        None => Err(RouteError::input(
+            &path.display().to_string(),
+            "not a route file: expected .gpx or .csv (by distance or a drive cycle)",
+        )),
+    }
 }
 
 /// Column names and (file line, values) rows of a numeric CSV.

@@ -358,3 +358,65 @@ fn bad_column_specs_say_what_is_wrong() {
         .to_string();
     assert!(e.contains("`nope`") && e.contains("t,v"), "{e}");
 }
+
+#[test]
+fn route_from_file_tells_the_kinds_apart() {
+    use ehorizon::import::{route_from_file, RouteFileKind};
+    let by_distance = write(
+        "kind-d.csv",
+        "# note\ndistance_m,grade_percent\n0,2\n1000,2\n",
+    );
+    let cycle = write(
+        "kind-c.csv",
+        "time_s,mps,grade\n0,0,0\n1,10,0.01\n2,10,0.01\n3,10,0.01\n4,10,0.01\n5,10,0.01\n6,0,0\n",
+    );
+    let gpx = workspace().join("data/routes/korita-zbevnica.gpx");
+    assert_eq!(
+        RouteFileKind::of(&by_distance).unwrap(),
+        Some(RouteFileKind::DistanceCsv)
+    );
+    assert_eq!(
+        RouteFileKind::of(&cycle).unwrap(),
+        Some(RouteFileKind::DriveCycle)
+    );
+    assert_eq!(RouteFileKind::of(&gpx).unwrap(), Some(RouteFileKind::Gpx));
+    assert_eq!(RouteFileKind::of(&write("notes.txt", "x")).unwrap(), None);
+    let d = route_from_file(&by_distance, 50.0, None).unwrap();
+    assert_eq!(
+        d.grade(),
+        route_from_distance_csv(&by_distance, 50.0).unwrap().grade()
+    );
+    let c = route_from_file(&cycle, 50.0, None).unwrap();
+    assert!(c.recorded_speed_mps().is_some(), "a cycle keeps its speeds");
+    let g = route_from_file(&gpx, 50.0, None).unwrap();
+    assert_eq!(
+        g.altitude_m(),
+        route_from_gpx(&gpx, 50.0).unwrap().altitude_m()
+    );
+    let e = route_from_file(&write("notes.txt", "x"), 50.0, None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("notes.txt") && e.contains(".gpx"), "{e}");
+}
+
+fn workspace() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+#[test]
+fn the_shipped_thesis_route_files_are_the_thesis_scenarios() {
+    for s in Scenario::ALL {
+        let p = workspace().join(format!("data/routes/thesis-{}.csv", s.name()));
+        let from_file = route_from_distance_csv(&p, 50.0).unwrap();
+        let built = s.route(&ScenarioParams::default()).unwrap();
+        assert_eq!(
+            from_file.segment_count(),
+            built.segment_count(),
+            "{}",
+            s.name()
+        );
+        for (a, b) in from_file.grade().iter().zip(built.grade()) {
+            assert!((a - b).abs() < 1e-12, "{}: grade {a} vs {b}", s.name());
+        }
+    }
+}

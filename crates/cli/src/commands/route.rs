@@ -1,7 +1,7 @@
 //! `hevmpc route`: a route recording from a scenario, a distance CSV, a drive cycle or a GPX track.
 
 use anyhow::{bail, Context};
-use ehorizon::{CruiseParams, ProviderConfig, Scenario, ScenarioParams, SpeedPlan};
+use ehorizon::{ProviderConfig, Scenario, ScenarioParams};
 use recording::RouteRecording;
 
 use crate::args::RouteArgs;
@@ -30,14 +30,7 @@ pub fn run(a: &RouteArgs) -> anyhow::Result<()> {
         (None, None, None, Some(p)) => ehorizon::import::route_from_gpx(p, l)?,
         _ => bail!("give exactly one of --scenario, --csv, --cycle, --gpx"),
     };
-    let speed = if route.recorded_speed_mps().is_some() {
-        SpeedPlan::recorded(&route)?
-    } else {
-        let mut p =
-            CruiseParams::from_kmh(a.v_entry, a.v_exit.unwrap_or(a.v_entry), a.v_min, a.v_max)?;
-        p.coast = !a.no_coast;
-        SpeedPlan::cruise(&route, &p)?
-    };
+    let speed = crate::route_files::speed_plan(&route, &a.cruise)?;
     let stops = match route.stop_count() {
         0 => String::new(),
         n => format!(", {n} stops standing {:.0} s", route.total_dwell_s()),
