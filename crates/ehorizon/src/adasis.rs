@@ -1,23 +1,29 @@
-//! ADASIS v2-style horizon messages and their 8-byte CAN frame form.
+//! ADASIS v2 horizon messages and their 8-byte CAN frame form, in the layout and type codes of
+//! the ADASIS v2 specification (v2.0.5.0, March 2024; the same as the open implementation
+//! `kashiwado/adasisv2`).
 //!
-//! Frame layout (hevmpc's, following the ADASIS v2 field lists): the 64 bits are written
-//! most-significant bit first (big-endian bit order: byte 0 bit 7 is frame bit 63), fields in the
-//! order listed below, each field's own bits MSB first. Message type codes: 1 POSITION,
-//! 4 PROFILE SHORT, 5 PROFILE LONG, 6 META-DATA (2 SEGMENT and 3 STUB are not used).
+//! The 64 bits are big-endian (Motorola): byte 0 bit 7 is the frame's first bit, fields follow
+//! in the order listed, each field's own bits most significant first. Message type codes:
+//! 1 POSITION, 2 SEGMENT, 3 STUB, 4 PROFILE SHORT, 5 PROFILE LONG, 6 META-DATA (SEGMENT and STUB
+//! are not used here and are refused).
 //!
 //! | message | fields (bits) |
 //! |---|---|
-//! | POSITION | type 3, offset 13, cyclic counter 2, path index 6, position index 2, position age 9, speed 9, relative heading 8, position probability 5, position confidence 3, current lane 3, reserved 1 |
-//! | PROFILE SHORT | type 3, offset 13, cyclic counter 2, retransmission 1, control point 1, path index 6, profile type 5, update 1, accuracy 2, value0 10, distance1 10, value1 10 |
-//! | PROFILE LONG | type 3, offset 13, cyclic counter 2, retransmission 1, control point 1, path index 6, profile type 5, update 1, value 32 |
+//! | POSITION | type 3, cyclic counter 2, path index 6, offset 13, position index 2, position age 9, speed 9, relative heading 8, position probability 5, position confidence 3, current lane 3, reserved 1 |
+//! | PROFILE SHORT | type 3, cyclic counter 2, retransmission 1, path index 6, offset 13, update 1, profile type 5, control point 1, value0 10, distance1 10, value1 10, accuracy 2 |
+//! | PROFILE LONG | type 3, cyclic counter 2, retransmission 1, path index 6, offset 13, update 1, profile type 5, control point 1, value 32 |
 //! | META-DATA | type 3, cyclic counter 2, country code 10, region code 15, driving side 1, speed units 1, protocol major 2, minor 4, sub-minor 3, hardware version 9, map provider 3, map year 6, map quarter 2, reserved 3 |
 //!
-//! Offsets are metres along the path, cyclic modulo 8191 (0–8190; 8191 = not available).
-//! Slope values (PROFILE SHORT types 4 step, 5 linear) are raw × 0.1 − 51.1 % (raw 1023 = not
-//! available); distance1 is metres from the offset to value1's position (1023 = not available).
-//! Curvature (type 1) passes through raw. PROFILE LONG types: 1 longitude and 2 latitude
-//! (degrees × 10⁷, signed), 3 altitude (decimetres, signed). Position speed is raw × 0.2 m/s
-//! (511 = not available).
+//! Values: offsets are metres along the path, cyclic modulo 8191 (0–8190; 8191 = not available).
+//! PROFILE SHORT type 1 curvature (passed through raw), 3 slope step and 4 slope linear: slope =
+//! raw × 0.1 − 51.1 % (raw 1023 = not available); distance1 is metres from the offset to
+//! value1's position (1023 = not available). PROFILE LONG type 1 longitude = raw × 10⁻⁷ − 180°,
+//! 2 latitude = raw × 10⁻⁷ − 90°, 3 altitude = raw × 0.01 − 1000 m (0xFFFFFFFF = not
+//! available). POSITION speed = (raw − 64) × 0.2 m/s (511 = not available).
+//!
+//! hevmpc before 0.2 used its own field order, slope types 4/5, signed PROFILE LONG values and
+//! speed = raw × 0.2 m/s; recordings of that layout are migrated on reading
+//! (`recording::route`, schema version 1).
 
 use serde::{Deserialize, Serialize};
 
@@ -28,14 +34,14 @@ pub const OFFSET_NOT_AVAILABLE: u16 = 8191;
 /// 10-bit value meaning "not available".
 pub const VALUE_NOT_AVAILABLE: u16 = 1023;
 
-/// PROFILE SHORT profile types used here.
+/// PROFILE SHORT profile types used here (specification Table 14).
 pub mod short_type {
     pub const CURVATURE: u8 = 1;
-    pub const SLOPE_STEP: u8 = 4;
-    pub const SLOPE_LINEAR: u8 = 5;
+    pub const SLOPE_STEP: u8 = 3;
+    pub const SLOPE_LINEAR: u8 = 4;
 }
 
-/// PROFILE LONG profile types used here.
+/// PROFILE LONG profile types used here (specification Table 17).
 pub mod long_type {
     pub const LONGITUDE: u8 = 1;
     pub const LATITUDE: u8 = 2;
@@ -50,7 +56,7 @@ pub struct Position {
     pub path_index: u8,
     pub position_index: u8,
     pub position_age: u16,
-    /// Speed, raw × 0.2 m/s.
+    /// Speed, (raw − 64) × 0.2 m/s; 511 = not available.
     pub speed_raw: u16,
     pub relative_heading: u8,
     pub position_probability: u8,
@@ -140,6 +146,70 @@ pub fn slope_raw_to_percent(raw: u16) -> Option<f64> {
     }
 }
 
+/// 32-bit PROFILE LONG value meaning "not available".
+pub const LONG_NOT_AVAILABLE: u32 = u32::MAX;
+/// 9-bit POSITION speed meaning "not available".
+pub const SPEED_NOT_AVAILABLE: u16 = 511;
+
+/// A PROFILE LONG raw value `(x + offset) / scale`, rounded; outside 0..=0xFFFFFFFE (or NaN) it
+/// is "not available".
+fn long_raw(x: f64, offset: f64, scale: f64) -> u32 {
+    let r = ((x + offset) / scale).round();
+    if r.is_finite() && (0.0..=(u32::MAX - 1) as f64).contains(&r) {
+        r as u32
+    } else {
+        LONG_NOT_AVAILABLE
+    }
+}
+
+fn long_value(raw: u32, offset: f64, scale: f64) -> Option<f64> {
+    (raw != LONG_NOT_AVAILABLE).then(|| raw as f64 * scale - offset)
+}
+
+/// Altitude, m, to PROFILE LONG type 3 (raw × 0.01 − 1000 m).
+pub fn altitude_m_to_raw(altitude_m: f64) -> u32 {
+    long_raw(altitude_m, 1000.0, 0.01)
+}
+
+/// PROFILE LONG type 3 to altitude, m.
+pub fn altitude_raw_to_m(raw: u32) -> Option<f64> {
+    long_value(raw, 1000.0, 0.01)
+}
+
+/// Latitude, degrees, to PROFILE LONG type 2 (raw × 10⁻⁷ − 90°).
+pub fn latitude_deg_to_raw(lat_deg: f64) -> u32 {
+    long_raw(lat_deg, 90.0, 1e-7)
+}
+
+/// PROFILE LONG type 2 to latitude, degrees.
+pub fn latitude_raw_to_deg(raw: u32) -> Option<f64> {
+    long_value(raw, 90.0, 1e-7)
+}
+
+/// Longitude, degrees, to PROFILE LONG type 1 (raw × 10⁻⁷ − 180°).
+pub fn longitude_deg_to_raw(lon_deg: f64) -> u32 {
+    long_raw(lon_deg, 180.0, 1e-7)
+}
+
+/// PROFILE LONG type 1 to longitude, degrees.
+pub fn longitude_raw_to_deg(raw: u32) -> Option<f64> {
+    long_value(raw, 180.0, 1e-7)
+}
+
+/// Speed, m/s, to the POSITION field ((raw − 64) × 0.2 m/s, −12.8 to 89.2 m/s, saturating);
+/// NaN is "not available".
+pub fn speed_mps_to_raw(speed_mps: f64) -> u16 {
+    if !speed_mps.is_finite() {
+        return SPEED_NOT_AVAILABLE;
+    }
+    (speed_mps / 0.2 + 64.0).round().clamp(0.0, 510.0) as u16
+}
+
+/// The POSITION speed field to m/s.
+pub fn speed_raw_to_mps(raw: u16) -> Option<f64> {
+    (raw < SPEED_NOT_AVAILABLE).then(|| (raw as f64 - 64.0) * 0.2)
+}
+
 struct BitWriter {
     bits: u64,
     used: u32,
@@ -191,9 +261,9 @@ impl Message {
         match self {
             Message::Position(p) => {
                 w.put(3, POSITION as u64)
-                    .put(13, p.offset as u64)
                     .put(2, p.cyclic_counter as u64)
                     .put(6, p.path_index as u64)
+                    .put(13, p.offset as u64)
                     .put(2, p.position_index as u64)
                     .put(9, p.position_age as u64)
                     .put(9, p.speed_raw as u64)
@@ -205,27 +275,27 @@ impl Message {
             }
             Message::ProfileShort(p) => {
                 w.put(3, PROFILE_SHORT as u64)
-                    .put(13, p.offset as u64)
                     .put(2, p.cyclic_counter as u64)
                     .put(1, p.retransmission as u64)
-                    .put(1, p.control_point as u64)
                     .put(6, p.path_index as u64)
-                    .put(5, p.profile_type as u64)
+                    .put(13, p.offset as u64)
                     .put(1, p.update as u64)
-                    .put(2, p.accuracy as u64)
+                    .put(5, p.profile_type as u64)
+                    .put(1, p.control_point as u64)
                     .put(10, p.value0 as u64)
                     .put(10, p.distance1 as u64)
-                    .put(10, p.value1 as u64);
+                    .put(10, p.value1 as u64)
+                    .put(2, p.accuracy as u64);
             }
             Message::ProfileLong(p) => {
                 w.put(3, PROFILE_LONG as u64)
-                    .put(13, p.offset as u64)
                     .put(2, p.cyclic_counter as u64)
                     .put(1, p.retransmission as u64)
-                    .put(1, p.control_point as u64)
                     .put(6, p.path_index as u64)
-                    .put(5, p.profile_type as u64)
+                    .put(13, p.offset as u64)
                     .put(1, p.update as u64)
+                    .put(5, p.profile_type as u64)
+                    .put(1, p.control_point as u64)
                     .put(32, p.value as u64);
             }
             Message::MetaData(m) => {
@@ -258,9 +328,9 @@ impl Message {
         Ok(match ty {
             POSITION => {
                 let p = Position {
-                    offset: r.take(13) as u16,
                     cyclic_counter: r.take(2) as u8,
                     path_index: r.take(6) as u8,
+                    offset: r.take(13) as u16,
                     position_index: r.take(2) as u8,
                     position_age: r.take(9) as u16,
                     speed_raw: r.take(9) as u16,
@@ -274,27 +344,28 @@ impl Message {
                 }
                 Message::Position(p)
             }
+            // Struct fields are read in the order written, which is the frame's order.
             PROFILE_SHORT => Message::ProfileShort(ProfileShort {
-                offset: r.take(13) as u16,
                 cyclic_counter: r.take(2) as u8,
                 retransmission: r.take(1) != 0,
-                control_point: r.take(1) != 0,
                 path_index: r.take(6) as u8,
-                profile_type: r.take(5) as u8,
+                offset: r.take(13) as u16,
                 update: r.take(1) != 0,
-                accuracy: r.take(2) as u8,
+                profile_type: r.take(5) as u8,
+                control_point: r.take(1) != 0,
                 value0: r.take(10) as u16,
                 distance1: r.take(10) as u16,
                 value1: r.take(10) as u16,
+                accuracy: r.take(2) as u8,
             }),
             PROFILE_LONG => Message::ProfileLong(ProfileLong {
-                offset: r.take(13) as u16,
                 cyclic_counter: r.take(2) as u8,
                 retransmission: r.take(1) != 0,
-                control_point: r.take(1) != 0,
                 path_index: r.take(6) as u8,
-                profile_type: r.take(5) as u8,
+                offset: r.take(13) as u16,
                 update: r.take(1) != 0,
+                profile_type: r.take(5) as u8,
+                control_point: r.take(1) != 0,
                 value: r.take(32) as u32,
             }),
             META_DATA => {
@@ -348,27 +419,20 @@ mod tests {
     }
 
     #[test]
-    fn profile_short_bit_positions() {
-        let m = Message::ProfileShort(ProfileShort {
-            offset: 0x1ABC,
-            cyclic_counter: 2,
-            retransmission: true,
-            control_point: false,
-            path_index: 8,
-            profile_type: short_type::SLOPE_LINEAR,
-            update: false,
-            accuracy: 3,
-            value0: 591,
-            distance1: 50,
-            value1: 1023,
-        });
-        let f = m.encode();
-        // Type 4 in the top 3 bits, then the 13-bit offset.
-        assert_eq!(f[0] >> 5, 4);
-        assert_eq!((((f[0] as u16) & 0x1F) << 8) | f[1] as u16, 0x1ABC);
-        // Last 10 bits: value1.
-        assert_eq!(u64::from_be_bytes(f) & 0x3FF, 1023);
-        assert_eq!(Message::decode(f), Ok(m));
+    fn value_scalings_are_the_specifications() {
+        assert_eq!(altitude_m_to_raw(0.0), 100_000);
+        assert_eq!(altitude_raw_to_m(100_000 + 25_050), Some(250.5));
+        assert_eq!(altitude_m_to_raw(f64::NAN), LONG_NOT_AVAILABLE);
+        assert_eq!(altitude_raw_to_m(LONG_NOT_AVAILABLE), None);
+        assert_eq!(latitude_deg_to_raw(45.5), 1_355_000_000);
+        assert_eq!(longitude_deg_to_raw(-13.25), 1_667_500_000);
+        assert!((latitude_raw_to_deg(1_355_000_000).unwrap() - 45.5).abs() < 1e-9);
+        assert_eq!(speed_mps_to_raw(0.0), 64);
+        assert_eq!(speed_mps_to_raw(20.0), 164);
+        assert_eq!(speed_mps_to_raw(-20.0), 0);
+        assert_eq!(speed_mps_to_raw(f64::NAN), SPEED_NOT_AVAILABLE);
+        assert_eq!(speed_raw_to_mps(164), Some(20.0));
+        assert_eq!(speed_raw_to_mps(511), None);
     }
 
     #[test]

@@ -12,8 +12,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::adasis::{
-    long_type, short_type, slope_percent_to_raw, Message, MetaData, Position, ProfileLong,
-    ProfileShort, OFFSET_MODULUS,
+    altitude_m_to_raw, latitude_deg_to_raw, long_type, longitude_deg_to_raw, short_type,
+    slope_percent_to_raw, speed_mps_to_raw, Message, MetaData, Position, ProfileLong, ProfileShort,
+    OFFSET_MODULUS,
 };
 use crate::error::RouteError;
 use crate::route::Route;
@@ -170,13 +171,13 @@ impl<'r> Provider<'r> {
     }
 
     fn node_messages(&mut self, node: usize, retransmission: bool, out: &mut Vec<Message>) {
-        let alt_dm = (self.route.altitude_m[node] * 10.0).round() as i32;
-        out.push(self.long_message(node, long_type::ALTITUDE, alt_dm as u32, retransmission));
+        let alt = altitude_m_to_raw(self.route.altitude_m[node]);
+        out.push(self.long_message(node, long_type::ALTITUDE, alt, retransmission));
         if let Some(c) = self.route.coordinates.as_ref().map(|c| c[node]) {
-            let lat = (c.lat_deg * 1e7).round() as i32;
-            let lon = (c.lon_deg * 1e7).round() as i32;
-            out.push(self.long_message(node, long_type::LATITUDE, lat as u32, retransmission));
-            out.push(self.long_message(node, long_type::LONGITUDE, lon as u32, retransmission));
+            let lat = latitude_deg_to_raw(c.lat_deg);
+            let lon = longitude_deg_to_raw(c.lon_deg);
+            out.push(self.long_message(node, long_type::LATITUDE, lat, retransmission));
+            out.push(self.long_message(node, long_type::LONGITUDE, lon, retransmission));
         }
     }
 
@@ -202,11 +203,7 @@ impl<'r> Provider<'r> {
             }));
             self.next_metadata_m = position_m + self.cfg.metadata_every_m;
         }
-        let speed_raw = if speed_mps.is_finite() {
-            (speed_mps / 0.2).round().clamp(0.0, 510.0) as u16
-        } else {
-            511
-        };
+        let speed_raw = speed_mps_to_raw(speed_mps);
         let cyclic_counter = self.counter(0);
         out.push(Message::Position(Position {
             offset: cyclic_offset(position_m),

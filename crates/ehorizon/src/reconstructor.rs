@@ -13,8 +13,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::adasis::{
-    long_type, short_type, slope_raw_to_percent, Message, OFFSET_MODULUS, OFFSET_NOT_AVAILABLE,
-    VALUE_NOT_AVAILABLE,
+    altitude_raw_to_m, long_type, short_type, slope_raw_to_percent, Message, OFFSET_MODULUS,
+    OFFSET_NOT_AVAILABLE, VALUE_NOT_AVAILABLE,
 };
 
 /// Reconstructor settings.
@@ -234,7 +234,9 @@ impl Reconstructor {
                 }
                 if l.profile_type == long_type::ALTITUDE {
                     let x = self.unwrap(l.offset).ok_or(Rejected::BeforePosition)?;
-                    let alt = l.value as i32 as f64 / 10.0;
+                    let Some(alt) = altitude_raw_to_m(l.value) else {
+                        return Err(Rejected::Invalid);
+                    };
                     let i = self.altitude.partition_point(|&(p, _)| p < x);
                     if self.altitude.get(i).is_some_and(|&(p, _)| p == x) {
                         self.altitude[i].1 = alt;

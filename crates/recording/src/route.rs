@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::atomic::write_atomic;
 use crate::mcap_io::{read_all, McapOut};
-use crate::schemas::{self, RECORDING_SCHEMA_VERSION};
+use crate::schemas::{self, OLDEST_READABLE_SCHEMA_VERSION, RECORDING_SCHEMA_VERSION};
 
 pub const TOPIC_INFO: &str = "/route/info";
 pub const TOPIC_PROFILE: &str = "/route/profile";
@@ -63,6 +63,41 @@ pub struct AdasisRow {
     pub segment: usize,
     pub frame_hex: String,
     pub message: Message,
+}
+
+/// A horizon message as hevmpc 0.1 recorded it (schema 1: its own frame layout, slope types
+/// 4 step / 5 linear, PROFILE LONG altitude in signed decimetres and latitude/longitude in
+/// signed 10⁻⁷ degrees, POSITION speed = raw × 0.2 m/s) in the specification's terms. The
+/// fields are taken from the recorded message, not its frame, so the old layout never matters.
+pub fn migrate_schema1(m: Message) -> Message {
+    use ehorizon::adasis::{self as a, long_type};
+    match m {
+        Message::Position(mut p) => {
+            if p.speed_raw < a::SPEED_NOT_AVAILABLE {
+                p.speed_raw = a::speed_mps_to_raw(p.speed_raw as f64 * 0.2);
+            }
+            Message::Position(p)
+        }
+        Message::ProfileShort(mut s) => {
+            s.profile_type = match s.profile_type {
+                4 => a::short_type::SLOPE_STEP,
+                5 => a::short_type::SLOPE_LINEAR,
+                t => t,
+            };
+            Message::ProfileShort(s)
+        }
+        Message::ProfileLong(mut l) => {
+            let signed = l.value as i32 as f64;
+            l.value = match l.profile_type {
+                long_type::ALTITUDE => a::altitude_m_to_raw(signed / 10.0),
+                long_type::LATITUDE => a::latitude_deg_to_raw(signed * 1e-7),
+                long_type::LONGITUDE => a::longitude_deg_to_raw(signed * 1e-7),
+                _ => l.value,
+            };
+            Message::ProfileLong(l)
+        }
+        Message::MetaData(d) => Message::MetaData(d),
+    }
 }
 
 /// Declares the four topics every route recording has (`hevmpc replay` reads these).
@@ -241,9 +276,12 @@ impl RouteRecording {
         let info = info.ok_or_else(|| {
             anyhow!("{file}: missing topic {TOPIC_INFO} (not a hevmpc route recording?)")
         })?;
-        if info.schema_version != RECORDING_SCHEMA_VERSION {
-            bail!("{file}: {TOPIC_INFO} schema_version {} is not supported (this hevmpc reads {RECORDING_SCHEMA_VERSION})", info.schema_version);
+        if !(OLDEST_READABLE_SCHEMA_VERSION..=RECORDING_SCHEMA_VERSION)
+            .contains(&info.schema_version)
+        {
+            bail!("{file}: {TOPIC_INFO} schema_version {} is not supported (this hevmpc reads {OLDEST_READABLE_SCHEMA_VERSION} to {RECORDING_SCHEMA_VERSION}; a newer hevmpc wrote it?)", info.schema_version);
         }
+        let migrate = info.schema_version == 1;
         // A live drive may have received no frame at all (its horizon stalled all the way).
         let live = info.source.starts_with(LIVE_SOURCE_PREFIX);
         for (topic, n) in [
@@ -410,7 +448,11 @@ impl RouteRecording {
         let mut horizon_messages = 0usize;
         for a in adasis {
             if a.segment < n {
-                messages[a.segment].push(a.message);
+                messages[a.segment].push(if migrate {
+                    migrate_schema1(a.message)
+                } else {
+                    a.message
+                });
                 horizon_messages += 1;
             }
         }

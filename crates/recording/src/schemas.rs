@@ -1,8 +1,12 @@
 //! JSON Schemas of the MCAP topics (encoding `jsonschema`, messages `json`), so Foxglove and other
 //! readers can type the fields without setup.
 
-/// Version of the route and trace recordings; readers reject other versions.
-pub const RECORDING_SCHEMA_VERSION: u32 = 1;
+/// Version of the route and trace recordings. 2: ADASIS v2 frames in the specification's layout
+/// and value scalings; 1 (hevmpc 0.1): hevmpc's own layout, migrated on reading
+/// ([`crate::route::migrate_schema1`]). Other versions are refused.
+pub const RECORDING_SCHEMA_VERSION: u32 = 2;
+/// The oldest recording version readers still take.
+pub const OLDEST_READABLE_SCHEMA_VERSION: u32 = 1;
 
 fn object(title: &str, props: &[(&str, &str)]) -> String {
     let p: Vec<String> = props
