@@ -163,7 +163,7 @@ fn long_raw(x: f64, offset: f64, scale: f64) -> u32 {
 }
 
 fn long_value(raw: u32, offset: f64, scale: f64) -> Option<f64> {
-    (raw != LONG_NOT_AVAILABLE).then(|| raw as f64 * scale - offset)
+    (raw != LONG_NOT_AVAILABLE).then_some(raw as f64 * scale - offset)
 }
 
 /// Altitude, m, to PROFILE LONG type 3 (raw × 0.01 − 1000 m).
@@ -207,7 +207,7 @@ pub fn speed_mps_to_raw(speed_mps: f64) -> u16 {
 
 /// The POSITION speed field to m/s.
 pub fn speed_raw_to_mps(raw: u16) -> Option<f64> {
-    (raw < SPEED_NOT_AVAILABLE).then(|| (raw as f64 - 64.0) * 0.2)
+    (raw < SPEED_NOT_AVAILABLE).then_some((raw as f64 - 64.0) * 0.2)
 }
 
 struct BitWriter {
