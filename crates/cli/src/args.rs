@@ -91,6 +91,39 @@ pub struct LiveArgs {
     /// FILE.partial until the run ends; `hevmpc replay --recover` reads a partial one).
     #[arg(long)]
     pub record: Option<PathBuf>,
+    #[command(flatten)]
+    pub can: CanArgs,
+}
+
+/// The CAN side of `hevmpc run` (docs/deploy.md).
+#[derive(Args, Clone, Default)]
+pub struct CanArgs {
+    /// Read candump -L log lines from FILE (or - for stdin) instead of JSON lines: ADASIS v2
+    /// frames on --adasis-id, the vehicle state in the messages --dbc describes.
+    #[arg(long, conflicts_with = "udp")]
+    pub can_in: Option<String>,
+    /// DBC file of the vehicle-state and command messages (default: the shipped
+    /// data/can/hevmpc.dbc, embedded in the binary).
+    #[arg(long)]
+    pub dbc: Option<PathBuf>,
+    /// CAN identifier of the ADASIS v2 frames: 0x-hex or decimal, above 0x7FF a 29-bit one;
+    /// comma-separated or repeated [default: 0x3A0].
+    #[arg(long, value_delimiter = ',')]
+    pub adasis_id: Vec<String>,
+    /// Also write each command as candump -L lines (encoded with --dbc) to FILE, or - for
+    /// stdout (then the JSON commands go to --commands, or nowhere).
+    #[arg(long)]
+    pub can_out: Option<String>,
+    /// Interface name in the --can-out lines [default: the interface the state came on].
+    #[arg(long)]
+    pub can_out_iface: Option<String>,
+    /// Write the JSON commands to FILE instead of stdout.
+    #[arg(long)]
+    pub commands: Option<PathBuf>,
+    /// Read and write a SocketCAN interface directly, e.g. can0 (built with the `socketcan`
+    /// feature).
+    #[arg(long, conflicts_with_all = ["udp", "can_in"])]
+    pub can_if: Option<String>,
 }
 
 #[derive(Args)]
@@ -208,7 +241,7 @@ pub struct CruiseArgs {
 #[derive(Args)]
 pub struct RouteArgs {
     /// Thesis scenario: hill, valley, ascent or descent.
-    #[arg(long, conflicts_with_all = ["csv", "cycle", "gpx"])]
+    #[arg(long, conflicts_with_all = ["csv", "cycle", "gpx", "can_log"])]
     pub scenario: Option<String>,
     /// CSV by distance (distance_m + grade_percent | grade | elevation_m).
     #[arg(long)]
@@ -225,6 +258,12 @@ pub struct RouteArgs {
     /// GPX track.
     #[arg(long)]
     pub gpx: Option<PathBuf>,
+    /// A candump -L log of a drive (`hevmpc replay --can-log`, or recorded on a car): the
+    /// route is what its ADASIS frames announced, the speed target what the car drove.
+    #[arg(long, conflicts_with_all = ["scenario", "csv", "cycle", "gpx"])]
+    pub can_log: Option<PathBuf>,
+    #[command(flatten)]
+    pub bus: BusArgs,
     #[command(flatten)]
     pub cruise: CruiseArgs,
     /// Scenario section length, m.
@@ -288,6 +327,24 @@ pub struct ReplayArgs {
     /// Summary output (JSON).
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// The drive's whole simulated bus as a candump -L log: the ADASIS frames as the provider
+    /// sent them, the vehicle state and the demand commands as --dbc describes them.
+    #[arg(long)]
+    pub can_log: Option<PathBuf>,
+    #[command(flatten)]
+    pub bus: BusArgs,
+}
+
+/// How the bus is laid out: the DBC of the vehicle state and commands, the ADASIS identifiers.
+#[derive(Args, Clone, Default)]
+pub struct BusArgs {
+    /// DBC file of the vehicle-state and command messages (default: the shipped
+    /// data/can/hevmpc.dbc).
+    #[arg(long)]
+    pub dbc: Option<PathBuf>,
+    /// CAN identifier of the ADASIS v2 frames (0x-hex or decimal) [default: 0x3A0].
+    #[arg(long)]
+    pub adasis_id: Option<String>,
 }
 
 #[derive(Args)]

@@ -297,3 +297,69 @@ fn fuzz_vehicle_loader() {
         std::fs::write(d.join(&names[i]), &originals[i]).unwrap();
     });
 }
+
+#[test]
+#[ignore = "time-bounded fuzzing: run by .ci/run"]
+fn fuzz_can_log_and_dbc() {
+    let vehicle = hev_model::Vehicle::ioniq().unwrap();
+    let db = crate::live_can::database(None).unwrap();
+    let bus = canbus::VehicleBus::from_dbc(&db).unwrap();
+    let state = ems::supervisor::StateReport {
+        position_m: 50.0,
+        speed_mps: 19.4,
+        soc: 0.6,
+        gear: 5,
+        engine_on: None,
+    };
+    let mut log = canbus::bus_log::BusLog::new(&bus, "can0");
+    log.adasis(
+        0.0,
+        (canbus::DEFAULT_ADASIS_ID, false),
+        [0x31, 0x1a, 0xbc, 0, 0x0a, 0x40, 0x0f, 0x80],
+    );
+    log.state(0.0, &state).unwrap();
+    let lines = log.into_text();
+    // Seeds: a bus log (one line per input, and all of it) and the shipped DBC.
+    let mut seeds: Vec<Vec<u8>> = lines.lines().map(|l| l.as_bytes().to_vec()).collect();
+    seeds.push(lines.as_bytes().to_vec());
+    seeds.push(canbus::SHIPPED_DBC.as_bytes().to_vec());
+    let abc = ems::receding_abc::RecedingAbcConfig {
+        deadline_s: Some(0.002),
+        ..Default::default()
+    };
+    let mut live = crate::live::Live::new(ems::supervisor::Supervisor::new(
+        &vehicle,
+        ems::rule_based::RuleBasedParams::default(),
+        ems::supervisor::Targets::Constant(19.4),
+        50.0,
+        abc,
+        None,
+    ));
+    let mut bridge = crate::live_can::CanBridge::new(
+        &db,
+        vec![(canbus::DEFAULT_ADASIS_ID, false)],
+        Some(crate::live_can::Sink::Null),
+        None,
+    )
+    .unwrap();
+    let mut sink = std::io::sink();
+    fuzz("can", seeds, |b| {
+        let text = String::from_utf8_lossy(b);
+        for line in text.lines() {
+            let _ = live.can_line(line, &mut sink, &mut bridge);
+        }
+        // The same bytes as a DBC: parsed, and if it parses, its signals used.
+        if let Ok(d) = canbus::Database::parse(&text, "fuzz.dbc") {
+            for m in &d.messages {
+                let data = vec![0xA5u8; m.size];
+                let _ = m.decode(&data);
+                let values: Vec<(&str, f64)> =
+                    m.signals.iter().map(|s| (s.name.as_str(), 1.0)).collect();
+                let _ = m.encode(&values);
+            }
+            if let Ok(vb) = canbus::VehicleBus::from_dbc(&d) {
+                let _ = vb.state_frames(&state);
+            }
+        }
+    });
+}

@@ -14,10 +14,14 @@
 
 use std::io::Write;
 
+use canbus::candump::LineError;
+use canbus::StateFrame;
 use ehorizon::Message;
 use ems::supervisor::{Level, Observer, StateReport, Supervisor};
 use recording::LiveRecorder;
 use serde::{Deserialize, Serialize};
+
+use crate::live_can::{CanBridge, CanStats};
 
 #[derive(Deserialize)]
 struct StateIn {
@@ -57,6 +61,9 @@ pub struct LiveStats {
     pub lines: LineStats,
     #[serde(flatten)]
     pub decisions: ems::supervisor::SupervisorStats,
+    /// With `--can-in`: the CAN input's counters.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub can: Option<CanStats>,
 }
 
 /// Longest input line the loop takes, bytes; a longer one is counted and skipped.
@@ -150,11 +157,12 @@ impl Live {
         self.recorder.log(t, Level::Warning, message);
     }
 
-    /// Everything counted so far.
-    pub fn stats(&self) -> LiveStats {
+    /// Everything counted so far (with the CAN input's counters, if it is the input).
+    pub fn stats(&self, can: Option<&CanBridge>) -> LiveStats {
         LiveStats {
             lines: self.stats,
             decisions: self.supervisor.stats(),
+            can: can.map(|c| c.stats),
         }
     }
 
@@ -235,19 +243,112 @@ impl Live {
                 gear: s.gear,
                 engine_on: s.engine_on,
             };
-            let decided = self.supervisor.state(t, &report, &mut self.recorder);
-            match decided {
-                Err(why) => {
-                    let msg = format!("line {}: state {why}; skipped", self.stats.lines);
-                    self.warn(t, msg);
-                }
-                Ok(Some(cmd)) => {
-                    writeln!(out, "{}", serde_json::to_string(&cmd).unwrap_or_default())?;
-                    out.flush()?;
-                }
-                Ok(None) => {}
-            }
+            self.apply_state(t, &report, out, None)?;
         }
         Ok(true)
+    }
+
+    /// A state: the supervisor decides; a command goes out as a JSON line and, with a CAN
+    /// bridge, as CAN frames on `iface`.
+    fn apply_state(
+        &mut self,
+        t: f64,
+        report: &StateReport,
+        out: &mut dyn Write,
+        can: Option<(&mut CanBridge, &str)>,
+    ) -> std::io::Result<()> {
+        match self.supervisor.state(t, report, &mut self.recorder) {
+            Err(why) => {
+                let msg = format!("line {}: state {why}; skipped", self.stats.lines);
+                self.warn(t, msg);
+            }
+            Ok(Some(cmd)) => {
+                writeln!(out, "{}", serde_json::to_string(&cmd).unwrap_or_default())?;
+                out.flush()?;
+                if let Some((bridge, iface)) = can {
+                    if let Some(w) = bridge.send(t, iface, &cmd)? {
+                        self.warn(t, w);
+                    }
+                }
+            }
+            Ok(None) => {}
+        }
+        Ok(())
+    }
+
+    /// Handles one candump -L line: an ADASIS v2 frame, a part of the vehicle state (a complete
+    /// state is decided on), or something to count and skip. Never ends the run.
+    pub fn can_line(
+        &mut self,
+        text: &str,
+        out: &mut dyn Write,
+        bridge: &mut CanBridge,
+    ) -> std::io::Result<()> {
+        let text = text.trim();
+        if text.is_empty() {
+            return Ok(());
+        }
+        self.stats.lines += 1;
+        let line = match canbus::parse_line(text) {
+            Ok(l) => l,
+            Err(LineError::Remote | LineError::ErrorFrame) => {
+                bridge.stats.other_frames += 1;
+                return Ok(());
+            }
+            Err(e) => {
+                self.stats.bad_lines += 1;
+                let msg = format!("line {}: {e}: {}; skipped", self.stats.lines, quote(text));
+                self.warn(0.0, msg);
+                return Ok(());
+            }
+        };
+        let (t, f) = (line.t_s, line.frame);
+        if bridge.is_adasis(&f) {
+            self.stats.frames += 1;
+            bridge.stats.adasis_frames += 1;
+            match f
+                .data8()
+                .ok_or("is not 8 bytes")
+                .and_then(|d| Message::decode(d).map_err(|_| "is not a known ADASIS v2 frame"))
+            {
+                Ok(m) => self.supervisor.frame(t, &m, &mut self.recorder),
+                Err(why) => {
+                    self.stats.bad_frames += 1;
+                    let msg = format!("line {}: ADASIS frame {why}; skipped", self.stats.lines);
+                    self.warn(t, msg);
+                }
+            }
+            return Ok(());
+        }
+        match bridge.assembler.frame(&f) {
+            StateFrame::NotState => {
+                if bridge.assembler.bus().is_command(f.id, f.extended) {
+                    bridge.stats.command_frames_in += 1;
+                } else {
+                    bridge.stats.other_frames += 1;
+                }
+            }
+            StateFrame::Part => bridge.stats.state_frames += 1,
+            StateFrame::State(report) => {
+                bridge.stats.state_frames += 1;
+                bridge.stats.states += 1;
+                self.apply_state(t, &report, out, Some((bridge, &line.interface)))?;
+            }
+            StateFrame::Incomplete(missing) => {
+                bridge.stats.state_frames += 1;
+                bridge.stats.incomplete_states += 1;
+                let msg = format!(
+                    "line {}: a position before any {missing}: no state yet; skipped",
+                    self.stats.lines
+                );
+                self.warn(t, msg);
+            }
+            StateFrame::Bad(why) => {
+                self.stats.bad_frames += 1;
+                let msg = format!("line {}: state frame {why}; skipped", self.stats.lines);
+                self.warn(t, msg);
+            }
+        }
+        Ok(())
     }
 }

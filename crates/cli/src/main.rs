@@ -9,9 +9,11 @@ mod controllers;
 #[cfg(test)]
 mod fuzz;
 mod live;
+mod live_can;
 mod plot;
 mod route_files;
 mod settings;
+mod socketcan;
 mod sweep;
 
 use std::path::{Path, PathBuf};
@@ -35,7 +37,7 @@ fn files_of(c: &Command) -> (Vec<&Path>, Vec<(&'static str, &Path)>) {
     }
     match c {
         Command::Route(a) => (
-            [&a.csv, &a.cycle, &a.gpx]
+            [&a.csv, &a.cycle, &a.gpx, &a.can_log, &a.bus.dbc]
                 .into_iter()
                 .filter_map(|p| p.as_deref())
                 .collect(),
@@ -44,11 +46,16 @@ fn files_of(c: &Command) -> (Vec<&Path>, Vec<(&'static str, &Path)>) {
         Command::Replay(a) => (
             std::iter::once(a.route.as_path())
                 .chain(model_in(&a.run.model))
+                .chain(a.bus.dbc.as_deref())
                 .collect(),
-            [opt("-o", &a.output), opt("--json", &a.json)]
-                .into_iter()
-                .flatten()
-                .collect(),
+            [
+                opt("-o", &a.output),
+                opt("--json", &a.json),
+                opt("--can-log", &a.can_log),
+            ]
+            .into_iter()
+            .flatten()
+            .collect(),
         ),
         Command::Compare(a) => (
             std::iter::once(a.route.as_path())
@@ -76,8 +83,21 @@ fn files_of(c: &Command) -> (Vec<&Path>, Vec<(&'static str, &Path)>) {
                 .as_deref()
                 .into_iter()
                 .chain(model_in(&a.model))
+                .chain(a.can.dbc.as_deref())
+                .chain(a.can.can_in.as_deref().filter(|p| *p != "-").map(Path::new))
                 .collect(),
-            opt("--record", &a.record).into_iter().collect(),
+            [
+                opt("--record", &a.record),
+                opt("--commands", &a.can.commands),
+                a.can
+                    .can_out
+                    .as_deref()
+                    .filter(|p| *p != "-")
+                    .map(|p| ("--can-out", Path::new(p))),
+            ]
+            .into_iter()
+            .flatten()
+            .collect(),
         ),
         Command::Plot(a) => (
             std::iter::once(a.trace.as_path())
@@ -94,6 +114,15 @@ fn files_of(c: &Command) -> (Vec<&Path>, Vec<(&'static str, &Path)>) {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if !matches!(cli.command, Command::Run(_)) {
+        // Printing into a closed pipe (`hevmpc replay … | head`) ends the program quietly, as
+        // other Unix tools do, instead of panicking. The live loop keeps SIGPIPE ignored and
+        // ends on the write error it gets.
+        // SAFETY: setting a signal's disposition to the default, before any thread starts.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     if let Err(e) = atomic::clean_up_on_signals() {
         eprintln!("warning: {e:#}");
     }

@@ -12,10 +12,10 @@ fn shipped_files() -> Vec<(&'static str, &'static str)> {
     hev_model::shipped::FILES
         .iter()
         .map(|f| (f.path, f.text))
-        .chain(std::iter::once((
-            "controllers/rule-based.toml",
-            ems::rule_based::SHIPPED_TOML,
-        )))
+        .chain([
+            ("controllers/rule-based.toml", ems::rule_based::SHIPPED_TOML),
+            (canbus::SHIPPED_DBC_PATH, canbus::SHIPPED_DBC),
+        ])
         .collect()
 }
 

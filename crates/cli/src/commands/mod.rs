@@ -7,6 +7,7 @@ pub mod demo;
 pub mod plot;
 pub mod replay;
 pub mod route;
+pub mod route_can;
 pub mod run;
 pub mod sweep;
 

@@ -7,6 +7,9 @@ use recording::RouteRecording;
 use crate::args::RouteArgs;
 
 pub fn run(a: &RouteArgs) -> anyhow::Result<()> {
+    if let Some(log) = &a.can_log {
+        return super::route_can::run(a, log);
+    }
     let l = a.segment_length;
     let route = match (&a.scenario, &a.csv, &a.cycle, &a.gpx) {
         (Some(s), None, None, None) => {
@@ -28,7 +31,7 @@ pub fn run(a: &RouteArgs) -> anyhow::Result<()> {
             None => ehorizon::import::route_from_drive_cycle(p, l)?,
         },
         (None, None, None, Some(p)) => ehorizon::import::route_from_gpx(p, l)?,
-        _ => bail!("give exactly one of --scenario, --csv, --cycle, --gpx"),
+        _ => bail!("give exactly one of --scenario, --csv, --cycle, --gpx, --can-log"),
     };
     let speed = crate::route_files::speed_plan(&route, &a.cruise)?;
     let stops = match route.stop_count() {

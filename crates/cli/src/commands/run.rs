@@ -7,6 +7,7 @@ use recording::{LiveRecorder, RouteRecording};
 
 use crate::args::LiveArgs;
 use crate::live::{read_bounded_line, Live};
+use crate::live_can::{self, CanBridge, Sink};
 use crate::settings::{self, percent};
 
 pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
@@ -41,9 +42,11 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
     let recorder = match &a.record {
         Some(path) => {
             let (max_mps, coast) = targets.limits();
-            let source = match &a.udp {
-                Some(addr) => format!("{LIVE_SOURCE_PREFIX}, UDP {addr}"),
-                None => format!("{LIVE_SOURCE_PREFIX}, stdin"),
+            let source = match (&a.udp, &a.can.can_in, &a.can.can_if) {
+                (Some(addr), _, _) => format!("{LIVE_SOURCE_PREFIX}, UDP {addr}"),
+                (_, Some(f), _) => format!("{LIVE_SOURCE_PREFIX}, CAN log {f}"),
+                (_, _, Some(i)) => format!("{LIVE_SOURCE_PREFIX}, SocketCAN {i}"),
+                _ => format!("{LIVE_SOURCE_PREFIX}, stdin"),
             };
             Some(LiveRecorder::create(path, l, max_mps, coast, source)?)
         }
@@ -54,10 +57,69 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
     if let Some(r) = recorder {
         live = live.with_recorder(r);
     }
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
-    match &a.udp {
-        None => {
+    // JSON commands: stdout, unless --commands says where, or --can-out takes stdout.
+    let c = &a.can;
+    let can_mode = c.can_in.is_some() || c.can_if.is_some();
+    if !can_mode && (c.can_out.is_some() || c.dbc.is_some() || !c.adasis_id.is_empty()) {
+        bail!("--can-out, --dbc and --adasis-id work with --can-in or --can-if");
+    }
+    let mut out = match (&c.commands, c.can_out.as_deref()) {
+        (Some(p), _) => Sink::File(live_can::PartialFile::create(p)?),
+        (None, Some("-")) => Sink::Null,
+        (None, _) => Sink::Stdout(std::io::stdout()),
+    };
+    let mut bridge = if can_mode {
+        let db = live_can::database(c.dbc.as_deref())?;
+        let can_out = c.can_out.as_deref().map(Sink::open).transpose()?;
+        Some(CanBridge::new(
+            &db,
+            live_can::parse_ids(&c.adasis_id)?,
+            can_out,
+            c.can_out_iface.clone(),
+        )?)
+    } else {
+        None
+    };
+    match (&a.udp, &c.can_in, &c.can_if, bridge.as_mut()) {
+        (_, Some(input), _, Some(bridge)) => {
+            let stdin = std::io::stdin();
+            let mut reader: Box<dyn std::io::BufRead> = if input == "-" {
+                Box::new(stdin.lock())
+            } else {
+                let f = std::fs::File::open(input)
+                    .with_context(|| format!("--can-in {input}: cannot open"))?;
+                Box::new(std::io::BufReader::new(f))
+            };
+            let mut buf = Vec::new();
+            loop {
+                match read_bounded_line(&mut reader, &mut buf) {
+                    Ok(None) => break,
+                    Ok(Some(cut)) => {
+                        let text = if cut {
+                            None
+                        } else {
+                            std::str::from_utf8(&buf).ok()
+                        };
+                        match text {
+                            Some(t) => live.can_line(t, &mut out, bridge)?,
+                            None => {
+                                live.line_bytes(&buf, cut, &mut out)?;
+                            }
+                        }
+                    }
+                    Err(e) => {
+                        eprintln!(
+                            "warning: --can-in {input}: {e}; ending the run as at the end of input"
+                        );
+                        break;
+                    }
+                }
+            }
+        }
+        (_, _, Some(iface), Some(bridge)) => {
+            crate::socketcan::run(iface, &mut live, &mut out, bridge)?
+        }
+        (None, None, None, _) => {
             let stdin = std::io::stdin();
             let mut input = stdin.lock();
             let mut buf = Vec::new();
@@ -76,7 +138,7 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
                 }
             }
         }
-        Some(addr) => {
+        (Some(addr), _, _, _) => {
             let sock = std::net::UdpSocket::bind(addr)
                 .with_context(|| format!("--udp {addr}: cannot bind"))?;
             eprintln!("listening on {}", sock.local_addr()?);
@@ -90,8 +152,18 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
                 }
             }
         }
+        _ => unreachable!("clap keeps the inputs apart"),
     }
-    eprintln!("stats: {}", serde_json::to_string(&live.stats())?);
+    eprintln!(
+        "stats: {}",
+        serde_json::to_string(&live.stats(bridge.as_ref()))?
+    );
+    if let Some(p) = out.finish()? {
+        eprintln!("commands written to {}", p.display());
+    }
+    if let Some(p) = bridge.map(CanBridge::finish).transpose()?.flatten() {
+        eprintln!("CAN commands written to {}", p.display());
+    }
     if let Some((path, n)) = live.finish()? {
         eprintln!("recorded {n} segments to {}", path.display());
     }
