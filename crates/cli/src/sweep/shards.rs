@@ -75,6 +75,27 @@ fn plan_file(dir: &Path, config: &str) -> PathBuf {
     dir.join(format!("plan-{config}.json"))
 }
 
+fn load_plan(path: &Path) -> anyhow::Result<Plan> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not a sweep plan", path.display()))
+}
+
+/// The files in `dir` with their names, in name order.
+fn files_in(dir: &Path) -> anyhow::Result<Vec<(PathBuf, String)>> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
+        let p = e?.path();
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
+        out.push((p, name));
+    }
+    out.sort();
+    Ok(out)
+}
+
 /// Parses `K/N` (1 ≤ K ≤ N).
 pub fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
     let (k, n) = s
@@ -258,27 +279,17 @@ pub fn execute<R: Row>(
 
 /// The one plan in `dir`: none means not a sweep folder, two mean two configurations.
 pub fn read_plan(dir: &Path) -> anyhow::Result<Plan> {
-    let mut plans = Vec::new();
-    for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
-        let p = e?.path();
-        let name = p
-            .file_name()
-            .map(|n| n.to_string_lossy().to_string())
-            .unwrap_or_default();
-        if name.starts_with("plan-") && name.ends_with(".json") {
-            plans.push(p);
-        }
-    }
-    plans.sort();
+    let plans: Vec<PathBuf> = files_in(dir)?
+        .into_iter()
+        .filter(|(_, name)| name.starts_with("plan-") && name.ends_with(".json"))
+        .map(|(p, _)| p)
+        .collect();
     match plans.as_slice() {
         [] => bail!(
             "{}: no plan-*.json: not a sweep folder (or one written before hevmpc 0.2); run the sweep into it first",
             dir.display()
         ),
-        [one] => serde_json::from_str(
-            &std::fs::read_to_string(one).with_context(|| format!("{}: cannot read", one.display()))?,
-        )
-        .with_context(|| format!("{}: not a sweep plan", one.display())),
+        [one] => load_plan(one),
         [a, b, ..] => bail!(
             "{}: results of two configurations ({} and {}): a sweep folder holds one configuration (controller, seed, vehicle, tuning, SoC, version); rerun into a fresh --out",
             dir.display(),
@@ -292,18 +303,10 @@ pub fn read_plan(dir: &Path) -> anyhow::Result<Plan> {
 /// of another configuration, a cell in two shard files (shards of two splits), two different
 /// results of one cell, and planned cells without a result (naming the parts to rerun).
 pub fn merge_rows<R: Row>(dir: &Path, plan: &Plan) -> anyhow::Result<Vec<R>> {
-    let mut files: Vec<(PathBuf, (usize, usize))> = Vec::new();
-    for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
-        let p = e?.path();
-        let name = p
-            .file_name()
-            .map(|n| n.to_string_lossy().to_string())
-            .unwrap_or_default();
-        if let Some(kn) = shard_of_file(&name) {
-            files.push((p, kn));
-        }
-    }
-    files.sort();
+    let files: Vec<(PathBuf, (usize, usize))> = files_in(dir)?
+        .into_iter()
+        .filter_map(|(p, name)| shard_of_file(&name).map(|kn| (p, kn)))
+        .collect();
     if files.is_empty() {
         bail!("{}: no results.shard-*.csv files to merge", dir.display());
     }
