@@ -109,6 +109,18 @@ impl Database {
                     (_, ValueType::Signed) => Encoding::Signed,
                     (_, ValueType::Unsigned) => Encoding::Unsigned,
                 };
+                // Checked before narrowing: a DBC may say anything (the fuzzer found 2³² − 1).
+                let max_bits = (crate::frame::MAX_DATA * 8) as u64;
+                if s.start_bit >= max_bits || s.size == 0 || s.size > 64 {
+                    return Err(DbcError::Signal {
+                        message: m.name.clone(),
+                        signal: s.name.clone(),
+                        reason: format!(
+                            "start bit {} and size {} are outside any frame (start < {max_bits}, size 1–64)",
+                            s.start_bit, s.size
+                        ),
+                    });
+                }
                 let def = SignalDef {
                     name: s.name.clone(),
                     start_bit: s.start_bit as u32,
@@ -411,6 +423,18 @@ SIG_VALTYPE_ 2566914048 F32 : 1;
         let outside = TEST_DBC.replace("20|10@1+", "60|10@1+");
         let e = Database::parse(&outside, "o.dbc").unwrap_err().to_string();
         assert!(e.contains("Intel10") && e.contains("outside"), "{e}");
+        // Found by the fuzz harness: a start bit near 2³² overflowed the bit arithmetic.
+        for bad in [
+            "4294967295|10@1+",
+            "20|0@1+",
+            "20|65@1+",
+            "18446744073709551615|10@1+",
+        ] {
+            let text = TEST_DBC.replace("20|10@1+", bad);
+            if let Err(e) = Database::parse(&text, "big.dbc") {
+                assert!(e.to_string().contains("outside"), "{bad}: {e}");
+            }
+        }
         let db = Database::parse(TEST_DBC, "t.dbc").unwrap();
         let m = db.by_name("Test").unwrap();
         let e = m.encode(&[("Intel10", 1e9)]).unwrap_err().to_string();

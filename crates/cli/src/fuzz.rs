@@ -298,9 +298,9 @@ fn fuzz_vehicle_loader() {
     });
 }
 
-#[test]
-#[ignore = "time-bounded fuzzing: run by .ci/run"]
-fn fuzz_can_log_and_dbc() {
+/// The CAN target's seeds and its check: candump lines through the live loop's CAN input, and the
+/// same bytes as a DBC, parsed and used.
+fn can_target() -> (Vec<Vec<u8>>, impl FnMut(&[u8])) {
     let vehicle = hev_model::Vehicle::ioniq().unwrap();
     let db = crate::live_can::database(None).unwrap();
     let bus = canbus::VehicleBus::from_dbc(&db).unwrap();
@@ -342,8 +342,8 @@ fn fuzz_can_log_and_dbc() {
         None,
     )
     .unwrap();
-    let mut sink = std::io::sink();
-    fuzz("can", seeds, |b| {
+    let check = move |b: &[u8]| {
+        let mut sink = std::io::sink();
         let text = String::from_utf8_lossy(b);
         for line in text.lines() {
             let _ = live.can_line(line, &mut sink, &mut bridge);
@@ -361,5 +361,29 @@ fn fuzz_can_log_and_dbc() {
                 let _ = vb.state_frames(&state);
             }
         }
-    });
+    };
+    (seeds, check)
+}
+
+#[test]
+#[ignore = "time-bounded fuzzing: run by .ci/run"]
+fn fuzz_can_log_and_dbc() {
+    let (seeds, check) = can_target();
+    fuzz("can", seeds, check);
+}
+
+/// Inputs the harness once crashed on (`tests/fixtures/fuzz/can-*.bin`) stay fixed.
+#[test]
+fn can_inputs_that_once_crashed_do_not() {
+    let (_, mut check) = can_target();
+    let dir = workspace().join("tests/fixtures/fuzz");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.file_name().unwrap().to_string_lossy().starts_with("can-") {
+            check(&std::fs::read(&p).unwrap());
+            n += 1;
+        }
+    }
+    assert!(n > 0, "no regression inputs in {}", dir.display());
 }
