@@ -1085,3 +1085,54 @@ fn docs_results_are_what_compare_prints() {
     let fresh = format!("{heading}\n\n{}", std::fs::read_to_string(&md).unwrap());
     assert_eq!(table_rows(&fresh, heading), expected);
 }
+
+/// Every table of docs/results.md: DP's fuel at ΔSoC = 0 is at most every other controller's
+/// plus 0.05 % (issue 13's bound), but for the exceptions listed here, which must still be
+/// exceptions (so that a fix updates the list, and a new exception fails).
+#[test]
+fn dp_is_the_lowest_fuel_in_every_results_table() {
+    // (table heading start, controller): where DP is not yet a bound (docs/results.md says why).
+    const KNOWN: [(&str, &str); 5] = [
+        ("real car — descent", "rh-dp"),
+        ("thesis profile — hill", "ecms"),
+        ("real car — FASTSim real trip TSDC", "abc"),
+        ("real car — FASTSim real trip TSDC", "ecms"),
+        ("real car — FASTSim real trip TSDC", "rh-dp"),
+    ];
+    let doc = std::fs::read_to_string(workspace().join("docs/results.md")).unwrap();
+    let generated = doc
+        .split("<!-- results:begin -->")
+        .nth(1)
+        .and_then(|g| g.split("<!-- results:end -->").next())
+        .expect("the generated part");
+    let mut tables = 0;
+    let mut found = Vec::new();
+    for block in generated.split("\n### ").skip(1) {
+        let title = block.lines().next().unwrap();
+        let rows = table_rows(block, title);
+        let fuel =
+            |r: &Vec<String>| -> f64 { r[4].trim_start_matches('⚠').trim().parse().unwrap() };
+        let dp = fuel(rows.iter().find(|r| r[0] == "dp").expect("a dp row"));
+        for r in rows.iter().filter(|r| r[0] != "dp") {
+            if fuel(r) < dp * (1.0 - 0.0005) {
+                found.push((title.to_string(), r[0].clone(), fuel(r), dp));
+            }
+        }
+        tables += 1;
+    }
+    assert_eq!(tables, 10, "ten tables");
+    let unexpected: Vec<_> = found
+        .iter()
+        .filter(|(t, c, _, _)| !KNOWN.iter().any(|(k, kc)| t.starts_with(k) && c == kc))
+        .collect();
+    assert!(
+        unexpected.is_empty(),
+        "below DP by more than 0.05 %: {unexpected:?}"
+    );
+    for (k, kc) in KNOWN {
+        assert!(
+            found.iter().any(|(t, c, _, _)| t.starts_with(k) && c == kc),
+            "{k} {kc} is no longer below DP: take it off the list"
+        );
+    }
+}

@@ -48,6 +48,7 @@ impl DpController {
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self, abc_opt::dp::DpError> {
         let problem = HevProblem::new(vehicle, segments, initial, soc_target, lattice.lattice())
+            .with_objective(crate::hev_problem::Objective::CorrectedInBand)
             .with_dp_grid(grid)
             .with_prepared(Vec::new());
         let solution = DynamicProgramming::default().solve_with_progress(&problem, progress)?;

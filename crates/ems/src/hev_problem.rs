@@ -64,7 +64,16 @@ pub enum Objective {
     /// No fuel: end at SoC `target`; cost |target − SoC_end| in %-points (the thesis' generation
     /// colony).
     SocTarget(f64),
+    /// The yardstick's: fuel corrected to ΔSoC = 0 exactly as a run's summary corrects it
+    /// (`fuel_corrected_g`), for any end within [`YARDSTICK_BAND`] of the target; a deficit
+    /// beyond it pays a steep penalty on top, a surplus beyond it earns nothing more. Whatever ends in the charge-balance band is judged by that same figure, so
+    /// the whole-route DP minimises what it is compared on, over every end it is compared with.
+    CorrectedInBand,
 }
+
+/// How far from the target the yardstick may end, fraction: inside the summaries' ±0.5 %-point
+/// band ([`crate::summary::DELTA_SOC_FLAG`]), with 0.05 %-points to spare.
+pub const YARDSTICK_BAND: f64 = 0.0045;
 
 /// One planning problem: drive `segments` from `initial`, end at `soc_target`.
 #[derive(Debug, Clone)]
@@ -149,8 +158,21 @@ impl<'a> HevProblem<'a> {
         self
     }
 
+    /// Terminal cost of [`Objective::CorrectedInBand`], g (≥ 0; includes the constant offset).
+    fn yardstick_terminal_g(&self, soc: f64) -> f64 {
+        let d = soc - self.soc_target;
+        // A deficit is always charged its fuel value, and steeply beyond the band; a surplus
+        // earns its value up to the band, nothing beyond.
+        let value = fuel_value_g(self.vehicle, d.min(YARDSTICK_BAND), self.soc_target);
+        let beyond = (-d - YARDSTICK_BAND).max(0.0);
+        (value + self.terminal_offset_g()).max(0.0) + SOC_HARD_PENALTY_G * beyond * beyond
+    }
+
     /// Terminal cost for ending at `soc`, g (≥ 0; includes the constant offset).
     pub fn terminal_penalty_g(&self, soc: f64) -> f64 {
+        if self.objective == Objective::CorrectedInBand {
+            return self.yardstick_terminal_g(soc);
+        }
         let deficit = self.soc_target - soc;
         let beyond = (deficit - SOC_TOLERANCE).max(0.0);
         let credited = deficit.max(-SOC_SURPLUS_CREDITED);
@@ -161,7 +183,11 @@ impl<'a> HevProblem<'a> {
     /// The constant part of [`Self::terminal_penalty_g`], g: subtract it to get the plan's fuel
     /// corrected to the target SoC.
     pub fn terminal_offset_g(&self) -> f64 {
-        -fuel_value_g(self.vehicle, SOC_SURPLUS_CREDITED, self.soc_target)
+        let credited = match self.objective {
+            Objective::CorrectedInBand => YARDSTICK_BAND,
+            _ => SOC_SURPLUS_CREDITED,
+        };
+        -fuel_value_g(self.vehicle, credited, self.soc_target)
     }
 }
 
@@ -193,7 +219,9 @@ impl Problem for HevProblem<'_> {
     }
     fn terminal_cost(&self, state: &VehicleState) -> f64 {
         match self.objective {
-            Objective::ChargeSustaining => self.terminal_penalty_g(state.soc),
+            Objective::ChargeSustaining | Objective::CorrectedInBand => {
+                self.terminal_penalty_g(state.soc)
+            }
             Objective::FuelOnly | Objective::FuelAboveFloor { .. } => 0.0,
             Objective::SocTarget(t) => (t - state.soc).abs() * 100.0,
         }
@@ -223,6 +251,20 @@ impl Problem for HevProblem<'_> {
     }
 }
 
+/// How far below SoC_min the DP grid reaches, fraction. The motor never discharges below
+/// SoC_min, but the accessory load does (an engine-only segment at SoC_min ends below it); a grid
+/// that stopped at SoC_min would value those states as SoC_min itself — optimistic — and its
+/// policy would not charge back. 2 %-points cover 40 km of engine-only driving at 300 W.
+pub const DP_GRID_BELOW_SOC_MIN: f64 = 0.02;
+
+impl HevProblem<'_> {
+    /// The SoC range the DP grid spans.
+    fn dp_soc_range(&self) -> (f64, f64) {
+        let b = self.vehicle.battery();
+        ((b.soc_min - DP_GRID_BELOW_SOC_MIN).max(0.0), b.soc_max)
+    }
+}
+
 impl DpProblem for HevProblem<'_> {
     fn grid_len(&self) -> usize {
         self.dp_grid
@@ -242,8 +284,8 @@ impl DpProblem for HevProblem<'_> {
     /// Grid point `j` of the SoC window in `mode` (0: engine off, 1: on), its clock past every
     /// dwell rule: DP does not see the minimum on/off times (the forward pass does).
     fn grid_state_in_mode(&self, stage: usize, j: usize, mode: usize) -> VehicleState {
-        let b = &self.vehicle.battery();
-        let soc = b.soc_min + (b.soc_max - b.soc_min) * j as f64 / (self.dp_grid - 1) as f64;
+        let (lo, hi) = self.dp_soc_range();
+        let soc = lo + (hi - lo) * j as f64 / (self.dp_grid - 1) as f64;
         VehicleState {
             soc,
             engine_on: mode == 1 || self.modes() == 1,
@@ -252,8 +294,8 @@ impl DpProblem for HevProblem<'_> {
         }
     }
     fn grid_position(&self, _stage: usize, s: &VehicleState) -> f64 {
-        let b = &self.vehicle.battery();
-        (s.soc - b.soc_min) / (b.soc_max - b.soc_min) * (self.dp_grid - 1) as f64
+        let (lo, hi) = self.dp_soc_range();
+        (s.soc - lo) / (hi - lo) * (self.dp_grid - 1) as f64
     }
     fn mode_of(&self, _stage: usize, s: &VehicleState) -> usize {
         usize::from(s.engine_on && self.modes() == 2)
