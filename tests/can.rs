@@ -2,30 +2,20 @@
 //! --can-in` drives on such a log and sends its demands as CAN frames, `hevmpc route --can-log`
 //! turns a log back into a route recording.
 
-use std::io::Write;
 use std::path::Path;
 
-use super::{bin, demands_of, fails, live_fixture, ok, topic_rows};
+use super::{bin, demands_of, fails, live_fixture, ok, topic_rows, with_input};
 
 /// `hevmpc run --seed 3 --speed-from ROUTE --can-in - …` fed `input`; (stdout, stderr).
 fn run_on_can(route: &Path, input: &str, extra: &[&str]) -> (String, String) {
-    let mut child = bin()
-        .args(["run", "--seed", "3", "--speed-from"])
-        .arg(route)
-        .args(["--can-in", "-"])
-        .args(extra)
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(input.as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = with_input(
+        bin()
+            .args(["run", "--seed", "3", "--speed-from"])
+            .arg(route)
+            .args(["--can-in", "-"])
+            .args(extra),
+        input.as_bytes(),
+    );
     assert!(
         out.status.success(),
         "{}",

@@ -28,6 +28,19 @@ fn run(cmd: &mut Command) -> Output {
     cmd.output().expect("binary runs")
 }
 
+/// Runs `cmd` with `input` on its stdin; its output.
+fn with_input(cmd: &mut Command, input: &[u8]) -> Output {
+    use std::io::Write;
+    let mut child = cmd
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("binary runs");
+    child.stdin.take().unwrap().write_all(input).unwrap();
+    child.wait_with_output().unwrap()
+}
+
 fn ok(cmd: &mut Command) -> String {
     let out = run(cmd);
     assert!(
@@ -817,22 +830,12 @@ fn live_mode_falls_back_to_rule_based_while_the_horizon_is_stalled() {
     }
     let d = dir("live-stalled");
     let drive = d.join("stalled.mcap");
-    let mut child = bin()
-        .args(["run", "--set-speed", "72", "--record"])
-        .arg(&drive)
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    use std::io::Write;
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(input.as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = with_input(
+        bin()
+            .args(["run", "--set-speed", "72", "--record"])
+            .arg(&drive),
+        input.as_bytes(),
+    );
     assert!(out.status.success());
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(stdout.lines().count(), 5);

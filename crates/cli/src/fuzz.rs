@@ -132,6 +132,24 @@ fn fuzz(name: &str, seeds: Vec<Vec<u8>>, mut check: impl FnMut(&[u8])) {
     );
 }
 
+/// The live loop the input targets drive: the real car at a constant set speed, replans cut off
+/// after 2 ms (the fuzzer is after crashes, not plans).
+fn fuzzed_live() -> crate::live::Live {
+    let vehicle = hev_model::Vehicle::ioniq().unwrap();
+    let abc = ems::receding_abc::RecedingAbcConfig {
+        deadline_s: Some(0.002),
+        ..Default::default()
+    };
+    crate::live::Live::new(ems::supervisor::Supervisor::new(
+        &vehicle,
+        ems::rule_based::RuleBasedParams::default(),
+        ems::supervisor::Targets::Constant(19.4),
+        50.0,
+        abc,
+        None,
+    ))
+}
+
 fn route_seed(dir: &Path) -> Vec<u8> {
     let route = ehorizon::Scenario::Hill
         .route(&ehorizon::ScenarioParams {
@@ -202,7 +220,6 @@ fn fuzz_adasis_decoder_and_reconstructor() {
 #[test]
 #[ignore = "time-bounded fuzzing: run by .ci/run"]
 fn fuzz_live_line_parser() {
-    let vehicle = hev_model::Vehicle::ioniq().unwrap();
     let seeds: Vec<Vec<u8>> = [
         "{\"t\": 0, \"state\": {\"position_m\": 0, \"speed_mps\": 19.4, \"soc\": 0.6, \"gear\": 5}}",
         "{\"t\": 1, \"frame\": \"1f00000000000000\"}",
@@ -212,18 +229,7 @@ fn fuzz_live_line_parser() {
     .iter()
     .map(|s| s.as_bytes().to_vec())
     .collect();
-    let abc = ems::receding_abc::RecedingAbcConfig {
-        deadline_s: Some(0.002),
-        ..Default::default()
-    };
-    let mut live = crate::live::Live::new(ems::supervisor::Supervisor::new(
-        &vehicle,
-        ems::rule_based::RuleBasedParams::default(),
-        ems::supervisor::Targets::Constant(19.4),
-        50.0,
-        abc,
-        None,
-    ));
+    let mut live = fuzzed_live();
     let mut sink = std::io::sink();
     fuzz("live", seeds, |b| {
         for line in b.split(|&c| c == b'\n') {
@@ -301,7 +307,6 @@ fn fuzz_vehicle_loader() {
 /// The CAN target's seeds and its check: candump lines through the live loop's CAN input, and the
 /// same bytes as a DBC, parsed and used.
 fn can_target() -> (Vec<Vec<u8>>, impl FnMut(&[u8])) {
-    let vehicle = hev_model::Vehicle::ioniq().unwrap();
     let db = crate::live_can::database(None).unwrap();
     let bus = canbus::VehicleBus::from_dbc(&db).unwrap();
     let state = ems::supervisor::StateReport {
@@ -323,18 +328,7 @@ fn can_target() -> (Vec<Vec<u8>>, impl FnMut(&[u8])) {
     let mut seeds: Vec<Vec<u8>> = lines.lines().map(|l| l.as_bytes().to_vec()).collect();
     seeds.push(lines.as_bytes().to_vec());
     seeds.push(canbus::SHIPPED_DBC.as_bytes().to_vec());
-    let abc = ems::receding_abc::RecedingAbcConfig {
-        deadline_s: Some(0.002),
-        ..Default::default()
-    };
-    let mut live = crate::live::Live::new(ems::supervisor::Supervisor::new(
-        &vehicle,
-        ems::rule_based::RuleBasedParams::default(),
-        ems::supervisor::Targets::Constant(19.4),
-        50.0,
-        abc,
-        None,
-    ));
+    let mut live = fuzzed_live();
     let mut bridge = crate::live_can::CanBridge::new(
         &db,
         vec![(canbus::DEFAULT_ADASIS_ID, false)],
