@@ -28,19 +28,25 @@ fn corpus(d: &Path) -> PathBuf {
     c
 }
 
+/// `hevmpc sweep --quiet --controller rule-based,abc,ecms --routes ROUTES --out OUT EXTRA…`.
+fn sweep_cmd(routes: &Path, out: &Path, extra: &[&str]) -> std::process::Command {
+    let mut c = bin();
+    c.args([
+        "sweep",
+        "--quiet",
+        "--controller",
+        "rule-based,abc,ecms",
+        "--routes",
+    ])
+    .arg(routes)
+    .arg("--out")
+    .arg(out)
+    .args(extra);
+    c
+}
+
 fn sweep(routes: &Path, out: &Path, extra: &[&str]) -> String {
-    ok(bin()
-        .args([
-            "sweep",
-            "--quiet",
-            "--controller",
-            "rule-based,abc,ecms",
-            "--routes",
-        ])
-        .arg(routes)
-        .arg("--out")
-        .arg(out)
-        .args(extra))
+    ok(&mut sweep_cmd(routes, out, extra))
 }
 
 fn json(p: &Path) -> serde_json::Value {
@@ -185,19 +191,7 @@ fn a_route_sweep_resumes_and_merge_refuses_missing_and_duplicate_parts() {
     );
     // Another set of routes into the same folder is another sweep.
     std::fs::remove_file(routes.join("valley.mcap")).unwrap();
-    let err = fails(
-        bin()
-            .args([
-                "sweep",
-                "--quiet",
-                "--controller",
-                "rule-based,abc,ecms",
-                "--routes",
-            ])
-            .arg(&routes)
-            .arg("--out")
-            .arg(&out),
-    );
+    let err = fails(&mut sweep_cmd(&routes, &out, &[]));
     assert!(err.contains("another sweep"), "{err}");
 }
 
