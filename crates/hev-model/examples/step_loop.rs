@@ -1,26 +1,28 @@
-//! Runs the step in a tight loop (for profilers):
-//! `cargo run --release -p hev-model --example step_loop [VEHICLE_TOML]` (default: the real car).
+//! Runs the step in a tight loop over the reference operating points, for profilers:
+//! `STEPS=2000000 cargo run --release -p hev-model --example step_loop [VEHICLE_TOML] [prepared]`
+//! (default: the real car, plain step).
 fn main() {
-    let v = match std::env::args().nth(1) {
+    let mut args = std::env::args().skip(1);
+    let v = match args.next().filter(|a| a != "-") {
         Some(p) => hev_model::Vehicle::load(p).unwrap(),
         None => hev_model::Vehicle::ioniq().unwrap(),
     };
-    let seg = hev_model::Segment {
-        length_m: 50.0,
-        grade: 0.0,
-        target_speed_mps: 19.44,
-        max_speed_mps: 25.0,
-        coast: true,
-        dwell_s: 0.0,
-    };
-    let s = hev_model::VehicleState::new(19.44, 0.6, 4);
+    let prepared = args.next().as_deref() == Some("prepared");
+    let n: u32 = std::env::var("STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200_000);
+    let points = hev_model::operating_points::reference_points();
+    let preps = points.map(|p| v.prepare(p.state.speed_mps, &p.segment));
     let mut acc = 0.0;
-    for i in 0..200_000u32 {
-        let o = v.step(
-            std::hint::black_box(&s),
-            std::hint::black_box((i % 3) as f64 * 0.0),
-            &seg,
-        );
+    for i in 0..n {
+        let k = i as usize % points.len();
+        let p = &points[k];
+        let o = if prepared {
+            v.step_prepared(&preps[k], std::hint::black_box(&p.state), p.demand)
+        } else {
+            v.step(std::hint::black_box(&p.state), p.demand, &p.segment)
+        };
         acc += o.fuel_g;
     }
     println!("{acc}");

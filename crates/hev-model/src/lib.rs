@@ -11,6 +11,7 @@ pub mod error;
 #[cfg(feature = "mapgen")]
 pub mod mapgen;
 pub mod maps;
+pub mod operating_points;
 pub mod params;
 pub mod shipped;
 pub mod step;

@@ -97,7 +97,7 @@ impl Axis {
     /// NaN maps to the first point.
     #[inline(always)]
     pub fn locate(&self, x: f64) -> (usize, f64) {
-        let p = &self.points;
+        let p = &self.points[..];
         let n = p.len();
         if x.is_nan() || x <= p[0] {
             return (0, 0.0);
@@ -105,27 +105,34 @@ impl Axis {
         if x >= p[n - 1] {
             return (n - 2, 1.0);
         }
+        let uniform = self.inv_uniform_step > 0.0;
         let t = (x - p[0])
-            * if self.inv_uniform_step > 0.0 {
+            * if uniform {
                 self.inv_uniform_step
             } else {
                 self.inv_bucket_width
             };
         // SAFETY: p[0] < x < p[n-1] here, so 0 < t < (number of cells or buckets), finite.
         let k: usize = unsafe { t.to_int_unchecked() };
-        let mut i = if self.inv_uniform_step > 0.0 {
+        let mut i = if uniform {
             k.min(n - 2)
         } else {
-            self.buckets[k.min(self.buckets.len() - 1)] as usize
+            // SAFETY: the index is clamped to the bucket table, which `new` fills.
+            unsafe { *self.buckets.get_unchecked(k.min(self.buckets.len() - 1)) as usize }
         };
-        // The bucket start may round just past x; step back, then forward to the cell holding x.
-        while i > 0 && p[i] > x {
-            i -= 1;
+        // SAFETY (both loops and the fraction): i ≤ n − 2 throughout. The first loop only
+        // decreases i; the second stops at the latest at i = n − 2 because x < p[n − 1].
+        unsafe {
+            // The bucket start may round just past x; step back, then forward to the cell holding x.
+            while i > 0 && *p.get_unchecked(i) > x {
+                i -= 1;
+            }
+            while *p.get_unchecked(i + 1) <= x {
+                i += 1;
+            }
+            let (a, b) = (*p.get_unchecked(i), *p.get_unchecked(i + 1));
+            (i, (x - a) / (b - a))
         }
-        while p[i + 1] <= x {
-            i += 1;
-        }
-        (i, (x - p[i]) / (p[i + 1] - p[i]))
     }
 }
 
@@ -155,10 +162,12 @@ impl Table1 {
         &self.y
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, x: f64) -> f64 {
         let (i, f) = self.x.locate(x);
-        self.y[i] + f * (self.y[i + 1] - self.y[i])
+        // SAFETY: `locate` returns i ≤ len − 2 and `new` checks that y matches the axis.
+        let (a, b) = unsafe { (*self.y.get_unchecked(i), *self.y.get_unchecked(i + 1)) };
+        a + f * (b - a)
     }
 }
 
@@ -201,13 +210,27 @@ impl Table2 {
 
     #[inline(always)]
     pub fn eval(&self, x: f64, y: f64) -> f64 {
-        let (i, fx) = self.x.locate(x);
+        self.eval_located(self.x.locate(x), y)
+    }
+
+    /// [`Self::eval`] with x already located on the x axis (`x_axis().locate(x)`): a caller
+    /// that evaluates many y at one x finds its cell once. Same result as `eval`.
+    #[inline(always)]
+    pub fn eval_located(&self, (i, fx): (usize, f64), y: f64) -> f64 {
+        let i = i.min(self.x.points.len() - 2);
         let (j, fy) = self.y.locate(y);
         let ny = self.y.points.len();
-        let z00 = self.z[i * ny + j];
-        let z01 = self.z[i * ny + j + 1];
-        let z10 = self.z[(i + 1) * ny + j];
-        let z11 = self.z[(i + 1) * ny + j + 1];
+        // SAFETY: i ≤ nx − 2 and j ≤ ny − 2 (`locate`), and `new` checks z has nx·ny values.
+        let (z00, z01, z10, z11) = unsafe {
+            let r0 = i * ny + j;
+            let r1 = r0 + ny;
+            (
+                *self.z.get_unchecked(r0),
+                *self.z.get_unchecked(r0 + 1),
+                *self.z.get_unchecked(r1),
+                *self.z.get_unchecked(r1 + 1),
+            )
+        };
         let a = z00 + fy * (z01 - z00);
         let b = z10 + fy * (z11 - z10);
         a + fx * (b - a)

@@ -35,7 +35,7 @@ impl Vehicle {
                 t_m = t_req.max(-t_mmax);
                 t_m = self.limit_power(
                     MotorUse::Generating,
-                    w_in,
+                    pre.motor,
                     t_m,
                     limits.charge_w,
                     &mut flags,
@@ -48,7 +48,7 @@ impl Vehicle {
         let regen_force = t_m * ratio / (eta * self.wheel_radius_m);
         let brake = (regen_force - force).clamp(0.0, self.max_brake_force_n);
         let wheel_force = regen_force - brake;
-        let (eff, p_elec) = self.motor_power_memo(w_in, t_m, &memo);
+        let (eff, p_elec) = self.motor_power_memo(pre.motor, t_m, &memo);
         let p_wheel = -force * v_mean;
         let efficiency = if p_wheel > 0.0 {
             (-p_elec).max(0.0) / p_wheel

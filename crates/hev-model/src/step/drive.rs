@@ -52,7 +52,7 @@ impl Vehicle {
             }
             t_m = self.limit_power(
                 MotorUse::Motoring,
-                w_in,
+                pre.motor,
                 t_m,
                 limits.discharge_w,
                 &mut flags,
@@ -70,7 +70,7 @@ impl Vehicle {
                 let full = if boost_ok {
                     self.limit_power(
                         MotorUse::Motoring,
-                        w_in,
+                        pre.motor,
                         t_req.min(t_mmax),
                         limits.discharge_w,
                         &mut f2,
@@ -97,7 +97,7 @@ impl Vehicle {
             }
             t_m = self.limit_power(
                 MotorUse::Generating,
-                w_in,
+                pre.motor,
                 t_m,
                 limits.charge_w,
                 &mut flags,
@@ -115,14 +115,14 @@ impl Vehicle {
         let wheel_force = delivered_in * ratio * eta / self.wheel_radius_m;
         let feasible =
             delivered_in >= t_req - 1e-9 * t_req.abs().max(1.0) && w_e <= eng.max_speed_rad_s;
-        let (eff, p_elec) = self.motor_power_memo(w_in, t_m, &memo);
+        let (eff, p_elec) = self.motor_power_memo(pre.motor, t_m, &memo);
         let clutch = if t_e > 0.0 {
             clutch_if_on
         } else {
             Clutch::Open
         };
         let fuel_rate = if t_e > 0.0 {
-            eng.fuel_map.eval(w_e, t_e).max(0.0)
+            eng.fuel_map.eval_located(pre.fuel_cell, t_e).max(0.0)
         } else {
             self.declutched_fuel_rate(rule)
         };

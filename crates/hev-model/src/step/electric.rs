@@ -31,15 +31,33 @@ impl MotorMemo {
     }
 }
 
+/// The motor's shaft speed, rad/s, and its cell on the efficiency map's speed axis: located
+/// once per gear and segment, since every torque tried there shares it.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct MotorSpeed {
+    pub(super) w: f64,
+    pub(super) cell: (usize, f64),
+}
+
 impl Vehicle {
-    /// Motor efficiency and terminal power (+ drawn) for torque `t` at speed `w` (eq. 7–9).
+    /// The motor at shaft speed `w` rad/s.
     #[inline]
-    pub(super) fn motor_power(&self, w: f64, t: f64) -> (f64, f64) {
+    pub(super) fn motor_speed(&self, w: f64) -> MotorSpeed {
+        MotorSpeed {
+            w,
+            cell: self.motor.efficiency.x_axis().locate(w),
+        }
+    }
+
+    /// Motor efficiency and terminal power (+ drawn) for torque `t` at speed `m` (eq. 7–9).
+    #[inline]
+    pub(super) fn motor_power(&self, m: MotorSpeed, t: f64) -> (f64, f64) {
         if t == 0.0 {
             // No torque, no power: the efficiency is not defined and not looked up.
             return (0.0, 0.0);
         }
-        let eff = self.motor.efficiency.eval(w, t);
+        let w = m.w;
+        let eff = self.motor.efficiency.eval_located(m.cell, t);
         let p_mech = t * w;
         let p = if p_mech >= 0.0 {
             p_mech / eff
@@ -51,11 +69,11 @@ impl Vehicle {
 
     /// [`Self::motor_power`], reusing the memo when it holds the same torque (same result).
     #[inline]
-    pub(super) fn motor_power_memo(&self, w: f64, t: f64, memo: &MotorMemo) -> (f64, f64) {
+    pub(super) fn motor_power_memo(&self, m: MotorSpeed, t: f64, memo: &MotorMemo) -> (f64, f64) {
         if memo.valid && memo.torque == t {
             (memo.eff, memo.power)
         } else {
-            self.motor_power(w, t)
+            self.motor_power(m, t)
         }
     }
 
@@ -65,7 +83,7 @@ impl Vehicle {
     pub(super) fn limit_power(
         &self,
         use_: MotorUse,
-        w: f64,
+        m: MotorSpeed,
         mut t: f64,
         p_max: f64,
         flags: &mut Clipped,
@@ -75,14 +93,14 @@ impl Vehicle {
             MotorUse::Motoring => 1.0,
             MotorUse::Generating => -1.0,
         };
-        if sign * t <= 0.0 || w <= 0.0 {
+        if sign * t <= 0.0 || m.w <= 0.0 {
             return match use_ {
                 MotorUse::Motoring => t.max(0.0),
                 MotorUse::Generating => t.min(0.0),
             };
         }
         for _ in 0..8 {
-            let (eff, p) = self.motor_power(w, t);
+            let (eff, p) = self.motor_power(m, t);
             if sign * p <= p_max {
                 *memo = MotorMemo::of(t, eff, p);
                 return t;

@@ -1,5 +1,6 @@
 //! Candidate gears, their evaluation and the choice among them (thesis §5.3.2, eq. 36–38).
 
+use super::electric::MotorSpeed;
 use super::{EngineRule, FORCE_EPS_N};
 use crate::battery::CellPoint;
 use crate::dynamics::RoadForces;
@@ -31,6 +32,10 @@ pub(super) struct GearEval {
 pub(super) struct GearPre {
     /// Gearbox input (motor) speed, rad/s.
     pub(super) w_in: f64,
+    /// The motor at that speed, located on its efficiency map.
+    pub(super) motor: MotorSpeed,
+    /// The engine speed's cell on the fuel map's speed axis (drive only).
+    pub(super) fuel_cell: (usize, f64),
     /// Torque the wheels ask at the gearbox input (drive, eq. 30) or the generator shaft
     /// (brake, eq. 32), N·m.
     pub(super) t_req: f64,
@@ -245,6 +250,8 @@ impl Vehicle {
         let w_e = self.engine_speed_rad_s(w_in);
         GearPre {
             w_in,
+            motor: self.motor_speed(w_in),
+            fuel_cell: eng.fuel_map.x_axis().locate(w_e),
             t_req,
             t_mmax: self.motor.max_torque.eval(w_in).max(0.0),
             t_wot: if w_e <= eng.max_speed_rad_s {
@@ -273,6 +280,7 @@ impl Vehicle {
         // Eq. 32: braking torque available at the generator shaft.
         GearPre {
             w_in,
+            motor: self.motor_speed(w_in),
             t_req: force * self.wheel_radius_m * self.driveline_eta[g] / self.overall[g],
             t_mmax: self.motor.max_torque.eval(w_in).max(0.0),
             ..GearPre::default()

@@ -130,6 +130,9 @@ impl Vehicle {
 
     /// [`Self::step`] with the demand-independent part done beforehand by [`Self::prepare`] for
     /// the state's entry speed (a state with another speed is stepped afresh: same result).
+    /// Inlined, so that a planner reading only the next state and the fuel does not pay for the
+    /// diagnostics it ignores.
+    #[inline]
     pub fn step_prepared(
         &self,
         prep: &PreparedSegment,
@@ -196,6 +199,7 @@ impl Vehicle {
         }
     }
 
+    #[inline(always)]
     fn finish_step(&self, prep: &PreparedSegment, state: &VehicleState, demand: f64) -> StepOutput {
         let mut flags = prep.flags;
         let bat = &self.battery;
