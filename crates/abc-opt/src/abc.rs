@@ -191,9 +191,18 @@ impl<S: Copy + Send + Sync> Abc<S> {
     fn ensure_buffers<P: Problem<State = S>>(&mut self, p: &P) {
         let n = p.stages();
         let npop = self.config.population.max(2);
-        let fits =
-            self.bees.len() == npop && self.bees.first().is_some_and(|b| b.path.levels.len() == n);
-        if !fits {
+        if self.bees.len() == npop && self.best.is_some() {
+            // Same colony, maybe another horizon length: resized in place.
+            if self.bees[0].path.levels.len() != n {
+                for b in &mut self.bees {
+                    b.path.fit(p);
+                    b.cand.fit(p);
+                }
+                for path in [&mut self.best, &mut self.reference].into_iter().flatten() {
+                    path.fit(p);
+                }
+            }
+        } else {
             self.bees = (0..npop)
                 .map(|_| Bee {
                     path: Path::new(p),
@@ -221,19 +230,31 @@ impl<S: Copy + Send + Sync> Abc<S> {
     /// Optimises `p`, starting from `warm_start` levels if given (any length: shorter is padded
     /// with its last level, longer is cut).
     pub fn solve<P: Problem<State = S>>(&mut self, p: &P, warm_start: Option<&[u16]>) -> Solution {
+        let mut out = Solution::empty();
+        self.solve_into(p, warm_start, &mut out);
+        out
+    }
+
+    /// [`Self::solve`] into `out`, reusing its vectors: a receding-horizon planner that keeps
+    /// one `Solution` allocates nothing in steady state.
+    pub fn solve_into<P: Problem<State = S>>(
+        &mut self,
+        p: &P,
+        warm_start: Option<&[u16]>,
+        out: &mut Solution,
+    ) {
         let t0 = Instant::now();
         let n = p.stages();
         let lat = *p.lattice();
+        out.levels.clear();
+        out.controls.clear();
+        out.convergence.clear();
         if n == 0 {
-            return Solution {
-                levels: vec![],
-                controls: vec![],
-                cost: p.terminal_cost(&p.initial_state()),
-                feasible: true,
-                evaluations: 0,
-                wall_time_s: 0.0,
-                convergence: vec![],
-            };
+            out.cost = p.terminal_cost(&p.initial_state());
+            out.feasible = true;
+            out.evaluations = 0;
+            out.wall_time_s = 0.0;
+            return;
         }
         self.ensure_buffers(p);
         let cfg = self.config;
@@ -477,14 +498,13 @@ impl<S: Copy + Send + Sync> Abc<S> {
             }
         }
         let best = self.best.as_ref().expect("buffers");
-        Solution {
-            levels: best.levels.clone(),
-            controls: best.levels.iter().map(|&l| lat.value(l as usize)).collect(),
-            cost: best.total,
-            feasible: best.feasible(),
-            evaluations: evals,
-            wall_time_s: t0.elapsed().as_secs_f64(),
-            convergence: self.convergence.clone(),
-        }
+        out.levels.extend_from_slice(&best.levels);
+        out.controls
+            .extend(best.levels.iter().map(|&l| lat.value(l as usize)));
+        out.cost = best.total;
+        out.feasible = best.feasible();
+        out.evaluations = evals;
+        out.wall_time_s = t0.elapsed().as_secs_f64();
+        out.convergence.extend_from_slice(&self.convergence);
     }
 }

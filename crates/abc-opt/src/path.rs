@@ -28,6 +28,19 @@ impl<S: Copy> Path<S> {
         }
     }
 
+    /// Resizes the path to `p`'s stages (levels 0, stale states and costs): no allocation
+    /// when it had that many stages or more, so a receding horizon that shrinks toward the
+    /// route's end reuses its buffers.
+    pub fn fit<P: Problem<State = S>>(&mut self, p: &P) {
+        let n = p.stages();
+        let s0 = p.initial_state();
+        self.levels.resize(n, 0);
+        self.states.resize(n + 1, s0);
+        self.cumulative.resize(n + 1, 0.0);
+        self.infeasible.resize(n + 1, 0);
+        self.total = f64::INFINITY;
+    }
+
     /// Copies `other` into `self` without allocating.
     pub fn copy_from(&mut self, other: &Path<S>) {
         self.levels.copy_from_slice(&other.levels);

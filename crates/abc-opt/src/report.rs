@@ -28,6 +28,19 @@ pub struct Solution {
 }
 
 impl Solution {
+    /// No stages, nothing evaluated: a buffer for [`crate::Abc::solve_into`].
+    pub fn empty() -> Self {
+        Solution {
+            levels: Vec::new(),
+            controls: Vec::new(),
+            cost: 0.0,
+            feasible: true,
+            evaluations: 0,
+            wall_time_s: 0.0,
+            convergence: Vec::new(),
+        }
+    }
+
     /// Evaluations needed to first reach a cost at or below `target` (None if never).
     pub fn evaluations_to_reach(&self, target: f64) -> Option<u64> {
         self.convergence
