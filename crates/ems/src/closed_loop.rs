@@ -8,7 +8,9 @@ use ehorizon::{
 use hev_model::{Segment, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{Controller, Observation};
+use std::ops::ControlFlow;
+
+use crate::controller::{Controller, Decision, Observation};
 use crate::summary::Summary;
 pub use crate::trace::TraceRow;
 
@@ -96,8 +98,38 @@ pub fn run_closed_loop(
     ))
 }
 
+/// Receives every segment as soon as the loop has driven it, so that a recorder can write a
+/// long route out as it goes instead of holding every plan and message.
+pub trait SegmentSink {
+    /// The horizon messages that arrived before the segment, its trace row and the decision
+    /// that drove it. `Break` ends the run after this segment (e.g. the output failed).
+    fn segment(
+        &mut self,
+        messages: &[Message],
+        row: &TraceRow,
+        decision: &Decision,
+    ) -> ControlFlow<()>;
+}
+
+/// Keeps every message and plan in the result ([`run_closed_loop_with`]).
+#[derive(Default)]
+struct Collect {
+    messages: Vec<(usize, Message)>,
+    plans: Vec<Vec<f64>>,
+}
+
+impl SegmentSink for Collect {
+    fn segment(&mut self, messages: &[Message], row: &TraceRow, d: &Decision) -> ControlFlow<()> {
+        self.messages
+            .extend(messages.iter().map(|m| (row.segment, *m)));
+        self.plans.push(d.plan.clone());
+        ControlFlow::Continue(())
+    }
+}
+
 /// Drives `route` (the plant's truth) with `controller`, which sees the road only through the
-/// messages `source` delivers (live provider or a recording).
+/// messages `source` delivers (live provider or a recording). The result keeps every message
+/// and plan; [`run_closed_loop_into`] hands them to a sink instead.
 pub fn run_closed_loop_with(
     vehicle: &Vehicle,
     route: &Route,
@@ -105,6 +137,27 @@ pub fn run_closed_loop_with(
     controller: &mut dyn Controller,
     cfg: &LoopConfig,
     source: &mut MessageSource<'_>,
+) -> LoopResult {
+    let mut kept = Collect::default();
+    let mut r = run_closed_loop_into(vehicle, route, speed, controller, cfg, source, &mut kept);
+    r.messages = kept.messages;
+    r.plans = kept.plans;
+    r
+}
+
+/// [`run_closed_loop_with`], handing each segment's messages, row and decision to `sink` as it
+/// is driven; the result's `messages` and `plans` stay empty, so memory does not grow with the
+/// route but for the trace rows. Each decision goes back to the controller afterwards
+/// ([`Controller::recycle`]). A sink's `Break` ends the run early: the result covers the
+/// segments driven.
+pub fn run_closed_loop_into(
+    vehicle: &Vehicle,
+    route: &Route,
+    speed: &SpeedPlan,
+    controller: &mut dyn Controller,
+    cfg: &LoopConfig,
+    source: &mut MessageSource<'_>,
+    sink: &mut dyn SegmentSink,
 ) -> LoopResult {
     let n = route.segment_count();
     let l = route.segment_length_m();
@@ -115,10 +168,8 @@ pub fn run_closed_loop_with(
     });
     let mut state = initial_state(vehicle, route, speed, cfg.soc_init);
     let mut msgs = Vec::new();
-    let mut all_msgs = Vec::new();
     let mut horizon = Vec::with_capacity(cfg.horizon_segments);
     let mut trace = Vec::with_capacity(n);
-    let mut plans = Vec::with_capacity(n);
     let (mut time, mut fuel) = (0.0, 0.0);
     let k = cfg.substeps.max(1);
     for i in 0..n {
@@ -127,7 +178,6 @@ pub fn run_closed_loop_with(
         source(i, pos, state.speed_mps, &mut msgs);
         for m in &msgs {
             let _ = recon.push(m);
-            all_msgs.push((i, *m));
         }
         let count = cfg.horizon_segments.min(n - i);
         recon.segments_ahead(l, count, &mut horizon);
@@ -199,14 +249,18 @@ pub fn run_closed_loop_with(
             known_ahead_m: recon.known_ahead_m(),
             clipped: o.diag.clipped.0,
         });
-        plans.push(d.plan);
+        let flow = sink.segment(&msgs, trace.last().expect("just pushed"), &d);
+        controller.recycle(d);
+        if flow.is_break() {
+            break;
+        }
     }
     let summary = Summary::from_trace(vehicle, controller.name(), cfg.soc_init, &trace);
     LoopResult {
         controller: controller.name().to_string(),
         trace,
-        messages: all_msgs,
-        plans,
+        messages: Vec::new(),
+        plans: Vec::new(),
         summary,
     }
 }

@@ -55,4 +55,8 @@ pub fn plan_ahead(plan: &[f64], obs: &Observation<'_>) -> Vec<f64> {
 pub trait Controller {
     fn name(&self) -> &str;
     fn decide(&mut self, obs: &Observation<'_>) -> Decision;
+    /// Hands a decision back once its caller is done with it, so that a planner can reuse its
+    /// plan's buffer for the next decision (no allocation per replan). Optional for callers;
+    /// the default drops it.
+    fn recycle(&mut self, _decision: Decision) {}
 }

@@ -312,39 +312,67 @@ pub fn segments_from(
     max_speed_mps: f64,
     coast: bool,
 ) -> Vec<Segment> {
-    grades
-        .iter()
-        .zip(targets_mps)
-        .enumerate()
-        .map(|(i, (&grade, &t))| Segment {
-            length_m,
-            grade,
-            target_speed_mps: t,
-            max_speed_mps: max_speed_mps.max(t),
-            coast,
-            dwell_s: dwell_s.get(i).copied().unwrap_or(0.0),
-        })
-        .collect()
+    let mut out = Vec::with_capacity(grades.len());
+    segments_into(
+        grades,
+        targets_mps,
+        dwell_s,
+        length_m,
+        max_speed_mps,
+        coast,
+        &mut out,
+    );
+    out
+}
+
+/// [`segments_from`] into `out` (cleared first; no allocation once it is large enough).
+pub fn segments_into(
+    grades: &[f64],
+    targets_mps: &[f64],
+    dwell_s: &[f64],
+    length_m: f64,
+    max_speed_mps: f64,
+    coast: bool,
+    out: &mut Vec<Segment>,
+) {
+    out.clear();
+    out.extend(
+        grades
+            .iter()
+            .zip(targets_mps)
+            .enumerate()
+            .map(|(i, (&grade, &t))| Segment {
+                length_m,
+                grade,
+                target_speed_mps: t,
+                max_speed_mps: max_speed_mps.max(t),
+                coast,
+                dwell_s: dwell_s.get(i).copied().unwrap_or(0.0),
+            }),
+    );
 }
 
 /// The planning segments of the contiguous known part of an observation's horizon (at most
-/// `max_segments`; none when nothing is known ahead). `grades` is a buffer reused across calls.
+/// `max_segments`; none when nothing is known ahead), into `out`. `grades` and `out` are
+/// buffers reused across calls: a replan allocates nothing for them in steady state.
 pub fn known_horizon(
     obs: &crate::controller::Observation<'_>,
     max_segments: usize,
     grades: &mut Vec<f64>,
-) -> Vec<Segment> {
+    out: &mut Vec<Segment>,
+) {
     grades.clear();
     grades.extend(obs.horizon.iter().take(max_segments).map_while(|g| *g));
     let n = grades.len();
-    segments_from(
+    segments_into(
         grades,
         &obs.targets_mps[..n],
         obs.dwell_s,
         obs.segment_length_m,
         obs.max_speed_mps,
         obs.coast,
-    )
+        out,
+    );
 }
 
 /// The whole route's segments with the speed plan's targets (the plant's and the planners' view

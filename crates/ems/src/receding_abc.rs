@@ -76,8 +76,12 @@ pub struct RecedingAbc {
     warm: Vec<u16>,
     applied: Option<usize>,
     grades: Vec<f64>,
-    /// Reused preparation buffer of the planning problem.
+    /// Reused buffers of the planning problem: its segments and their preparation.
+    segments: Vec<hev_model::Segment>,
     prepared: Vec<hev_model::PreparedSegment>,
+    /// Reused colony answer, and a plan buffer handed back by [`Controller::recycle`].
+    solution: abc_opt::Solution,
+    spare_plan: Vec<f64>,
 }
 
 impl RecedingAbc {
@@ -90,7 +94,10 @@ impl RecedingAbc {
             warm: Vec::new(),
             applied: None,
             grades: Vec::with_capacity(cfg.max_segments),
+            segments: Vec::with_capacity(cfg.max_segments),
             prepared: Vec::with_capacity(cfg.max_segments),
+            solution: abc_opt::Solution::empty(),
+            spare_plan: Vec::with_capacity(cfg.max_segments),
         }
     }
 }
@@ -107,7 +114,8 @@ impl Controller for RecedingAbc {
         lattice.initial_level = self.applied;
         let v = obs.state.speed_mps.max(1.0);
         let deadline = self.cfg.deadline_s.unwrap_or(obs.segment_length_m / v);
-        let segments = known_horizon(obs, self.cfg.max_segments, &mut self.grades);
+        let mut segments = std::mem::take(&mut self.segments);
+        known_horizon(obs, self.cfg.max_segments, &mut self.grades, &mut segments);
         let fallback = |plan: &[u16], applied: Option<usize>| -> u16 {
             plan.get(1)
                 .copied()
@@ -116,8 +124,9 @@ impl Controller for RecedingAbc {
         };
         if segments.is_empty() {
             // Nothing known ahead: keep to the previous plan.
+            self.segments = segments;
             let l = fallback(&self.plan, self.applied);
-            self.plan = self.plan.get(1..).map(<[u16]>::to_vec).unwrap_or_default();
+            drop_first(&mut self.plan);
             self.applied = Some(l as usize);
             return Decision {
                 demand: lattice.value(l as usize),
@@ -151,8 +160,10 @@ impl Controller for RecedingAbc {
             },
             ..self.cfg.abc
         };
-        let sol = self.abc.solve(&problem, warm);
+        self.abc.solve_into(&problem, warm, &mut self.solution);
+        let sol = &self.solution;
         self.prepared = problem.take_prepared();
+        self.segments = std::mem::take(&mut problem.segments);
         let elapsed = t0.elapsed().as_secs_f64();
         let missed = elapsed > deadline;
         let level = if missed {
@@ -164,17 +175,33 @@ impl Controller for RecedingAbc {
             self.plan.clear();
             self.plan.extend_from_slice(&sol.levels);
         } else {
-            self.plan = self.plan.get(1..).map(<[u16]>::to_vec).unwrap_or_default();
+            drop_first(&mut self.plan);
         }
         self.applied = Some(level as usize);
+        let mut plan = std::mem::take(&mut self.spare_plan);
+        plan.clear();
+        plan.extend_from_slice(&sol.controls);
         Decision {
             demand: lattice.value(level as usize),
-            plan: sol.controls,
+            plan,
             plan_cost_g: sol.cost,
             solve_time_s: elapsed,
             deadline_s: deadline,
             deadline_missed: missed,
             evaluations: sol.evaluations,
         }
+    }
+
+    fn recycle(&mut self, decision: Decision) {
+        if decision.plan.capacity() > self.spare_plan.capacity() {
+            self.spare_plan = decision.plan;
+        }
+    }
+}
+
+/// Drops a plan's first stage in place (the segment just applied).
+fn drop_first(plan: &mut Vec<u16>) {
+    if !plan.is_empty() {
+        plan.remove(0);
     }
 }

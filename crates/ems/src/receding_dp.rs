@@ -78,7 +78,8 @@ impl Controller for RecedingDp {
             .cfg
             .deadline_s
             .unwrap_or(obs.segment_length_m / obs.state.speed_mps.max(1.0));
-        let segments = known_horizon(obs, self.cfg.max_segments, &mut self.grades);
+        let mut segments = Vec::new();
+        known_horizon(obs, self.cfg.max_segments, &mut self.grades, &mut segments);
         if segments.is_empty() {
             // Nothing known ahead: the previous plan's next action.
             let level = self

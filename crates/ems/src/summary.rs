@@ -43,7 +43,8 @@ pub struct Summary {
     pub evaluations_per_replan: f64,
 }
 
-fn percentile(sorted: &[f64], q: f64) -> f64 {
+/// The `q` quantile (0–1) of ascending `sorted` values, nearest rank (0 when empty).
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return 0.0;
     }

@@ -1,32 +1,45 @@
-//! Replans in steady state allocate a small, fixed amount: a counting global allocator measures
-//! every replan after warm-up. Measured: 4 allocations, about 9 KB, per 160-segment replan — the
-//! problem's segment list and the colony's returned solution (levels, controls, convergence curve);
-//! the colony's working buffers are reused. Documented in docs/performance.md.
+//! Replans in steady state allocate nothing: a counting global allocator measures every replan
+//! after warm-up, with the decision handed back as the closed loop does
+//! ([`Controller::recycle`]). The problem's segments and preparation, the colony's working
+//! buffers and answer, and the plan returned are all reused buffers. Documented in
+//! docs/performance.md; `hevmpc bench` reports the same count for a whole drive.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::cell::Cell;
 
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::{Controller, ReplanSnapshot};
 use hev_model::Vehicle;
 
+/// Counts the allocations of the thread that makes them: the replan runs on the one thread of
+/// its pool, and nothing another thread does (the test harness) can blur the count.
 struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-static BYTES: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+    static BYTES: Cell<u64> = const { Cell::new(0) };
+}
+
+fn count(bytes: usize) {
+    ALLOCS.with(|a| a.set(a.get() + 1));
+    BYTES.with(|b| b.set(b.get() + bytes as u64));
+}
+
+fn counted() -> (u64, u64) {
+    (ALLOCS.with(Cell::get), BYTES.with(Cell::get))
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        BYTES.fetch_add(l.size() as u64, Ordering::Relaxed);
+        count(l.size());
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        BYTES.fetch_add(n as u64, Ordering::Relaxed);
+        count(n);
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -34,11 +47,8 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// Upper bound on allocations per steady-state replan (see the module docs).
-const MAX_ALLOCATIONS_PER_REPLAN: u64 = 8;
-
 #[test]
-fn steady_state_replans_allocate_a_small_fixed_amount() {
+fn steady_state_replans_allocate_nothing() {
     // One thread: rayon's own worker bookkeeping would otherwise blur the count.
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
@@ -58,27 +68,25 @@ fn steady_state_replans_allocate_a_small_fixed_amount() {
             },
         );
         for _ in 0..3 {
-            abc.decide(&obs); // warm-up: buffers sized
+            let d = abc.decide(&obs); // warm-up: buffers sized
+            abc.recycle(d);
         }
         let mut counts = Vec::new();
         let mut bytes = Vec::new();
         for _ in 0..10 {
-            let (a0, b0) = (
-                ALLOCS.load(Ordering::Relaxed),
-                BYTES.load(Ordering::Relaxed),
-            );
+            let (a0, b0) = counted();
             let d = abc.decide(&obs);
             assert!(d.evaluations > 1000, "the replan did real work");
-            counts.push(ALLOCS.load(Ordering::Relaxed) - a0);
-            bytes.push(BYTES.load(Ordering::Relaxed) - b0);
+            assert_eq!(d.plan.len(), 160, "the plan covers the horizon");
+            abc.recycle(d);
+            let (a1, b1) = counted();
+            counts.push(a1 - a0);
+            bytes.push(b1 - b0);
         }
         println!("allocations per replan: {counts:?}, bytes: {bytes:?}");
         assert!(
-            counts.iter().all(|&c| c <= MAX_ALLOCATIONS_PER_REPLAN),
-            "{counts:?}"
+            counts.iter().all(|&c| c == 0),
+            "{counts:?} ({bytes:?} bytes)"
         );
-        // Fixed: memory allocated per replan does not grow from replan to replan.
-        let max = *bytes.iter().max().unwrap();
-        assert!(max <= 64 * 1024, "{bytes:?}");
     });
 }
