@@ -112,44 +112,79 @@ pub fn check_outputs(inputs: &[&Path], outputs: &[(&str, &Path)]) -> anyhow::Res
     Ok(())
 }
 
+/// An output being written under a temporary name: [`AtomicFile::commit`] renames it into
+/// place; dropped without a commit (an error, a panic), the temporary is removed.
+pub struct AtomicFile {
+    /// The user's name for the output (for messages).
+    path: PathBuf,
+    target: PathBuf,
+    tmp: PathBuf,
+    committed: bool,
+}
+
+impl AtomicFile {
+    /// Creates the temporary next to `path`'s target (and the target's directory); returns the
+    /// guard and the writer to fill.
+    pub fn create(path: &Path) -> anyhow::Result<(Self, BufWriter<File>)> {
+        let target = resolve_output(path)?;
+        if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| {
+                format!(
+                    "{}: cannot create directory {}",
+                    path.display(),
+                    dir.display()
+                )
+            })?;
+        }
+        let tmp = temp_path(&target);
+        let file = File::create(&tmp)
+            .with_context(|| format!("{}: cannot create the file", path.display()))?;
+        in_progress().push(tmp.clone());
+        let guard = AtomicFile {
+            path: path.to_path_buf(),
+            target,
+            tmp,
+            committed: false,
+        };
+        Ok((guard, BufWriter::new(file)))
+    }
+
+    /// Flushes `w` (the writer [`Self::create`] gave) and renames the file into place.
+    pub fn commit(mut self, mut w: BufWriter<File>) -> anyhow::Result<()> {
+        use std::io::Write;
+        w.flush()
+            .with_context(|| format!("{}: cannot write", self.path.display()))?;
+        drop(w);
+        std::fs::rename(&self.tmp, &self.target).with_context(|| {
+            format!(
+                "{}: cannot put the finished file in place",
+                self.path.display()
+            )
+        })?;
+        self.committed = true;
+        in_progress().retain(|p| *p != self.tmp);
+        Ok(())
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.tmp);
+            in_progress().retain(|p| *p != self.tmp);
+        }
+    }
+}
+
 /// Writes `path` through `f` atomically.
 pub fn write_atomic<T>(
     path: &Path,
     f: impl FnOnce(&mut BufWriter<File>) -> anyhow::Result<T>,
 ) -> anyhow::Result<T> {
-    let target = resolve_output(path)?;
-    if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| {
-            format!(
-                "{}: cannot create directory {}",
-                path.display(),
-                dir.display()
-            )
-        })?;
-    }
-    let tmp = temp_path(&target);
-    let file = File::create(&tmp)
-        .with_context(|| format!("{}: cannot create the file", path.display()))?;
-    in_progress().push(tmp.clone());
-    let mut w = BufWriter::new(file);
-    let result = f(&mut w).and_then(|v| {
-        use std::io::Write;
-        w.flush()
-            .with_context(|| format!("{}: cannot write", path.display()))?;
-        Ok(v)
-    });
-    drop(w);
-    let result = result.and_then(|v| {
-        std::fs::rename(&tmp, &target).with_context(|| {
-            format!("{}: cannot put the finished file in place", path.display())
-        })?;
-        Ok(v)
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    in_progress().retain(|p| *p != tmp);
-    result
+    let (file, mut w) = AtomicFile::create(path)?;
+    let value = f(&mut w)?;
+    file.commit(w)?;
+    Ok(value)
 }
 
 /// Writes a text file atomically.

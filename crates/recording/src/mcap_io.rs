@@ -86,6 +86,12 @@ impl<W: Write + Seek> McapOut<W> {
         self.w.finish()?;
         Ok(())
     }
+
+    /// Finishes the file and hands back the underlying writer.
+    pub fn into_inner(mut self) -> anyhow::Result<W> {
+        self.w.finish()?;
+        Ok(self.w.into_inner())
+    }
 }
 
 /// One message read back: topic, schema encoding and JSON body.
@@ -108,11 +114,28 @@ pub const MAX_RECORD_BYTES: usize = 64 << 20;
 /// Largest recording the readers open, bytes (a 5 000 km route is about 300 MB).
 pub const MAX_FILE_BYTES: u64 = 2 << 30;
 
-/// Reads all messages of a regular file, streaming: chunk CRCs are checked before any message of
-/// the chunk is used, records and chunks larger than [`MAX_RECORD_BYTES`] are refused before they
-/// are allocated. A file that is not MCAP is an error; a damaged one returns the messages of the
-/// chunks before the damage.
+/// Reads all messages of a regular file into memory ([`for_each_message`], collected).
 pub fn read_all(path: &Path) -> anyhow::Result<ReadResult> {
+    let mut messages = Vec::new();
+    let damage = for_each_message(path, |topic, schema_encoding, data| {
+        messages.push(ReadMessage {
+            topic: topic.to_string(),
+            schema_encoding: schema_encoding.to_string(),
+            data: data.to_vec(),
+        })
+    })?;
+    Ok(ReadResult { messages, damage })
+}
+
+/// Hands every message of a regular file to `visit` (topic, schema encoding, body) as it is
+/// read, so that memory does not grow with the file: chunk CRCs are checked before any message
+/// of the chunk is used, records and chunks larger than [`MAX_RECORD_BYTES`] are refused before
+/// they are allocated. A file that is not MCAP is an error; a damaged one has had the messages
+/// of the chunks before the damage visited, and the damage is returned.
+pub fn for_each_message(
+    path: &Path,
+    mut visit: impl FnMut(&str, &str, &[u8]),
+) -> anyhow::Result<Option<String>> {
     let file =
         std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
     let meta = file
@@ -140,22 +163,19 @@ pub fn read_all(path: &Path) -> anyhow::Result<ReadResult> {
         .with_prevalidate_chunk_crcs(true)
         .with_record_length_limit(MAX_RECORD_BYTES);
     let reader = mcap::io::MessageReader::new_with_options(source, opts);
-    let mut messages = Vec::new();
     let mut damage = None;
     // The parser is third-party code reading hostile bytes: a panic in it is damage, not a crash.
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         for m in reader {
             match m {
-                Ok(m) => messages.push(ReadMessage {
-                    topic: m.channel.topic.clone(),
-                    schema_encoding: m
-                        .channel
+                Ok(m) => visit(
+                    &m.channel.topic,
+                    m.channel
                         .schema
                         .as_ref()
-                        .map(|s| s.encoding.clone())
-                        .unwrap_or_default(),
-                    data: m.data.into_owned(),
-                }),
+                        .map_or("", |s| s.encoding.as_str()),
+                    &m.data,
+                ),
                 Err(e) => {
                     damage = Some(e.to_string());
                     break;
@@ -166,5 +186,5 @@ pub fn read_all(path: &Path) -> anyhow::Result<ReadResult> {
     if outcome.is_err() {
         damage = Some("the MCAP parser failed on malformed data".to_string());
     }
-    Ok(ReadResult { messages, damage })
+    Ok(damage)
 }

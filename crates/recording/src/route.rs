@@ -10,7 +10,7 @@ use ehorizon::{Message, Provider, ProviderConfig, Route, SpeedPlan};
 use serde::{Deserialize, Serialize};
 
 use crate::atomic::write_atomic;
-use crate::mcap_io::{read_all, McapOut};
+use crate::mcap_io::{for_each_message, McapOut};
 use crate::schemas::{self, OLDEST_READABLE_SCHEMA_VERSION, RECORDING_SCHEMA_VERSION};
 
 pub const TOPIC_INFO: &str = "/route/info";
@@ -232,46 +232,64 @@ impl RouteRecording {
     /// route; without it, damage is an error that says how much is readable.
     pub fn read(path: &Path, recover: bool) -> anyhow::Result<(Self, Option<String>)> {
         let file = path.display().to_string();
-        let r = read_all(path)?;
-        if let Some(d) = &r.damage {
-            if !recover {
-                bail!(
-                    "{file}: damaged MCAP ({d}); {} messages are readable before the damage — use --recover to replay the readable part",
-                    r.messages.len()
-                );
-            }
-        }
         let mut info: Option<RouteInfo> = None;
         let mut profile: Vec<ProfileRow> = Vec::new();
         let mut speeds: Vec<SpeedRow> = Vec::new();
-        let mut adasis: Vec<AdasisRow> = Vec::new();
-        for (k, m) in r.messages.iter().enumerate() {
-            let ctx = || format!("{file}: message {} on {}", k + 1, m.topic);
-            if m.schema_encoding != "jsonschema"
-                && [TOPIC_INFO, TOPIC_PROFILE, TOPIC_SPEED, TOPIC_ADASIS]
-                    .contains(&m.topic.as_str())
-            {
+        let mut adasis: Vec<(usize, Message)> = Vec::new();
+        let mut count = 0usize;
+        // The first bad message; reported after the stream, so that damage is told first.
+        let mut bad: Option<anyhow::Error> = None;
+        let damage = for_each_message(path, |topic, encoding, data| {
+            count += 1;
+            if bad.is_some() {
+                return;
+            }
+            let ctx = || format!("{file}: message {count} on {topic}");
+            let parsed = (|| -> anyhow::Result<()> {
+                if encoding != "jsonschema"
+                    && [TOPIC_INFO, TOPIC_PROFILE, TOPIC_SPEED, TOPIC_ADASIS].contains(&topic)
+                {
+                    bail!(
+                        "{}: schema encoding {encoding:?}, expected jsonschema",
+                        ctx()
+                    );
+                }
+                match topic {
+                    // A live recording writes a provisional info (0 segments) first and the
+                    // final one at its end; any other second info is refused, not silently
+                    // preferred.
+                    TOPIC_INFO if info.as_ref().is_some_and(|i: &RouteInfo| i.segments > 0) => {
+                        bail!(
+                            "{}: a second {TOPIC_INFO} record (a recording has one)",
+                            ctx()
+                        )
+                    }
+                    TOPIC_INFO => info = Some(serde_json::from_slice(data).with_context(ctx)?),
+                    TOPIC_PROFILE => profile.push(serde_json::from_slice(data).with_context(ctx)?),
+                    TOPIC_SPEED => speeds.push(serde_json::from_slice(data).with_context(ctx)?),
+                    TOPIC_ADASIS => {
+                        // Only the decoded message is kept (its hex copy is for readers).
+                        let a: AdasisRow = serde_json::from_slice(data).with_context(ctx)?;
+                        adasis.push((a.segment, a.message));
+                    }
+                    _ => {}
+                }
+                Ok(())
+            })();
+            if let Err(e) = parsed {
+                bad = Some(e);
+            }
+        })?;
+        if let Some(d) = &damage {
+            if !recover {
+                let readable = count;
                 bail!(
-                    "{}: schema encoding {:?}, expected jsonschema",
-                    ctx(),
-                    m.schema_encoding
+                    "{file}: damaged MCAP ({d}); {readable} messages are readable before the damage — use --recover to replay the readable part"
                 );
             }
-            match m.topic.as_str() {
-                // A live recording writes a provisional info (0 segments) first and the final one
-                // at its end; any other second info is refused, not silently preferred.
-                TOPIC_INFO if info.as_ref().is_some_and(|i: &RouteInfo| i.segments > 0) => {
-                    bail!(
-                        "{}: a second {TOPIC_INFO} record (a recording has one)",
-                        ctx()
-                    )
-                }
-                TOPIC_INFO => info = Some(serde_json::from_slice(&m.data).with_context(ctx)?),
-                TOPIC_PROFILE => profile.push(serde_json::from_slice(&m.data).with_context(ctx)?),
-                TOPIC_SPEED => speeds.push(serde_json::from_slice(&m.data).with_context(ctx)?),
-                TOPIC_ADASIS => adasis.push(serde_json::from_slice(&m.data).with_context(ctx)?),
-                _ => {}
-            }
+        }
+        if let Some(e) = bad {
+            return Err(e);
         }
         let info = info.ok_or_else(|| {
             anyhow!("{file}: missing topic {TOPIC_INFO} (not a hevmpc route recording?)")
@@ -333,10 +351,9 @@ impl RouteRecording {
                     s.node
                 );
             }
-            if let Some(a) = adasis.iter().find(|a| a.segment >= total) {
+            if let Some((segment, _)) = adasis.iter().find(|a| a.0 >= total) {
                 bail!(
-                    "{file}: {TOPIC_ADASIS} segment {} is beyond the route's {total} segments",
-                    a.segment
+                    "{file}: {TOPIC_ADASIS} segment {segment} is beyond the route's {total} segments"
                 );
             }
         }
@@ -352,8 +369,8 @@ impl RouteRecording {
         }
         // Damage cuts the horizon messages too: they come in segment order, so only the segments
         // before the last one with a readable message are complete.
-        if r.damage.is_some() {
-            let complete = adasis.iter().map(|a| a.segment).max().unwrap_or(0);
+        if damage.is_some() {
+            let complete = adasis.iter().map(|a| a.0).max().unwrap_or(0);
             n = n.min(complete);
         }
         if info.segments == 0 {
@@ -446,17 +463,17 @@ impl RouteRecording {
         };
         let mut messages = vec![Vec::new(); n];
         let mut horizon_messages = 0usize;
-        for a in adasis {
-            if a.segment < n {
-                messages[a.segment].push(if migrate {
-                    migrate_schema1(a.message)
+        for (segment, message) in adasis {
+            if segment < n {
+                messages[segment].push(if migrate {
+                    migrate_schema1(message)
                 } else {
-                    a.message
+                    message
                 });
                 horizon_messages += 1;
             }
         }
-        let note = match (r.damage, info.segments) {
+        let note = match (damage, info.segments) {
             (Some(d), 0) => Some(format!(
                 "{file}: unfinished live recording, damaged ({d}); replaying its readable {n} segments, whose chunks pass their CRC ({horizon_messages} horizon messages)"
             )),
