@@ -87,6 +87,18 @@ pub struct LiveArgs {
     /// Lowest SoC, % (default: the vehicle's).
     #[arg(long)]
     pub soc_min: Option<f64>,
+    /// Worker threads of the replan (default: one per CPU the process may run on, i.e. those of
+    /// --cpus).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Pin the loop and its workers to these CPUs, as `taskset -c` takes them (2,3 or 2-3):
+    /// cores kept free of other load hold the replan latency (docs/deploy.md).
+    #[arg(long, value_name = "LIST")]
+    pub cpus: Option<String>,
+    /// Run the loop and its workers with real-time FIFO priority N (1–99; needs CAP_SYS_NICE or
+    /// RLIMIT_RTPRIO, docs/deploy.md).
+    #[arg(long, value_name = "N")]
+    pub rt_priority: Option<i32>,
     /// Record everything seen and done as MCAP, replayable with `hevmpc replay` (written to
     /// FILE.partial until the run ends; `hevmpc replay --recover` reads a partial one).
     #[arg(long)]

@@ -1,12 +1,15 @@
 //! `hevmpc bench [ROUTE.mcap]`: replays a route with the receding-horizon ABC and reports replan
-//! latency against the deadline, misses, evaluations per replan, the plan's gap to the DP optimum
-//! of the same horizon (sampled every N replans: DP takes ~0.5 s per 8 km horizon), and peak memory.
+//! latency against the deadline (percentiles), misses, evaluations and allocations per replan,
+//! the plan's gap to the DP optimum of the same horizon (sampled every N replans: DP takes
+//! ~0.5 s per 8 km horizon), peak memory, and the model step's time at the reference operating
+//! points ([`crate::step_timing`]).
 
 use abc_opt::{DynamicProgramming, Problem};
 use ems::dp_controller::DEFAULT_DP_GRID;
 use ems::hev_problem::{segments_from, DemandLattice, HevProblem};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
-use ems::{run_closed_loop_with, Controller, Decision, LoopConfig, Observation};
+use ems::summary::percentile;
+use ems::{run_closed_loop_into, Controller, Decision, LoopConfig, Observation, SegmentSink};
 use hev_model::Vehicle;
 use serde::Serialize;
 
@@ -20,6 +23,8 @@ struct Probe<'a> {
     gaps: Vec<f64>,
     gap_segments: Vec<usize>,
     applied: Option<usize>,
+    /// Allocations and bytes of each replan (the colony's decide alone, not the DP probe).
+    allocations: Vec<(u64, u64)>,
 }
 
 impl Controller for Probe<'_> {
@@ -29,7 +34,11 @@ impl Controller for Probe<'_> {
     fn decide(&mut self, obs: &Observation<'_>) -> Decision {
         let lattice_cfg = DemandLattice::default();
         let initial_level = self.applied;
+        let before = crate::alloc_count::counted();
         let d = self.inner.decide(obs);
+        let after = crate::alloc_count::counted();
+        self.allocations
+            .push((after.0 - before.0, after.1 - before.1));
         self.applied = Some(lattice_cfg.lattice().level_of(d.demand));
         if obs.segment.is_multiple_of(self.every) && !d.deadline_missed && !d.plan.is_empty() {
             let grades: Vec<f64> = obs
@@ -65,7 +74,47 @@ impl Controller for Probe<'_> {
         }
         d
     }
+
+    fn recycle(&mut self, decision: Decision) {
+        self.inner.recycle(decision);
+    }
 }
+
+/// Keeps nothing of a segment (the trace rows are the loop's own).
+struct Discard;
+
+impl SegmentSink for Discard {
+    fn segment(
+        &mut self,
+        _: &[ehorizon::Message],
+        _: &ems::TraceRow,
+        _: &Decision,
+    ) -> std::ops::ControlFlow<()> {
+        std::ops::ControlFlow::Continue(())
+    }
+}
+
+/// Replan latency percentiles, ms.
+#[derive(Serialize)]
+pub struct LatencyPercentiles {
+    pub p50: f64,
+    pub p90: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+}
+
+/// Allocations of the replans after the first [`WARM_UP_REPLANS`] (buffers sized by then).
+#[derive(Serialize)]
+pub struct AllocationCount {
+    pub replans: usize,
+    pub mean: f64,
+    pub max: u64,
+    pub bytes_mean: f64,
+}
+
+/// Replans whose allocations are not counted: the first ones size the buffers.
+pub const WARM_UP_REPLANS: usize = 3;
 
 #[derive(Serialize)]
 pub struct BenchReport {
@@ -73,6 +122,7 @@ pub struct BenchReport {
     pub replans: usize,
     pub deadline_ms: f64,
     pub latency_ms: ems::summary::Latency,
+    pub latency_percentiles_ms: LatencyPercentiles,
     pub deadline_misses: usize,
     pub evaluations_per_replan: f64,
     pub dp_gap_percent_mean: f64,
@@ -80,8 +130,12 @@ pub struct BenchReport {
     pub dp_gap_samples: usize,
     /// Each sample: the replan's segment and its plan's gap to DP, %.
     pub dp_gaps: Vec<(usize, f64)>,
+    /// Allocations per steady-state replan (counted in process).
+    pub allocations_per_replan: AllocationCount,
     pub peak_memory_mb: f64,
     pub threads: usize,
+    /// Median ns per model step at each reference operating point (one thread).
+    pub step_ns: Vec<crate::step_timing::StepTime>,
 }
 
 /// Peak resident memory of this process, MB (Linux VmHWM; 0 where unavailable).
@@ -114,25 +168,41 @@ pub fn run(
         gaps: Vec::new(),
         gap_segments: Vec::new(),
         applied: None,
+        allocations: Vec::with_capacity(rec.route.segment_count()),
     };
     let mut source = |i: usize, _p: f64, _v: f64, out: &mut Vec<ehorizon::Message>| {
         out.extend_from_slice(&rec.messages[i])
     };
-    let r = run_closed_loop_with(
-        vehicle,
-        &rec.route,
-        &rec.speed,
-        &mut probe,
-        cfg,
-        &mut source,
-    );
+    crate::alloc_count::start();
+    let r = crate::settings::on_worker(|| {
+        run_closed_loop_into(
+            vehicle,
+            &rec.route,
+            &rec.speed,
+            &mut probe,
+            cfg,
+            &mut source,
+            &mut Discard,
+        )
+    });
     let s = r.summary;
     let n = probe.gaps.len().max(1) as f64;
+    let mut lat: Vec<f64> = r.trace.iter().map(|t| t.solve_time_s * 1e3).collect();
+    lat.sort_by(f64::total_cmp);
+    let steady = probe.allocations.get(WARM_UP_REPLANS..).unwrap_or_default();
+    let k = steady.len().max(1) as f64;
     BenchReport {
         route: route_name.to_string(),
         replans: r.trace.len(),
         deadline_ms: s.deadline_ms,
         latency_ms: s.latency_ms,
+        latency_percentiles_ms: LatencyPercentiles {
+            p50: percentile(&lat, 0.5),
+            p90: percentile(&lat, 0.9),
+            p99: percentile(&lat, 0.99),
+            p999: percentile(&lat, 0.999),
+            max: lat.last().copied().unwrap_or(0.0),
+        },
         deadline_misses: s.deadline_misses,
         evaluations_per_replan: s.evaluations_per_replan,
         dp_gap_percent_mean: probe.gaps.iter().sum::<f64>() / n,
@@ -149,7 +219,14 @@ pub fn run(
             .copied()
             .zip(probe.gaps.iter().copied())
             .collect(),
+        allocations_per_replan: AllocationCount {
+            replans: steady.len(),
+            mean: steady.iter().map(|a| a.0 as f64).sum::<f64>() / k,
+            max: steady.iter().map(|a| a.0).max().unwrap_or(0),
+            bytes_mean: steady.iter().map(|a| a.1 as f64).sum::<f64>() / k,
+        },
         peak_memory_mb: peak_memory_mb(),
         threads: rayon::current_num_threads(),
+        step_ns: crate::step_timing::measure(vehicle),
     }
 }

@@ -157,7 +157,7 @@ pub struct CanBridge {
 }
 
 /// Sends one frame on a bus.
-pub type FrameTx = Box<dyn FnMut(&Frame) -> std::io::Result<()>>;
+pub type FrameTx = Box<dyn FnMut(&Frame) -> std::io::Result<()> + Send>;
 
 impl CanBridge {
     pub fn new(

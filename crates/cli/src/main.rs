@@ -2,6 +2,7 @@
 //! dispatches: flags are in [`args`], their resolution in [`settings`], each subcommand in
 //! [`commands`].
 
+mod alloc_count;
 mod args;
 mod bench;
 mod commands;
@@ -12,9 +13,14 @@ mod live;
 mod live_can;
 mod plot;
 mod route_files;
+mod scheduling;
 mod settings;
 mod socketcan;
+mod step_timing;
 mod sweep;
+
+#[global_allocator]
+static ALLOCATOR: alloc_count::CountingAllocator = alloc_count::CountingAllocator;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -31,16 +31,28 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         "deadline            {:.0} ms per segment (median)",
         r.deadline_ms
     );
+    let l = &r.latency_percentiles_ms;
     println!(
-        "replan latency      p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; misses {}",
-        r.latency_ms.p50, r.latency_ms.p99, r.latency_ms.max, r.deadline_misses
+        "replan latency      p50 {:.2} ms, p90 {:.2} ms, p99 {:.2} ms, max {:.2} ms; misses {}",
+        l.p50, l.p90, l.p99, l.max, r.deadline_misses
     );
     println!("evaluations/replan  {:.0}", r.evaluations_per_replan);
+    let al = &r.allocations_per_replan;
+    println!(
+        "allocations/replan  mean {:.2}, max {} ({:.0} bytes mean) over {} steady-state replans",
+        al.mean, al.max, al.bytes_mean, al.replans
+    );
     println!(
         "gap to DP           mean {:.3} %, max {:.3} % over {} sampled horizons",
         r.dp_gap_percent_mean, r.dp_gap_percent_max, r.dp_gap_samples
     );
     println!("peak memory         {:.1} MB", r.peak_memory_mb);
+    let steps: Vec<String> = r
+        .step_ns
+        .iter()
+        .map(|s| format!("{} {:.0}", s.case, s.ns))
+        .collect();
+    println!("model step, ns      {}", steps.join(", "));
     if let Some(j) = &a.json {
         atomic::write_text(j, &serde_json::to_string_pretty(&r)?)?;
     }

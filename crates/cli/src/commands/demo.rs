@@ -4,7 +4,7 @@
 
 use recording::atomic;
 
-use super::{read_route, replay_one, trace_meta};
+use super::{read_route, replay_into, trace_meta};
 use crate::args::{parse_as, DemoArgs, RouteArgs, RunArgs};
 use crate::controllers::ControllerKind;
 use crate::settings::Setup;
@@ -23,14 +23,10 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     for kind in [ControllerKind::Abc, ControllerKind::RuleBased] {
         let name = kind.name();
-        let (result, params) = replay_one(&rec, &s, kind)?;
         let trace = a.out.join(format!("hill-{name}.mcap"));
-        recording::trace::write_trace(
-            &trace,
-            &rec,
-            &result,
-            trace_meta(&s, &route_path, kind, &params),
-        )?;
+        let mut writer = recording::trace::TraceWriter::create(&trace, &rec)?;
+        let (result, params) = replay_into(&rec, &s, kind, &mut writer)?;
+        writer.finish(trace_meta(&s, &route_path, kind, &params))?;
         atomic::write_text(
             &a.out.join(format!("hill-{name}.json")),
             &serde_json::to_string_pretty(&result.summary)?,

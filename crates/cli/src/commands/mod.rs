@@ -14,7 +14,7 @@ pub mod sweep;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use ems::{run_closed_loop_with, LoopResult, Summary};
+use ems::{run_closed_loop_into, LoopResult, SegmentSink, Summary};
 use recording::RouteRecording;
 
 use crate::controllers::{self, ControllerKind};
@@ -29,37 +29,65 @@ pub fn read_route(path: &Path, recover: bool) -> anyhow::Result<RouteRecording> 
     Ok(rec)
 }
 
-/// Runs one controller on a recording (the horizon exactly as recorded); returns the result and
-/// what the controller was built with.
+/// Runs one controller on a recording (the horizon exactly as recorded); returns the result
+/// (its trace rows; plans and messages are not kept) and what the controller was built with.
 pub fn replay_one(
     rec: &RouteRecording,
     s: &Setup,
     kind: ControllerKind,
 ) -> anyhow::Result<(LoopResult, String)> {
-    let built = controllers::build(
-        kind,
-        &s.vehicle,
-        &rec.route,
-        &rec.speed,
-        &s.cfg,
-        s.seed,
-        &s.rule_based,
-        &s.abc,
-        s.dp_grid,
-    )?;
-    let mut controller = built.controller;
-    let mut source = |i: usize, _pos: f64, _v: f64, out: &mut Vec<ehorizon::Message>| {
-        out.extend_from_slice(&rec.messages[i])
-    };
-    let result = run_closed_loop_with(
-        &s.vehicle,
-        &rec.route,
-        &rec.speed,
-        controller.as_mut(),
-        &s.cfg,
-        &mut source,
-    );
-    Ok((result, built.parameters))
+    replay_into(rec, s, kind, &mut Discard)
+}
+
+/// Keeps nothing of a segment but its trace row (which the loop keeps itself).
+struct Discard;
+
+impl SegmentSink for Discard {
+    fn segment(
+        &mut self,
+        _: &[ehorizon::Message],
+        _: &ems::TraceRow,
+        _: &ems::Decision,
+    ) -> std::ops::ControlFlow<()> {
+        std::ops::ControlFlow::Continue(())
+    }
+}
+
+/// [`replay_one`], handing every segment to `sink` as it is driven (a trace writer). The loop
+/// runs on a worker of the pool ([`crate::settings::on_worker`]).
+pub fn replay_into(
+    rec: &RouteRecording,
+    s: &Setup,
+    kind: ControllerKind,
+    sink: &mut (dyn SegmentSink + Send),
+) -> anyhow::Result<(LoopResult, String)> {
+    crate::settings::on_worker(|| {
+        let built = controllers::build(
+            kind,
+            &s.vehicle,
+            &rec.route,
+            &rec.speed,
+            &s.cfg,
+            s.seed,
+            &s.rule_based,
+            &s.abc,
+            s.dp_grid,
+        )?;
+        let mut controller = built.controller;
+        let mut source = |i: usize, _pos: f64, _v: f64, out: &mut Vec<ehorizon::Message>| {
+            out.extend_from_slice(&rec.messages[i])
+        };
+        let result = run_closed_loop_into(
+            &s.vehicle,
+            &rec.route,
+            &rec.speed,
+            controller.as_mut(),
+            &s.cfg,
+            &mut source,
+            sink,
+        );
+        Ok((result, built.parameters))
+    })
 }
 
 /// The `hevmpc` metadata record of a trace.

@@ -2,7 +2,7 @@
 
 use recording::atomic;
 
-use super::{print_summary, read_route, replay_one, trace_meta};
+use super::{print_summary, read_route, replay_into, replay_one, trace_meta};
 use crate::args::{BusArgs, ReplayArgs};
 use crate::controllers::ControllerKind;
 use crate::settings::Setup;
@@ -10,15 +10,19 @@ use crate::settings::Setup;
 pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
     let s = Setup::from_args(&a.run)?;
     let rec = read_route(&a.route, a.run.recover)?;
-    let (result, params) = replay_one(&rec, &s, a.controller)?;
+    // The trace is written while the route is driven (memory independent of its length).
+    let mut trace = a
+        .output
+        .as_deref()
+        .map(|o| recording::trace::TraceWriter::create(o, &rec))
+        .transpose()?;
+    let (result, params) = match trace.as_mut() {
+        Some(w) => replay_into(&rec, &s, a.controller, w)?,
+        None => replay_one(&rec, &s, a.controller)?,
+    };
     print_summary(&result.summary);
-    if let Some(o) = &a.output {
-        recording::trace::write_trace(
-            o,
-            &rec,
-            &result,
-            trace_meta(&s, &a.route, a.controller, &params),
-        )?;
+    if let (Some(o), Some(w)) = (&a.output, trace) {
+        w.finish(trace_meta(&s, &a.route, a.controller, &params))?;
         println!("trace             {}", o.display());
     }
     if let Some(j) = &a.json {

@@ -11,6 +11,16 @@ use crate::live_can::{self, CanBridge, Sink};
 use crate::settings::{self, percent};
 
 pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
+    // Before any worker thread starts: they inherit the CPUs and the priority.
+    let pinned = a
+        .cpus
+        .as_deref()
+        .map(crate::scheduling::pin_to_cpus)
+        .transpose()?;
+    if let Some(p) = a.rt_priority {
+        crate::scheduling::set_rt_priority(p)?;
+    }
+    settings::set_threads(a.threads.or(pinned.as_ref().map(Vec::len)))?;
     let (mut vehicle, rb) = settings::model(&a.model)?;
     if let Some(m) = a.soc_min {
         vehicle = vehicle.with_soc_window(percent("soc-min", m)?, vehicle.battery().soc_max)?;
@@ -80,7 +90,34 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
     } else {
         None
     };
-    match (&a.udp, &c.can_in, &c.can_if, bridge.as_mut()) {
+    // The loop runs on a worker of the pool, so that each replan's parallel work starts from
+    // the worker's own queue (settings::on_worker).
+    settings::on_worker(|| drive(a, &mut live, &mut out, bridge.as_mut()))?;
+    eprintln!(
+        "stats: {}",
+        serde_json::to_string(&live.stats(bridge.as_ref()))?
+    );
+    if let Some(p) = out.finish()? {
+        eprintln!("commands written to {}", p.display());
+    }
+    if let Some(p) = bridge.map(CanBridge::finish).transpose()?.flatten() {
+        eprintln!("CAN commands written to {}", p.display());
+    }
+    if let Some((path, n)) = live.finish()? {
+        eprintln!("recorded {n} segments to {}", path.display());
+    }
+    Ok(())
+}
+
+/// Feeds the input that `a` names to the loop until it ends.
+fn drive(
+    a: &LiveArgs,
+    live: &mut Live,
+    out: &mut Sink,
+    bridge: Option<&mut CanBridge>,
+) -> anyhow::Result<()> {
+    let c = &a.can;
+    match (&a.udp, &c.can_in, &c.can_if, bridge) {
         (_, Some(input), _, Some(bridge)) => {
             let stdin = std::io::stdin();
             let mut reader: Box<dyn std::io::BufRead> = if input == "-" {
@@ -101,9 +138,9 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
                             std::str::from_utf8(&buf).ok()
                         };
                         match text {
-                            Some(t) => live.can_line(t, &mut out, bridge)?,
+                            Some(t) => live.can_line(t, out, bridge)?,
                             None => {
-                                live.line_bytes(&buf, cut, &mut out)?;
+                                live.line_bytes(&buf, cut, out)?;
                             }
                         }
                     }
@@ -116,9 +153,7 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
                 }
             }
         }
-        (_, _, Some(iface), Some(bridge)) => {
-            crate::socketcan::run(iface, &mut live, &mut out, bridge)?
-        }
+        (_, _, Some(iface), Some(bridge)) => crate::socketcan::run(iface, live, out, bridge)?,
         (None, None, None, _) => {
             let stdin = std::io::stdin();
             let mut input = stdin.lock();
@@ -127,7 +162,7 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
                 match read_bounded_line(&mut input, &mut buf) {
                     Ok(None) => break,
                     Ok(Some(cut)) => {
-                        if !live.line_bytes(&buf, cut, &mut out)? {
+                        if !live.line_bytes(&buf, cut, out)? {
                             break;
                         }
                     }
@@ -146,26 +181,13 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
             'recv: loop {
                 let (n, _) = sock.recv_from(&mut buf)?;
                 for line in buf[..n].split(|&b| b == b'\n') {
-                    if !live.line_bytes(line, false, &mut out)? {
+                    if !live.line_bytes(line, false, out)? {
                         break 'recv;
                     }
                 }
             }
         }
         _ => unreachable!("clap keeps the inputs apart"),
-    }
-    eprintln!(
-        "stats: {}",
-        serde_json::to_string(&live.stats(bridge.as_ref()))?
-    );
-    if let Some(p) = out.finish()? {
-        eprintln!("commands written to {}", p.display());
-    }
-    if let Some(p) = bridge.map(CanBridge::finish).transpose()?.flatten() {
-        eprintln!("CAN commands written to {}", p.display());
-    }
-    if let Some((path, n)) = live.finish()? {
-        eprintln!("recorded {n} segments to {}", path.display());
     }
     Ok(())
 }
