@@ -349,6 +349,19 @@ fn bad_flags_are_refused_clearly() {
             .arg(d.join("nope.toml")),
     );
     assert!(err.contains("nope.toml"), "{err}");
+    // The live loop's scheduling flags, refused before anything runs.
+    for (flag, value, says) in [
+        ("--cpus", "3-1", "runs backwards"),
+        ("--cpus", "5000", "beyond"),
+        ("--rt-priority", "0", "must be 1 to 99"),
+        ("--threads", "0", "must be 1 to"),
+    ] {
+        let err = fails(bin().args(["run", "--set-speed", "50", flag, value]));
+        assert!(
+            err.contains(&format!("{flag} {value}")) && err.contains(says),
+            "{err}"
+        );
+    }
 }
 
 fn tiny_grid(d: &Path) -> PathBuf {
@@ -518,6 +531,28 @@ fn bench_reports_latency_gap_to_dp_and_memory() {
     for k in ["p50", "p99", "max"] {
         assert!(v["latency_ms"][k].as_f64().unwrap() > 0.0);
     }
+    let p = &v["latency_percentiles_ms"];
+    let q: Vec<f64> = ["p50", "p90", "p99", "p999", "max"]
+        .iter()
+        .map(|k| p[k].as_f64().unwrap())
+        .collect();
+    assert!(q[0] > 0.0 && q.windows(2).all(|w| w[0] <= w[1]), "{p}");
+    // Steady-state replans allocate nothing, counted in the process itself.
+    let a = &v["allocations_per_replan"];
+    assert_eq!(a["replans"], 45, "{a}");
+    assert_eq!(a["max"], 0, "{a}");
+    // The step's time at every reference point, plain and prepared.
+    let cases: Vec<&str> = v["step_ns"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            assert!(c["ns"].as_f64().unwrap() > 0.0, "{c}");
+            c["case"].as_str().unwrap()
+        })
+        .collect();
+    assert_eq!(cases.len(), 8, "{cases:?}");
+    assert!(cases.contains(&"climb_boost") && cases.contains(&"prepared_descent_regeneration"));
 }
 
 /// Topic rows of an MCAP file as JSON values.
@@ -620,10 +655,12 @@ fn live_mode_over_stdin_and_udp_matches_replay() {
         "stdin commands differ from replay"
     );
 
-    // UDP on loopback: one datagram per segment, waiting for each command.
+    // UDP on loopback: one datagram per segment, waiting for each command; pinned to one CPU
+    // (one worker thread), which must not change a command.
     let mut child = bin()
         .arg("run")
-        .args(["--udp", "127.0.0.1:0", "--seed", "3", "--speed-from"])
+        .args(["--udp", "127.0.0.1:0", "--seed", "3", "--cpus", "0"])
+        .arg("--speed-from")
         .arg(&route)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
