@@ -63,6 +63,19 @@ pub struct AbcArgs {
     pub replan_budget: Option<u64>,
 }
 
+/// Where and how urgently the replan loop runs (`run`, `bench`; docs/deploy.md).
+#[derive(Args, Clone, Default)]
+pub struct SchedulingArgs {
+    /// Pin the loop and its workers to these CPUs, as `taskset -c` takes them (2,3 or 2-3):
+    /// cores kept free of other load hold the replan latency (docs/deploy.md).
+    #[arg(long, value_name = "LIST")]
+    pub cpus: Option<String>,
+    /// Run the loop and its workers with real-time FIFO priority N (1–99; needs CAP_SYS_NICE or
+    /// RLIMIT_RTPRIO, docs/deploy.md).
+    #[arg(long, value_name = "N")]
+    pub rt_priority: Option<i32>,
+}
+
 #[derive(Args)]
 pub struct LiveArgs {
     /// Listen for JSON-line datagrams on this UDP address (default: read stdin).
@@ -91,14 +104,8 @@ pub struct LiveArgs {
     /// --cpus).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Pin the loop and its workers to these CPUs, as `taskset -c` takes them (2,3 or 2-3):
-    /// cores kept free of other load hold the replan latency (docs/deploy.md).
-    #[arg(long, value_name = "LIST")]
-    pub cpus: Option<String>,
-    /// Run the loop and its workers with real-time FIFO priority N (1–99; needs CAP_SYS_NICE or
-    /// RLIMIT_RTPRIO, docs/deploy.md).
-    #[arg(long, value_name = "N")]
-    pub rt_priority: Option<i32>,
+    #[command(flatten)]
+    pub scheduling: SchedulingArgs,
     /// Record everything seen and done as MCAP, replayable with `hevmpc replay` (written to
     /// FILE.partial until the run ends; `hevmpc replay --recover` reads a partial one).
     #[arg(long)]
@@ -144,6 +151,8 @@ pub struct BenchArgs {
     pub route: Option<PathBuf>,
     #[command(flatten)]
     pub run: RunArgs,
+    #[command(flatten)]
+    pub scheduling: SchedulingArgs,
     /// Solve the same horizon with DP every N replans to measure the plan's gap.
     #[arg(long, default_value_t = 20)]
     pub dp_every: usize,

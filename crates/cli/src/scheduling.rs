@@ -4,6 +4,18 @@
 
 use anyhow::{bail, Context};
 
+use crate::args::SchedulingArgs;
+
+/// Applies `--cpus` and `--rt-priority` to this thread (call it before the worker pool
+/// starts); returns how many CPUs the loop was pinned to, if it was.
+pub fn apply(a: &SchedulingArgs) -> anyhow::Result<Option<usize>> {
+    let pinned = a.cpus.as_deref().map(pin_to_cpus).transpose()?;
+    if let Some(p) = a.rt_priority {
+        set_rt_priority(p)?;
+    }
+    Ok(pinned.map(|c| c.len()))
+}
+
 /// Most CPUs a `--cpus` list may name (the affinity mask's size).
 const MAX_CPUS: usize = libc::CPU_SETSIZE as usize;
 

@@ -12,7 +12,11 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     if a.dp_every == 0 {
         bail!("--dp-every 0: must be at least 1 (DP every N replans)");
     }
-    let s = Setup::from_args(&a.run)?;
+    // Before the worker pool starts (Setup applies --threads): the workers inherit both.
+    let pinned = crate::scheduling::apply(&a.scheduling)?;
+    let mut run = a.run.clone();
+    run.threads = run.threads.or(pinned);
+    let s = Setup::from_args(&run)?;
     let (rec, name) = match &a.route {
         Some(p) => (read_route(p, a.run.recover)?, p.display().to_string()),
         None => {

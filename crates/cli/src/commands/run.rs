@@ -12,15 +12,8 @@ use crate::settings::{self, percent};
 
 pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
     // Before any worker thread starts: they inherit the CPUs and the priority.
-    let pinned = a
-        .cpus
-        .as_deref()
-        .map(crate::scheduling::pin_to_cpus)
-        .transpose()?;
-    if let Some(p) = a.rt_priority {
-        crate::scheduling::set_rt_priority(p)?;
-    }
-    settings::set_threads(a.threads.or(pinned.as_ref().map(Vec::len)))?;
+    let pinned = crate::scheduling::apply(&a.scheduling)?;
+    settings::set_threads(a.threads.or(pinned))?;
     let (mut vehicle, rb) = settings::model(&a.model)?;
     if let Some(m) = a.soc_min {
         vehicle = vehicle.with_soc_window(percent("soc-min", m)?, vehicle.battery().soc_max)?;
