@@ -143,6 +143,62 @@ fn the_real_car_stops_its_engine_and_spends_the_dwell_on_the_battery() {
 }
 
 #[test]
+fn a_long_stop_at_soc_min_charges_at_idle_instead_of_emptying_the_battery() {
+    let v = Vehicle::ioniq().unwrap();
+    let b = v.battery();
+    let e = v.engine();
+    let ss = e.stop_start.unwrap();
+    let stop = |dwell_s: f64| hev_model::Segment {
+        length_m: 50.0,
+        grade: 0.0,
+        target_speed_mps: 0.0,
+        max_speed_mps: 10.0,
+        coast: false,
+        dwell_s,
+    };
+    // An hour's stop starting just above SoC_min: 300 W would take ~1.1 kWh, the whole window.
+    let s = VehicleState::new(8.0, b.soc_min + 0.002, 1);
+    let o = v.step(&s, 0.0, &stop(3600.0));
+    let d = &o.diag;
+    assert!(
+        (o.next.soc - b.soc_min).abs() < 1e-9,
+        "SoC held at its minimum: {}",
+        o.next.soc
+    );
+    assert!(o.next.engine_on, "the engine runs when the car sets off");
+    assert!(
+        d.idle_charge_s > 3400.0 && d.idle_charge_s < 3600.0,
+        "{d:?}"
+    );
+    // The battery carried the accessories only until it reached SoC_min.
+    let battery_s = 3600.0 - d.idle_charge_s;
+    assert!(d.accessory_energy_j < 300.0 * (battery_s + o.time_s - 3600.0) + 1e-6);
+    // Fuel: a start, then at least idle fuel for the charging time, and not much more (300 W
+    // at idle speed costs a few per cent over idling).
+    let idle = e.idle_fuel_g_s * d.idle_charge_s;
+    println!(
+        "charging at idle: {:.4} g/s over {:.0} s (idling: {:.4} g/s)",
+        (d.dwell_fuel_g - ss.start_fuel_g) / d.idle_charge_s,
+        d.idle_charge_s,
+        e.idle_fuel_g_s
+    );
+    assert!(
+        d.dwell_fuel_g > ss.start_fuel_g + idle,
+        "{}",
+        d.dwell_fuel_g
+    );
+    assert!(
+        d.dwell_fuel_g < ss.start_fuel_g + 1.3 * idle,
+        "{}",
+        d.dwell_fuel_g
+    );
+    // A short stop with charge to spare is still spent on the battery, engine off.
+    let short = v.step(&VehicleState::new(8.0, 0.6, 1), 0.0, &stop(30.0));
+    assert_eq!(short.diag.idle_charge_s, 0.0);
+    assert_eq!(short.diag.dwell_fuel_g, 0.0);
+}
+
+#[test]
 fn the_real_car_road_load_is_the_epa_coast_down() {
     let v = Vehicle::ioniq().unwrap();
     // 255 N at 70 km/h from A, B, C (issue 11's derivation).

@@ -236,7 +236,11 @@ pub struct Diagnostics {
     pub engine_started: bool,
     /// Fuel burnt standing still during the segment's dwell, g (part of the step's fuel).
     pub dwell_fuel_g: f64,
-    /// Energy the accessories drew from the battery terminals, J (dwell included).
+    /// Part of the dwell the engine ran at idle speed to carry the accessories because the
+    /// battery had reached SoC_min, s (its fuel is in `dwell_fuel_g`).
+    pub idle_charge_s: f64,
+    /// Energy the accessories drew from the battery terminals, J (dwell included; not the part
+    /// of a stop the engine carried them, `idle_charge_s`).
     pub accessory_energy_j: f64,
     /// Work of the friction brakes, J (with the kinetic energy braked away for a dwell).
     pub brake_work_j: f64,

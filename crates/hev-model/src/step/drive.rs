@@ -149,6 +149,24 @@ impl Vehicle {
         }
     }
 
+    /// Fuel rate, g/s, of the engine at idle speed driving the motor as a generator that
+    /// delivers `electric_w` W at its terminals (a stop at SoC_min: the accessories' power).
+    /// Never below the idle rate.
+    pub(super) fn idle_charge_fuel_rate_g_s(&self, electric_w: f64) -> f64 {
+        let eng = &self.engine;
+        let w = eng.idle_speed_rad_s;
+        let m = self.motor_speed(w);
+        let t_max = self.motor.max_torque.eval(w).max(0.0);
+        // Generator torque whose electrical output is `electric_w`: P = |T|·w·η(w, T).
+        let mut t = (electric_w / w).min(t_max);
+        for _ in 0..3 {
+            let eff = self.motor.efficiency.eval_located(m.cell, -t);
+            t = (electric_w / (w * eff)).min(t_max);
+        }
+        let t_e = t.min(eng.max_torque.eval(w).max(0.0));
+        eng.fuel_map.eval(w, t_e).max(eng.idle_fuel_g_s)
+    }
+
     /// Fuel rate of a declutched engine: idling or stopped.
     #[inline]
     pub(super) fn declutched_fuel_rate(&self, rule: EngineRule) -> f64 {

@@ -102,6 +102,22 @@ fn floor_end_speed(v0: f64, v1: f64, flags: &mut Clipped) -> f64 {
     }
 }
 
+/// How long, s (at most `dwell_s`), the battery can carry a standing draw `flow` from `soc`
+/// before it reaches SoC_min (the whole dwell when it is not discharging; 0 below SoC_min).
+#[inline]
+fn battery_time_to_floor(
+    bat: &crate::vehicle::BatteryModel,
+    soc: f64,
+    flow: &crate::battery::BatteryFlow,
+    dwell_s: f64,
+) -> f64 {
+    let i_eff = flow.effective_current_a;
+    if i_eff <= 0.0 {
+        return dwell_s;
+    }
+    ((soc - bat.soc_min) * bat.capacity_c() / i_eff).clamp(0.0, dwell_s)
+}
+
 #[inline]
 fn finite_or(x: f64, fallback: f64, flags: &mut Clipped) -> f64 {
     if x.is_finite() {
@@ -301,6 +317,7 @@ impl Vehicle {
 
         // 7. Dwell: standstill at the end of the segment.
         let (mut v_next, mut engine_next, mut dwell_fuel) = (ev.v1, engine_on, 0.0);
+        let mut idle_charging_s = 0.0;
         if prep.dwell > 0.0 {
             let dwell = prep.dwell;
             // Whatever speed is left when the car must stand is braked away.
@@ -312,18 +329,43 @@ impl Vehicle {
                 Some(_) => 0.0,
             };
             dwell_fuel = self.engine.idle_fuel_g_s * idle_s;
-            if engine_on && idle_s < dwell {
+            // The battery carries the accessories while it can; once SoC_min is reached the
+            // engine runs at idle speed and the motor, as a generator, carries them for the rest
+            // of the stop: a hybrid charges at standstill rather than empty its battery.
+            let standing = bat.flow_at(&bat.point(next_soc.clamp(0.0, 1.0)), aux);
+            let on_battery_s = battery_time_to_floor(bat, next_soc, &standing, dwell);
+            next_soc = bat.next_soc(next_soc, &standing, on_battery_s);
+            chemical_j += standing.chemical_power_w * on_battery_s;
+            terminal_j += standing.terminal_power_w * on_battery_s;
+            loss_j += loss_w(&standing) * on_battery_s;
+            accessory_j += aux * on_battery_s;
+            let charging_s = dwell - on_battery_s;
+            if charging_s > 0.0 {
+                // Still idling when the battery reaches its floor (or never stopped): no start.
+                let continuous = engine_on && idle_s >= on_battery_s;
+                let mut generated_w = aux;
+                if let (false, Some(ss)) = (continuous, stop_start) {
+                    dwell_fuel += ss.start_fuel_g;
+                    // The crank's energy is generated back before the car sets off.
+                    generated_w += ss.start_energy_j / charging_s;
+                }
+                // The charging rate replaces the idle rate counted for the same time.
+                let idle_overlap_s = (idle_s - on_battery_s).clamp(0.0, charging_s);
+                dwell_fuel += self.idle_charge_fuel_rate_g_s(generated_w) * charging_s
+                    - self.engine.idle_fuel_g_s * idle_overlap_s;
+                engine_next = true;
+                engine_state_s = if continuous {
+                    engine_state_s + dwell
+                } else {
+                    charging_s
+                };
+                idle_charging_s = charging_s;
+            } else if engine_on && idle_s < dwell {
                 engine_next = false;
                 engine_state_s = dwell - idle_s;
             } else {
                 engine_state_s += dwell;
             }
-            let standing = bat.flow_at(&bat.point(next_soc.clamp(0.0, 1.0)), aux);
-            next_soc = bat.next_soc(next_soc, &standing, dwell);
-            chemical_j += standing.chemical_power_w * dwell;
-            terminal_j += standing.terminal_power_w * dwell;
-            loss_j += loss_w(&standing) * dwell;
-            accessory_j += aux * dwell;
             fuel_g += dwell_fuel;
         }
         let next_soc = next_soc.clamp(0.0, 1.0);
@@ -390,6 +432,7 @@ impl Vehicle {
                 engine_work_j: g.engine_torque * g.engine_speed * ev.time_s,
                 engine_started: started,
                 dwell_fuel_g: dwell_fuel,
+                idle_charge_s: idle_charging_s,
                 accessory_energy_j: accessory_j,
                 brake_work_j,
                 driveline_efficiency: g.efficiency,
