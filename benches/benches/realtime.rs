@@ -1,7 +1,8 @@
 //! Real-time figures (issue 7): one steady-state 160-segment replan of the receding-horizon ABC,
 //! the whole 8 km closed loop, DP over 8 km, and the thesis' Table 11 brute force (6⁸ paths).
+//! Run on a worker of the thread pool, as `hevmpc` runs its loops ([`ems::on_pool_worker`]).
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use criterion::{black_box, criterion_group, Criterion};
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
 use ems::hev_problem::{route_segments, DemandLattice};
@@ -49,7 +50,7 @@ fn bench(c: &mut Criterion) {
     });
     let segs = route_segments(&route, &speed);
     let s0 = initial_state(&v, &route, &speed, 0.7);
-    g.bench_function("dp_8km_201_soc_points", |b| {
+    g.bench_function("dp_8km_default_grid", |b| {
         b.iter(|| {
             black_box(
                 DpController::plan(
@@ -75,4 +76,10 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+fn main() {
+    // What criterion_main! does, on a pool worker: a replan's parallel work then starts from
+    // that worker's queue, not the pool's injector (no wake-up, no allocation per replan).
+    ems::on_pool_worker(benches);
+    Criterion::default().configure_from_args().final_summary();
+}

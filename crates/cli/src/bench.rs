@@ -174,7 +174,7 @@ pub fn run(
         out.extend_from_slice(&rec.messages[i])
     };
     crate::alloc_count::start();
-    let r = crate::settings::on_worker(|| {
+    let r = ems::on_pool_worker(|| {
         run_closed_loop_into(
             vehicle,
             &rec.route,

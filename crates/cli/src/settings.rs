@@ -59,14 +59,6 @@ pub fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
     }
 }
 
-/// Runs `f` on a worker thread of the global pool (call it after [`set_threads`]). The colony's
-/// parallel loops then start from that worker's own queue instead of the pool's shared
-/// injector, which a thread outside the pool must go through: a wake-up per replan and, every
-/// 63 jobs, an allocation (measured by `hevmpc bench`, docs/performance.md).
-pub fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
-    rayon::scope(|_| f())
-}
-
 /// The vehicle of `--vehicle` (a shipped name or a TOML), the shipped real car without it.
 pub fn vehicle(flag: Option<&Path>) -> anyhow::Result<Vehicle> {
     Ok(match flag {

@@ -98,6 +98,15 @@ pub fn run_closed_loop(
     ))
 }
 
+/// Runs `f` on a worker thread of rayon's global pool (after the pool is configured), the way
+/// to drive a loop of replans: the colony's parallel work then starts from that worker's own
+/// queue instead of the pool's shared injector, which a thread outside the pool must go
+/// through — a wake-up per replan and, every 63 jobs, an allocation (docs/performance.md:
+/// replan p99 8–9 → 5 ms on the hill bench).
+pub fn on_pool_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::scope(|_| f())
+}
+
 /// Receives every segment as soon as the loop has driven it, so that a recorder can write a
 /// long route out as it goes instead of holding every plan and message.
 pub trait SegmentSink {

@@ -22,8 +22,8 @@ pub mod trace;
 pub mod validation;
 
 pub use closed_loop::{
-    initial_state, run_closed_loop, run_closed_loop_into, run_closed_loop_with, LoopConfig,
-    LoopResult, MessageSource, ReplanSnapshot, SegmentSink, TraceRow,
+    initial_state, on_pool_worker, run_closed_loop, run_closed_loop_into, run_closed_loop_with,
+    LoopConfig, LoopResult, MessageSource, ReplanSnapshot, SegmentSink, TraceRow,
 };
 pub use controller::{Controller, Decision, Observation};
 pub use hev_problem::{DemandLattice, HevProblem};

@@ -54,14 +54,14 @@ impl SegmentSink for Discard {
 }
 
 /// [`replay_one`], handing every segment to `sink` as it is driven (a trace writer). The loop
-/// runs on a worker of the pool ([`crate::settings::on_worker`]).
+/// runs on a worker of the pool ([`ems::on_pool_worker`]).
 pub fn replay_into(
     rec: &RouteRecording,
     s: &Setup,
     kind: ControllerKind,
     sink: &mut (dyn SegmentSink + Send),
 ) -> anyhow::Result<(LoopResult, String)> {
-    crate::settings::on_worker(|| {
+    ems::on_pool_worker(|| {
         let built = controllers::build(
             kind,
             &s.vehicle,

@@ -84,8 +84,8 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
         None
     };
     // The loop runs on a worker of the pool, so that each replan's parallel work starts from
-    // the worker's own queue (settings::on_worker).
-    settings::on_worker(|| drive(a, &mut live, &mut out, bridge.as_mut()))?;
+    // the worker's own queue (ems::on_pool_worker).
+    ems::on_pool_worker(|| drive(a, &mut live, &mut out, bridge.as_mut()))?;
     eprintln!(
         "stats: {}",
         serde_json::to_string(&live.stats(bridge.as_ref()))?
