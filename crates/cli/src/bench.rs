@@ -6,10 +6,10 @@
 
 use abc_opt::{DynamicProgramming, Problem};
 use ems::dp_controller::DEFAULT_DP_GRID;
-use ems::hev_problem::{segments_from, DemandLattice, HevProblem};
+use ems::hev_problem::{segments_into, DemandLattice, HevProblem};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::summary::percentile;
-use ems::{run_closed_loop_into, Controller, Decision, LoopConfig, Observation, SegmentSink};
+use ems::{run_closed_loop_into, Controller, Decision, LoopConfig, Observation};
 use hev_model::Vehicle;
 use serde::Serialize;
 
@@ -48,13 +48,15 @@ impl Controller for Probe<'_> {
                 .map_while(|g| *g)
                 .collect();
             let n = grades.len();
-            let segs = segments_from(
+            let mut segs = Vec::with_capacity(n);
+            segments_into(
                 &grades,
                 &obs.targets_mps[..n],
                 obs.dwell_s,
                 obs.segment_length_m,
                 obs.max_speed_mps,
                 obs.coast,
+                &mut segs,
             );
             let mut lattice = lattice_cfg.lattice();
             lattice.initial_level = initial_level;
@@ -77,20 +79,6 @@ impl Controller for Probe<'_> {
 
     fn recycle(&mut self, decision: Decision) {
         self.inner.recycle(decision);
-    }
-}
-
-/// Keeps nothing of a segment (the trace rows are the loop's own).
-struct Discard;
-
-impl SegmentSink for Discard {
-    fn segment(
-        &mut self,
-        _: &[ehorizon::Message],
-        _: &ems::TraceRow,
-        _: &Decision,
-    ) -> std::ops::ControlFlow<()> {
-        std::ops::ControlFlow::Continue(())
     }
 }
 
@@ -182,7 +170,7 @@ pub fn run(
             &mut probe,
             cfg,
             &mut source,
-            &mut Discard,
+            &mut ems::DiscardSegments,
         )
     });
     let s = r.summary;

@@ -44,10 +44,6 @@ impl Default for LoopConfig {
 pub struct LoopResult {
     pub controller: String,
     pub trace: Vec<TraceRow>,
-    /// Horizon messages in arrival order, with the segment before which they arrived.
-    pub messages: Vec<(usize, Message)>,
-    /// The last plan of every segment (for recording), same length as `trace`.
-    pub plans: Vec<Vec<f64>>,
     pub summary: Summary,
 }
 
@@ -88,13 +84,14 @@ pub fn run_closed_loop(
     let mut provider = Provider::new(route, cfg.provider)?;
     let mut source =
         |_i: usize, pos: f64, v: f64, out: &mut Vec<Message>| provider.advance(pos, v, out);
-    Ok(run_closed_loop_with(
+    Ok(run_closed_loop_into(
         vehicle,
         route,
         speed,
         controller,
         cfg,
         &mut source,
+        &mut DiscardSegments,
     ))
 }
 
@@ -120,45 +117,22 @@ pub trait SegmentSink {
     ) -> ControlFlow<()>;
 }
 
-/// Keeps every message and plan in the result ([`run_closed_loop_with`]).
-#[derive(Default)]
-struct Collect {
-    messages: Vec<(usize, Message)>,
-    plans: Vec<Vec<f64>>,
-}
+/// Keeps nothing of a segment (the loop keeps its trace rows itself): for runs that need only
+/// their summary.
+pub struct DiscardSegments;
 
-impl SegmentSink for Collect {
-    fn segment(&mut self, messages: &[Message], row: &TraceRow, d: &Decision) -> ControlFlow<()> {
-        self.messages
-            .extend(messages.iter().map(|m| (row.segment, *m)));
-        self.plans.push(d.plan.clone());
+impl SegmentSink for DiscardSegments {
+    fn segment(&mut self, _: &[Message], _: &TraceRow, _: &Decision) -> ControlFlow<()> {
         ControlFlow::Continue(())
     }
 }
 
 /// Drives `route` (the plant's truth) with `controller`, which sees the road only through the
-/// messages `source` delivers (live provider or a recording). The result keeps every message
-/// and plan; [`run_closed_loop_into`] hands them to a sink instead.
-pub fn run_closed_loop_with(
-    vehicle: &Vehicle,
-    route: &Route,
-    speed: &SpeedPlan,
-    controller: &mut dyn Controller,
-    cfg: &LoopConfig,
-    source: &mut MessageSource<'_>,
-) -> LoopResult {
-    let mut kept = Collect::default();
-    let mut r = run_closed_loop_into(vehicle, route, speed, controller, cfg, source, &mut kept);
-    r.messages = kept.messages;
-    r.plans = kept.plans;
-    r
-}
-
-/// [`run_closed_loop_with`], handing each segment's messages, row and decision to `sink` as it
-/// is driven; the result's `messages` and `plans` stay empty, so memory does not grow with the
-/// route but for the trace rows. Each decision goes back to the controller afterwards
-/// ([`Controller::recycle`]). A sink's `Break` ends the run early: the result covers the
-/// segments driven.
+/// messages `source` delivers (live provider or a recording), handing each segment's messages,
+/// row and decision to `sink` as it is driven (a recorder writes them out; [`DiscardSegments`]
+/// keeps nothing), so memory does not grow with the route but for the trace rows. Each
+/// decision goes back to the controller afterwards ([`Controller::recycle`]). A sink's `Break`
+/// ends the run early: the result covers the segments driven.
 pub fn run_closed_loop_into(
     vehicle: &Vehicle,
     route: &Route,
@@ -268,8 +242,6 @@ pub fn run_closed_loop_into(
     LoopResult {
         controller: controller.name().to_string(),
         trace,
-        messages: Vec::new(),
-        plans: Vec::new(),
         summary,
     }
 }

@@ -303,29 +303,8 @@ impl DpProblem for HevProblem<'_> {
 }
 
 /// Segments for `grades` ahead with speed targets at their end nodes and the stops at their
-/// ends (`dwell_s`; missing entries are no stop).
-pub fn segments_from(
-    grades: &[f64],
-    targets_mps: &[f64],
-    dwell_s: &[f64],
-    length_m: f64,
-    max_speed_mps: f64,
-    coast: bool,
-) -> Vec<Segment> {
-    let mut out = Vec::with_capacity(grades.len());
-    segments_into(
-        grades,
-        targets_mps,
-        dwell_s,
-        length_m,
-        max_speed_mps,
-        coast,
-        &mut out,
-    );
-    out
-}
-
-/// [`segments_from`] into `out` (cleared first; no allocation once it is large enough).
+/// ends (`dwell_s`; missing entries are no stop), into `out` (cleared first; no allocation once
+/// it is large enough).
 pub fn segments_into(
     grades: &[f64],
     targets_mps: &[f64],
@@ -378,12 +357,15 @@ pub fn known_horizon(
 /// The whole route's segments with the speed plan's targets (the plant's and the planners' view
 /// when the route is known in advance).
 pub fn route_segments(route: &ehorizon::Route, speed: &ehorizon::SpeedPlan) -> Vec<Segment> {
-    segments_from(
+    let mut out = Vec::with_capacity(route.segment_count());
+    segments_into(
         route.grade(),
         &speed.target_mps[1..],
         &speed.dwell_s,
         route.segment_length_m(),
         speed.max_mps,
         speed.coast,
-    )
+        &mut out,
+    );
+    out
 }

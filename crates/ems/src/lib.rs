@@ -22,7 +22,7 @@ pub mod trace;
 pub mod validation;
 
 pub use closed_loop::{
-    initial_state, on_pool_worker, run_closed_loop, run_closed_loop_into, run_closed_loop_with,
+    initial_state, on_pool_worker, run_closed_loop, run_closed_loop_into, DiscardSegments,
     LoopConfig, LoopResult, MessageSource, ReplanSnapshot, SegmentSink, TraceRow,
 };
 pub use controller::{Controller, Decision, Observation};

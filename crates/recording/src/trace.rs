@@ -8,7 +8,7 @@ use std::ops::ControlFlow;
 use std::path::Path;
 
 use ehorizon::Message;
-use ems::{Decision, LoopResult, SegmentSink, TraceRow};
+use ems::{Decision, SegmentSink, TraceRow};
 use hev_model::{Clipped, Mode};
 use serde_json::json;
 
@@ -26,28 +26,6 @@ pub const TOPIC_LOCATION: &str = "/vehicle/location";
 
 fn stamp(ns: u64) -> serde_json::Value {
     json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
-}
-
-/// Writes the trace of a finished `result` on `rec` (one that kept its messages and plans,
-/// [`ems::run_closed_loop_with`]), with `meta` as the `hevmpc` metadata record.
-pub fn write_trace(
-    path: &Path,
-    rec: &RouteRecording,
-    result: &LoopResult,
-    meta: BTreeMap<String, String>,
-) -> anyhow::Result<()> {
-    let mut w = TraceWriter::create(path, rec)?;
-    let mut k = 0;
-    for (i, row) in result.trace.iter().enumerate() {
-        let first = k;
-        while k < result.messages.len() && result.messages[k].0 == i {
-            k += 1;
-        }
-        let messages: Vec<Message> = result.messages[first..k].iter().map(|m| m.1).collect();
-        let plan = result.plans.get(i).map_or(&[][..], Vec::as_slice);
-        w.write_segment(&messages, row, plan)?;
-    }
-    w.finish(meta)
 }
 
 /// A trace written segment by segment while the loop runs ([`ems::run_closed_loop_into`]), under

@@ -36,21 +36,7 @@ pub fn replay_one(
     s: &Setup,
     kind: ControllerKind,
 ) -> anyhow::Result<(LoopResult, String)> {
-    replay_into(rec, s, kind, &mut Discard)
-}
-
-/// Keeps nothing of a segment but its trace row (which the loop keeps itself).
-struct Discard;
-
-impl SegmentSink for Discard {
-    fn segment(
-        &mut self,
-        _: &[ehorizon::Message],
-        _: &ems::TraceRow,
-        _: &ems::Decision,
-    ) -> std::ops::ControlFlow<()> {
-        std::ops::ControlFlow::Continue(())
-    }
+    replay_into(rec, s, kind, &mut ems::DiscardSegments)
 }
 
 /// [`replay_one`], handing every segment to `sink` as it is driven (a trace writer). The loop
