@@ -1,6 +1,6 @@
 //! Property tests: for any finite (and some non-finite) inputs the step is total and physical.
 
-use hev_model::{Clutch, Segment, Vehicle, VehicleState};
+use hev_model::{Clutch, Segment, SplitAcrossSoc, Vehicle, VehicleState};
 use proptest::prelude::*;
 use std::sync::OnceLock;
 
@@ -153,6 +153,30 @@ proptest! {
         let a = v.step_prepared(&prep, &s3, d);
         let b = v.step(&s3, d, &seg);
         prop_assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
+
+    /// One split carried across SoCs gives bit for bit what a plain step gives at each of them:
+    /// the window's edges, its inside, the state's own SoC and garbage; and for a state that
+    /// differs in more than SoC (it is split afresh).
+    #[test]
+    fn split_across_soc_is_the_plain_step((s, d, seg) in finite_case(), soc2 in any_f64(),
+                                          gear2 in 1u8..=6, clock2 in 0.0f64..20.0) {
+        let v = vehicle();
+        let b = v.battery();
+        let prep = v.prepare(s.speed_mps, &seg);
+        let mut split = SplitAcrossSoc::new(d);
+        let socs = (0..=40).map(|k| k as f64 / 40.0)
+            .chain([s.soc, soc2, b.soc_min, b.soc_max, b.soc_min + 1e-12, b.soc_max - 1e-12]);
+        for soc in socs {
+            let at = VehicleState { soc, ..s };
+            let a = v.step_with_split(&prep, &mut split, &at);
+            let p = v.step(&at, d, &seg);
+            prop_assert_eq!(format!("{a:?}"), format!("{p:?}"), "SoC {}", soc);
+        }
+        let other = VehicleState { gear: gear2, engine_state_s: clock2, engine_on: !s.engine_on, ..s };
+        let a = v.step_with_split(&prep, &mut split, &other);
+        let p = v.step(&other, d, &seg);
+        prop_assert_eq!(format!("{a:?}"), format!("{p:?}"));
     }
 
     #[test]

@@ -1,9 +1,8 @@
 //! Braking: series regeneration up to what the motor and battery take, friction for the rest.
 
-use super::electric::{MotorMemo, MotorUse};
+use super::electric::{BatteryAsks, BatteryGate, MotorMemo, MotorUse};
 use super::gear::{GearEval, GearPre};
 use super::EngineRule;
-use crate::battery::PowerLimits;
 use crate::step_types::*;
 use crate::vehicle::Vehicle;
 
@@ -12,34 +11,34 @@ impl Vehicle {
     /// friction takes the rest.
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn eval_brake(
+    pub(super) fn eval_brake<A: BatteryAsks>(
         &self,
         g: usize,
         pre: &GearPre,
         force: f64,
         v_mean: f64,
-        soc: f64,
-        limits: &PowerLimits,
+        gate: &BatteryGate,
         rule: EngineRule,
+        asks: &mut A,
     ) -> GearEval {
-        let bat = &self.battery;
         let ratio = self.overall[g];
         let eta = self.driveline_eta[g];
         let mut flags = Clipped::NONE;
         let mut memo = MotorMemo::default();
         let (w_in, t_req, t_mmax) = (pre.w_in, pre.t_req, pre.t_mmax);
-        let gen_ok = soc < bat.soc_max && limits.charge_w > 0.0;
         let mut t_m = 0.0;
         if t_req < 0.0 {
-            if gen_ok {
+            asks.generation(gate.gen_ok);
+            if gate.gen_ok {
                 t_m = t_req.max(-t_mmax);
                 t_m = self.limit_power(
                     MotorUse::Generating,
                     pre.motor,
                     t_m,
-                    limits.charge_w,
+                    gate.limits.charge_w,
                     &mut flags,
                     &mut memo,
+                    asks,
                 );
             } else {
                 flags |= Clipped::SOC_MAX_CHARGE;

@@ -1,10 +1,9 @@
 //! The torque split when the wheels need traction (thesis §5.3.3–5.3.4): the motor follows the
 //! demand, the engine fills the rest, EV when the engine share is too small.
 
-use super::electric::{MotorMemo, MotorUse};
+use super::electric::{BatteryAsks, BatteryGate, MotorMemo, MotorUse};
 use super::gear::{GearEval, GearPre};
 use super::EngineRule;
-use crate::battery::PowerLimits;
 use crate::step_types::*;
 use crate::vehicle::Vehicle;
 
@@ -12,18 +11,18 @@ impl Vehicle {
     /// Torque split in gear index `g` (0-based) when the wheels need positive traction.
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn eval_drive(
+    pub(super) fn eval_drive<A: BatteryAsks>(
         &self,
         g: usize,
         pre: &GearPre,
         v_mean: f64,
         demand: f64,
-        soc: f64,
-        limits: &PowerLimits,
+        gate: &BatteryGate,
         rule: EngineRule,
+        asks: &mut A,
     ) -> GearEval {
         let eng = &self.engine;
-        let bat = &self.battery;
+        let limits = &gate.limits;
         let ratio = self.overall[g];
         let eta = self.driveline_eta[g];
         let (w_in, t_req, t_mmax, t_wot) = (pre.w_in, pre.t_req, pre.t_mmax, pre.t_wot);
@@ -36,12 +35,14 @@ impl Vehicle {
         };
         let mut flags = Clipped::NONE;
         let mut memo = MotorMemo::default();
-        let boost_ok = soc > bat.soc_min && limits.discharge_w > 0.0;
-        let gen_ok = soc < bat.soc_max && limits.charge_w > 0.0;
+        let (boost_ok, gen_ok) = (gate.boost_ok, gate.gen_ok);
 
         let (mut t_m, mut t_e);
         if demand >= 0.0 {
             t_m = demand * t_mmax;
+            if t_m > 0.0 {
+                asks.boost(boost_ok);
+            }
             if t_m > 0.0 && !boost_ok {
                 t_m = 0.0;
                 flags |= Clipped::SOC_MIN_BOOST;
@@ -57,6 +58,7 @@ impl Vehicle {
                 limits.discharge_w,
                 &mut flags,
                 &mut memo,
+                asks,
             );
             t_e = t_req - t_m;
             // No boost with the engine below its minimum boost torque: the motor covers all if it
@@ -67,6 +69,7 @@ impl Vehicle {
                 (demand > 0.0 && t_e < eng.min_boost_torque_nm) || !locked || rule.prefer_ev;
             if t_e > 0.0 && ev_fill {
                 let mut f2 = Clipped::NONE;
+                asks.boost(boost_ok);
                 let full = if boost_ok {
                     self.limit_power(
                         MotorUse::Motoring,
@@ -75,6 +78,7 @@ impl Vehicle {
                         limits.discharge_w,
                         &mut f2,
                         &mut memo,
+                        asks,
                     )
                 } else {
                     0.0
@@ -91,6 +95,7 @@ impl Vehicle {
             }
         } else {
             t_m = demand * t_mmax;
+            asks.generation(gen_ok);
             if !gen_ok {
                 t_m = 0.0;
                 flags |= Clipped::SOC_MAX_CHARGE;
@@ -102,6 +107,7 @@ impl Vehicle {
                 limits.charge_w,
                 &mut flags,
                 &mut memo,
+                asks,
             );
             t_e = t_req - t_m;
             if t_e > t_wot {

@@ -1,7 +1,34 @@
 //! Motor power (eq. 7–9) and the battery's power limits on the motor.
 
+use crate::battery::{CellPoint, PowerLimits};
 use crate::step_types::Clipped;
 use crate::vehicle::Vehicle;
+
+/// What the battery allows the motor over one segment, the accessories' load already taken.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct BatteryGate {
+    pub(super) limits: PowerLimits,
+    /// The motor may discharge (SoC above SoC_min, some power left).
+    pub(super) boost_ok: bool,
+    /// The motor may charge (SoC below SoC_max, some power left).
+    pub(super) gen_ok: bool,
+}
+
+/// The questions a split asks of the battery's gate, and the answers: recorded when one split
+/// is to serve many SoCs ([`super::across_soc`]), ignored (`()`) on the normal path, where it
+/// compiles to nothing.
+pub(super) trait BatteryAsks {
+    /// A motoring power of `w` W was checked against the discharge limit `limit_w`.
+    fn discharge(&mut self, _w: f64, _limit_w: f64) {}
+    /// A generating power of `w` W (magnitude) was checked against the charge limit `limit_w`.
+    fn charge(&mut self, _w: f64, _limit_w: f64) {}
+    /// The split branched on whether the motor may discharge.
+    fn boost(&mut self, _allowed: bool) {}
+    /// The split branched on whether the motor may charge.
+    fn generation(&mut self, _allowed: bool) {}
+}
+
+impl BatteryAsks for () {}
 
 /// Which way the motor's torque is meant to act.
 #[derive(Debug, Clone, Copy)]
@@ -40,6 +67,21 @@ pub(super) struct MotorSpeed {
 }
 
 impl Vehicle {
+    /// The battery's gate at `cell` over a segment of `time_s` s.
+    #[inline]
+    pub(super) fn battery_gate(&self, cell: &CellPoint, time_s: f64) -> BatteryGate {
+        let bat = &self.battery;
+        // The accessories come first: the motor gets what the battery can give beyond them.
+        let mut limits = bat.limits(cell, time_s);
+        limits.discharge_w = (limits.discharge_w - self.accessory_load_w).max(0.0);
+        limits.charge_w += self.accessory_load_w;
+        BatteryGate {
+            limits,
+            boost_ok: cell.soc > bat.soc_min && limits.discharge_w > 0.0,
+            gen_ok: cell.soc < bat.soc_max && limits.charge_w > 0.0,
+        }
+    }
+
     /// The motor at shaft speed `w` rad/s.
     #[inline]
     pub(super) fn motor_speed(&self, w: f64) -> MotorSpeed {
@@ -80,7 +122,8 @@ impl Vehicle {
     /// Torque of at most |t| in the motor's `use_` direction (the other sign is cut to 0) whose
     /// electrical power, drawn when motoring or delivered when generating, stays within `p_max` W.
     #[inline]
-    pub(super) fn limit_power(
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn limit_power<A: BatteryAsks>(
         &self,
         use_: MotorUse,
         m: MotorSpeed,
@@ -88,6 +131,7 @@ impl Vehicle {
         p_max: f64,
         flags: &mut Clipped,
         memo: &mut MotorMemo,
+        asks: &mut A,
     ) -> f64 {
         let sign = match use_ {
             MotorUse::Motoring => 1.0,
@@ -99,8 +143,14 @@ impl Vehicle {
                 MotorUse::Generating => t.min(0.0),
             };
         }
-        for _ in 0..8 {
+        for k in 0..8 {
             let (eff, p) = self.motor_power(m, t);
+            if k == 0 {
+                match use_ {
+                    MotorUse::Motoring => asks.discharge(p, p_max),
+                    MotorUse::Generating => asks.charge(-p, p_max),
+                }
+            }
             if sign * p <= p_max {
                 *memo = MotorMemo::of(t, eff, p);
                 return t;

@@ -1,6 +1,6 @@
 //! Candidate gears, their evaluation and the choice among them (thesis §5.3.2, eq. 36–38).
 
-use super::electric::MotorSpeed;
+use super::electric::{BatteryAsks, MotorSpeed};
 use super::{EngineRule, FORCE_EPS_N};
 use crate::battery::CellPoint;
 use crate::dynamics::RoadForces;
@@ -69,9 +69,10 @@ pub(super) struct Eval {
 }
 
 impl Vehicle {
-    /// Evaluates all candidate gears for a given end speed and picks one.
+    /// Evaluates all candidate gears for a given end speed and picks one (what is asked of the
+    /// battery's gate told to `asks`).
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn evaluate(
+    pub(super) fn evaluate<A: BatteryAsks>(
         &self,
         v0: f64,
         v1: f64,
@@ -81,9 +82,10 @@ impl Vehicle {
         forces: &RoadForces,
         length: f64,
         rule: EngineRule,
+        asks: &mut A,
     ) -> Eval {
         let pre = self.evaluate_pre(v0, v1, forces, length);
-        self.evaluate_with(&pre, current_gear, cell, demand, rule)
+        self.evaluate_with(&pre, current_gear, cell, demand, rule, asks)
     }
 
     /// The SoC- and demand-independent part of [`Self::evaluate`].
@@ -142,20 +144,17 @@ impl Vehicle {
         }
     }
 
-    /// Finishes [`Self::evaluate`] for a SoC, current gear and demand.
-    pub(super) fn evaluate_with(
+    /// Finishes [`Self::evaluate`] for a battery cell, current gear and demand.
+    pub(super) fn evaluate_with<A: BatteryAsks>(
         &self,
         pre: &EvalPre,
         current_gear: usize,
         cell: &CellPoint,
         demand: f64,
         rule: EngineRule,
+        asks: &mut A,
     ) -> Eval {
-        let soc = cell.soc;
-        // The accessories come first: the motor gets what the battery can give beyond them.
-        let mut limits = self.battery.limits(cell, pre.time_s);
-        limits.discharge_w = (limits.discharge_w - self.accessory_load_w).max(0.0);
-        limits.charge_w += self.accessory_load_w;
+        let gate = self.battery_gate(cell, pre.time_s);
         let n = self.gear_count();
         let candidates = pre.candidates;
         let required = pre.required_force;
@@ -166,9 +165,9 @@ impl Vehicle {
                 continue;
             }
             *eval = if required > 0.0 {
-                self.eval_drive(g, gear, pre.v_mean, demand, soc, &limits, rule)
+                self.eval_drive(g, gear, pre.v_mean, demand, &gate, rule, asks)
             } else {
-                self.eval_brake(g, gear, required, pre.v_mean, soc, &limits, rule)
+                self.eval_brake(g, gear, required, pre.v_mean, &gate, rule, asks)
             };
             if eval.feasible {
                 feasible |= 1 << g;

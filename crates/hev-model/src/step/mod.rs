@@ -23,9 +23,11 @@
 //! No allocation, no I/O, never panics, finite outputs for any input.
 //!
 //! The step is split by concern: [`gear`] (candidate gears and the choice among them), [`drive`]
-//! (the torque split when the wheels need traction), [`brake`] (regeneration and friction) and
-//! [`electric`] (motor power and the battery's limits). This file holds the entry points.
+//! (the torque split when the wheels need traction), [`brake`] (regeneration and friction),
+//! [`electric`] (motor power and the battery's limits) and [`across_soc`] (one split reused over
+//! many SoCs). This file holds the entry points.
 
+mod across_soc;
 mod brake;
 mod drive;
 mod electric;
@@ -35,6 +37,7 @@ use crate::dynamics::RoadForces;
 use crate::step_types::*;
 use crate::vehicle::Vehicle;
 
+pub use across_soc::SplitAcrossSoc;
 use gear::EvalPre;
 
 /// Lowest mean speed at which a segment is traversed, m/s (the distance domain cannot stand still).
@@ -70,6 +73,11 @@ pub struct PreparedSegment {
 }
 
 impl PreparedSegment {
+    /// The entry speed it was prepared for, m/s.
+    pub fn speed_mps(&self) -> f64 {
+        self.speed_mps
+    }
+
     /// End speed the segment aims for, m/s (the next segment's entry speed unless the powertrain
     /// or the brakes fall short).
     pub fn aimed_end_speed_mps(&self) -> f64 {
@@ -89,6 +97,21 @@ struct EngineRule {
     idle_declutched: bool,
     /// The motor drives alone whenever it can (held off by the minimum off-time).
     prefer_ev: bool,
+}
+
+/// A step's inputs after sanitising.
+#[derive(Debug, Clone, Copy)]
+struct StepInputs {
+    /// The prepared segment's flags and those of the inputs.
+    flags: Clipped,
+    demand: f64,
+    soc: f64,
+    /// Current gear, 1-based.
+    gear: usize,
+    was_on: bool,
+    /// Time in the engine's current on/off state, s.
+    state_s: f64,
+    rule: EngineRule,
 }
 
 /// The distance domain cannot stand still: the segment's mean speed is at least the floor.
@@ -217,9 +240,18 @@ impl Vehicle {
 
     #[inline(always)]
     fn finish_step(&self, prep: &PreparedSegment, state: &VehicleState, demand: f64) -> StepOutput {
+        let inputs = self.step_inputs(prep, state, demand);
+        let cell = self.battery.point(inputs.soc);
+        let mut flags = inputs.flags;
+        let (ev, _) = self.evaluate_corrected(prep, &inputs, &cell, &mut flags, &mut ());
+        self.conclude(prep, &inputs, &cell, &ev, flags)
+    }
+
+    /// The step's inputs, sanitised (what was out of range is flagged).
+    #[inline(always)]
+    fn step_inputs(&self, prep: &PreparedSegment, state: &VehicleState, demand: f64) -> StepInputs {
         let mut flags = prep.flags;
         let bat = &self.battery;
-        let (v0, length, forces) = (prep.v0, prep.length, prep.forces);
         let demand = clamp_flag(finite_or(demand, 0.0, &mut flags), -1.0, 1.0, &mut flags);
         let soc = clamp_flag(
             finite_or(state.soc, bat.soc_min, &mut flags),
@@ -231,13 +263,10 @@ impl Vehicle {
         if gear != state.gear as usize {
             flags |= Clipped::BAD_INPUT;
         }
-        let cell = bat.point(soc);
-        let floor = |v1: f64, flags: &mut Clipped| floor_end_speed(v0, v1, flags);
-        let stop_start = self.engine.stop_start;
         let was_on = state.engine_on;
         let state_s = finite_or(state.engine_state_s, ENGINE_STATE_CAP_S, &mut flags)
             .clamp(0.0, ENGINE_STATE_CAP_S);
-        let rule = match stop_start {
+        let rule = match self.engine.stop_start {
             None => EngineRule {
                 idle_declutched: true,
                 prefer_ev: false,
@@ -247,15 +276,39 @@ impl Vehicle {
                 prefer_ev: !was_on && state_s < ss.min_off_s,
             },
         };
+        StepInputs {
+            flags,
+            demand,
+            soc,
+            gear,
+            was_on,
+            state_s,
+            rule,
+        }
+    }
 
-        // 2–4. Evaluate; if the force cannot be delivered, correct the end speed and re-evaluate.
-        let mut ev = self.evaluate_with(&prep.first, gear, &cell, demand, rule);
+    /// 2–4. Evaluate; if the force cannot be delivered, correct the end speed and re-evaluate
+    /// (what is asked of the battery's gate told to `asks`). Also says whether it re-evaluated.
+    #[inline(always)]
+    fn evaluate_corrected<A: electric::BatteryAsks>(
+        &self,
+        prep: &PreparedSegment,
+        inputs: &StepInputs,
+        cell: &crate::battery::CellPoint,
+        flags: &mut Clipped,
+        asks: &mut A,
+    ) -> (gear::Eval, bool) {
+        let (v0, length, forces) = (prep.v0, prep.length, prep.forces);
+        let (gear, demand, rule) = (inputs.gear, inputs.demand, inputs.rule);
+        let floor = |v1: f64, flags: &mut Clipped| floor_end_speed(v0, v1, flags);
+        let mut ev = self.evaluate_with(&prep.first, gear, cell, demand, rule, asks);
+        let mut re_evaluated = false;
         for _ in 0..4 {
             let residual = ev.required_force - ev.chosen.wheel_force;
             if residual.abs() <= FORCE_TOL_N {
                 break;
             }
-            flags |= if residual > 0.0 {
+            *flags |= if residual > 0.0 {
                 Clipped::TRACTION_LIMIT
             } else {
                 Clipped::BRAKE_LIMIT
@@ -265,13 +318,32 @@ impl Vehicle {
                     .max(0.0)
                     .sqrt()
                     .min(SPEED_CEILING_MPS),
-                &mut flags,
+                flags,
             );
             if (v1_new - ev.v1).abs() < 1e-9 {
                 break;
             }
-            ev = self.evaluate(v0, v1_new, gear, &cell, demand, &forces, length, rule);
+            ev = self.evaluate(v0, v1_new, gear, cell, demand, &forces, length, rule, asks);
+            re_evaluated = true;
         }
+        (ev, re_evaluated)
+    }
+
+    /// 5–7 and the output: engine state, start cost, battery, dwell, for the evaluated split.
+    #[inline(always)]
+    fn conclude(
+        &self,
+        prep: &PreparedSegment,
+        inputs: &StepInputs,
+        cell: &crate::battery::CellPoint,
+        ev: &gear::Eval,
+        mut flags: Clipped,
+    ) -> StepOutput {
+        let bat = &self.battery;
+        let (v0, length) = (prep.v0, prep.length);
+        let stop_start = self.engine.stop_start;
+        let (soc, was_on, state_s, rule) = (inputs.soc, inputs.was_on, inputs.state_s, inputs.rule);
+        let cell = *cell;
 
         // 5–6. Engine state, start cost, battery.
         let g = &ev.chosen;
