@@ -22,7 +22,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::problem::{Problem, INFEASIBLE_PENALTY};
+use crate::problem::{Problem, Transition, INFEASIBLE_PENALTY};
 use crate::report::{ConvergencePoint, Solution};
 
 /// What DP needs beyond [`Problem`].
@@ -44,6 +44,50 @@ pub trait DpProblem: Problem {
     /// The mode of `state` at `stage`, in 0..modes() (default 0).
     fn mode_of(&self, _stage: usize, _state: &Self::State) -> usize {
         0
+    }
+    /// The transitions under control `u` from every grid point of `mode` at `stage`, into
+    /// `out` (one per grid point). Default: [`Problem::transition`] from each
+    /// [`Self::grid_state_in_mode`]. A problem whose transitions share work across grid points
+    /// overrides it; it must give what the default gives.
+    fn grid_steps(&self, stage: usize, mode: usize, u: f64, out: &mut [GridStep]) {
+        grid_steps_one_by_one(self, stage, mode, u, out);
+    }
+}
+
+/// [`DpProblem::grid_steps`]' default: one [`Problem::transition`] per grid point.
+pub fn grid_steps_one_by_one<P: DpProblem + ?Sized>(
+    p: &P,
+    stage: usize,
+    mode: usize,
+    u: f64,
+    out: &mut [GridStep],
+) {
+    for (j, o) in out.iter_mut().enumerate() {
+        let s = p.grid_state_in_mode(stage, j, mode);
+        *o = GridStep::of(p, stage, &p.transition(stage, &s, u));
+    }
+}
+
+/// A transition as the backward pass reads it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GridStep {
+    /// Stage cost, plus [`INFEASIBLE_PENALTY`] when the stage is infeasible.
+    pub cost: f64,
+    /// Where the next state lies on the next stage's grid, fractional grid units.
+    pub position: f64,
+    /// The next state's mode.
+    pub mode: usize,
+}
+
+impl GridStep {
+    /// The backward pass' view of transition `t` of `stage`.
+    #[inline]
+    pub fn of<P: DpProblem + ?Sized>(p: &P, stage: usize, t: &Transition<P::State>) -> Self {
+        GridStep {
+            cost: t.cost + if t.feasible { 0.0 } else { INFEASIBLE_PENALTY },
+            position: p.grid_position(stage + 1, &t.next),
+            mode: p.mode_of(stage + 1, &t.next),
+        }
     }
 }
 
@@ -190,8 +234,9 @@ impl DynamicProgramming {
         let keep = |i: usize| !recompute || i.is_multiple_of(plan.block) || i == n;
         let mut kept: std::collections::BTreeMap<usize, Vec<f64>> = Default::default();
         let mut next = terminal;
+        let mut q = Vec::new();
         for i in (0..n).rev() {
-            let cur = backward_stage(p, &lat, shape, i, &next, &mut evals);
+            let cur = backward_stage(p, &lat, shape, i, &next, &mut evals, &mut q);
             if keep(i + 1) {
                 kept.insert(i + 1, next);
             }
@@ -220,7 +265,7 @@ impl DynamicProgramming {
                     block_layers.clear();
                     for k in (block_start..end).rev() {
                         let later = block_layers.last().unwrap_or(&kept[&end]);
-                        let layer = backward_stage(p, &lat, shape, k, later, &mut evals);
+                        let layer = backward_stage(p, &lat, shape, k, later, &mut evals, &mut q);
                         block_layers.push(layer);
                         done += 1;
                         progress(done, total);
@@ -270,8 +315,9 @@ impl DynamicProgramming {
     }
 }
 
-/// J_i from J_{i+1}: for each mode and grid point, q[u] = stage cost + interpolated cost-to-go
-/// for every level; then J_i[mode][prev][x] = the least q over the slew window of prev.
+/// J_i from J_{i+1}: for each mode and level u, q[x] = stage cost + interpolated cost-to-go
+/// over the grid (one [`DpProblem::grid_steps`] call); then J_i[mode][prev][x] = the least q over
+/// the slew window of prev. `q` is scratch space, reused across stages.
 fn backward_stage<P: DpProblem>(
     p: &P,
     lat: &crate::lattice::Lattice,
@@ -279,38 +325,34 @@ fn backward_stage<P: DpProblem>(
     i: usize,
     next: &[f64],
     evals: &mut u64,
+    q: &mut Vec<f64>,
 ) -> Vec<f64> {
     let g = shape.grid;
-    let cols: Vec<Vec<f64>> = (0..shape.modes * g)
-        .into_par_iter()
-        .map(|mx| {
-            let (m, x) = (mx / g, mx % g);
-            let s = p.grid_state_in_mode(i, x, m);
-            let q: Vec<f64> = (0..shape.levels)
-                .map(|u| {
-                    let t = p.transition(i, &s, lat.value(u));
-                    let pos = p.grid_position(i + 1, &t.next);
-                    let mode = p.mode_of(i + 1, &t.next).min(shape.modes - 1);
-                    t.cost
-                        + if t.feasible { 0.0 } else { INFEASIBLE_PENALTY }
-                        + interp(shape.row(next, mode, u), pos)
-                })
-                .collect();
-            (0..shape.prev)
-                .map(|prev| {
-                    let (lo, hi) = lat.window(if shape.prev > 1 { Some(prev) } else { None });
-                    q[lo..=hi].iter().cloned().fold(f64::INFINITY, f64::min)
-                })
-                .collect()
-        })
-        .collect();
+    q.resize(shape.modes * shape.levels * g, 0.0);
+    q.par_chunks_mut(g).enumerate().for_each_init(
+        || vec![GridStep::default(); g],
+        |steps, (mu, row)| {
+            let (m, u) = (mu / shape.levels, mu % shape.levels);
+            p.grid_steps(i, m, lat.value(u), steps);
+            for (qx, st) in row.iter_mut().zip(steps.iter()) {
+                let mode = st.mode.min(shape.modes - 1);
+                *qx = st.cost + interp(shape.row(next, mode, u), st.position);
+            }
+        },
+    );
+    let q = &q[..];
     let mut cur = vec![0.0f64; shape.layer_len()];
-    for (mx, col) in cols.iter().enumerate() {
-        let (m, x) = (mx / g, mx % g);
-        for (prev, v) in col.iter().enumerate() {
-            cur[(m * shape.prev + prev) * g + x] = *v;
+    cur.par_chunks_mut(g).enumerate().for_each(|(mp, out)| {
+        let (m, prev) = (mp / shape.prev, mp % shape.prev);
+        let (lo, hi) = lat.window(if shape.prev > 1 { Some(prev) } else { None });
+        out.fill(f64::INFINITY);
+        for u in lo..=hi {
+            let row = &q[(m * shape.levels + u) * g..][..g];
+            for (o, v) in out.iter_mut().zip(row) {
+                *o = o.min(*v);
+            }
         }
-    }
+    });
     *evals += (shape.modes * g * shape.levels) as u64;
     cur
 }
