@@ -14,8 +14,8 @@
 //!   thesis' ramp rate (0.01 per 25 m: full boost builds up over 2.5 km) at twice its segment
 //!   length. DP and ABC always take the lattice from here.
 
-use abc_opt::{DpProblem, Lattice, Problem, Transition};
-use hev_model::{PreparedSegment, Segment, Vehicle, VehicleState};
+use abc_opt::{DpProblem, GridStep, Lattice, Problem, Transition};
+use hev_model::{PreparedSegment, Segment, SplitAcrossSoc, StepOutput, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
 use crate::equivalence::fuel_value_g;
@@ -208,14 +208,7 @@ impl Problem for HevProblem<'_> {
             Some(p) => self.vehicle.step_prepared(p, state, u),
             None => self.vehicle.step(state, u, &self.segments[stage]),
         };
-        Transition {
-            next: o.next,
-            cost: match self.objective {
-                Objective::SocTarget(_) => 0.0,
-                _ => o.fuel_g,
-            },
-            feasible: true,
-        }
+        self.transition_of(&o)
     }
     fn terminal_cost(&self, state: &VehicleState) -> f64 {
         match self.objective {
@@ -258,6 +251,19 @@ impl Problem for HevProblem<'_> {
 pub const DP_GRID_BELOW_SOC_MIN: f64 = 0.02;
 
 impl HevProblem<'_> {
+    /// A step as this problem's transition.
+    #[inline(always)]
+    fn transition_of(&self, o: &StepOutput) -> Transition<VehicleState> {
+        Transition {
+            next: o.next,
+            cost: match self.objective {
+                Objective::SocTarget(_) => 0.0,
+                _ => o.fuel_g,
+            },
+            feasible: true,
+        }
+    }
+
     /// The SoC range the DP grid spans.
     fn dp_soc_range(&self) -> (f64, f64) {
         let b = self.vehicle.battery();
@@ -299,6 +305,27 @@ impl DpProblem for HevProblem<'_> {
     }
     fn mode_of(&self, _stage: usize, s: &VehicleState) -> usize {
         usize::from(s.engine_on && self.modes() == 2)
+    }
+    /// The grid states of a mode differ only in SoC: one torque split serves most of them
+    /// ([`hev_model::SplitAcrossSoc`]; exactly the plain step's results).
+    fn grid_steps(&self, stage: usize, mode: usize, u: f64, out: &mut [GridStep]) {
+        // The grid states' speed is the nominal run's; where that run was slowed (a climb at the
+        // traction limit) it is not the speed the segment was prepared for: prepare for it here.
+        let speed = self.grid_state_in_mode(stage, 0, mode).speed_mps;
+        let own;
+        let prep = match self.prepared.get(stage) {
+            Some(p) if p.speed_mps().to_bits() == speed.to_bits() => p,
+            _ => {
+                own = self.vehicle.prepare(speed, &self.segments[stage]);
+                &own
+            }
+        };
+        let mut split = SplitAcrossSoc::new(u);
+        for (j, o) in out.iter_mut().enumerate() {
+            let s = self.grid_state_in_mode(stage, j, mode);
+            let step = self.vehicle.step_with_split(prep, &mut split, &s);
+            *o = GridStep::of(self, stage, &self.transition_of(&step));
+        }
     }
 }
 
