@@ -28,12 +28,16 @@ struct LimitAsks {
     clipped_at_w: Option<f64>,
 }
 
-impl LimitAsks {
-    const NONE: LimitAsks = LimitAsks {
-        passed_w: f64::NEG_INFINITY,
-        clipped_at_w: None,
-    };
+impl Default for LimitAsks {
+    fn default() -> Self {
+        LimitAsks {
+            passed_w: f64::NEG_INFINITY,
+            clipped_at_w: None,
+        }
+    }
+}
 
+impl LimitAsks {
     fn ask(&mut self, w: f64, limit_w: f64) {
         if w <= limit_w {
             self.passed_w = self.passed_w.max(w);
@@ -52,7 +56,7 @@ impl LimitAsks {
 }
 
 /// The questions a split asked of the battery's gate, and the answers.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Asks {
     discharge: LimitAsks,
     charge: LimitAsks,
@@ -60,17 +64,6 @@ struct Asks {
     boost: Option<bool>,
     /// Whether the motor was allowed to charge (None: not asked).
     generation: Option<bool>,
-}
-
-impl Default for Asks {
-    fn default() -> Self {
-        Asks {
-            discharge: LimitAsks::NONE,
-            charge: LimitAsks::NONE,
-            boost: None,
-            generation: None,
-        }
-    }
 }
 
 impl BatteryAsks for Asks {

@@ -343,7 +343,6 @@ impl Vehicle {
         let (v0, length) = (prep.v0, prep.length);
         let stop_start = self.engine.stop_start;
         let (soc, was_on, state_s, rule) = (inputs.soc, inputs.was_on, inputs.state_s, inputs.rule);
-        let cell = *cell;
 
         // 5–6. Engine state, start cost, battery.
         let g = &ev.chosen;
@@ -366,7 +365,7 @@ impl Vehicle {
             ev.time_s
         };
         let aux = self.accessory_load_w;
-        let flow = bat.flow_at(&cell, g.elec_power + aux);
+        let flow = bat.flow_at(cell, g.elec_power + aux);
         let mut next_soc = bat.next_soc(soc, &flow, ev.time_s);
         let loss_w = |f: &crate::battery::BatteryFlow| f.joule_loss_w + f.coulomb_loss_w;
         let (mut chemical_j, mut terminal_j, mut loss_j) = (
@@ -376,7 +375,7 @@ impl Vehicle {
         );
         if start_energy > 0.0 {
             // The crank is its own short draw, whatever the segment's length.
-            let crank = bat.flow_at(&cell, start_energy / CRANK_TIME_S);
+            let crank = bat.flow_at(cell, start_energy / CRANK_TIME_S);
             next_soc = bat.next_soc(next_soc, &crank, CRANK_TIME_S);
             chemical_j += crank.chemical_power_w * CRANK_TIME_S;
             terminal_j += crank.terminal_power_w * CRANK_TIME_S;
