@@ -1132,13 +1132,7 @@ fn docs_results_are_what_compare_prints() {
 #[test]
 fn dp_is_the_lowest_fuel_in_every_results_table() {
     // (table heading start, controller): where DP is not yet a bound (docs/results.md says why).
-    const KNOWN: [(&str, &str); 5] = [
-        ("real car — descent", "rh-dp"),
-        ("thesis profile — hill", "ecms"),
-        ("real car — FASTSim real trip TSDC", "abc"),
-        ("real car — FASTSim real trip TSDC", "ecms"),
-        ("real car — FASTSim real trip TSDC", "rh-dp"),
-    ];
+    const KNOWN: [(&str, &str); 1] = [("thesis profile — hill", "ecms")];
     let doc = std::fs::read_to_string(workspace().join("docs/results.md")).unwrap();
     let generated = doc
         .split("<!-- results:begin -->")

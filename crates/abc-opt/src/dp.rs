@@ -1,7 +1,8 @@
 //! Dynamic programming over a discretised state, with the problem's own transition.
 //!
 //! The problem names one continuous coordinate of its state to discretise (for a hybrid: SoC),
-//! optionally a few discrete modes (for a hybrid with stop/start: engine off or on), and gives,
+//! optionally a few discrete modes (for a hybrid with stop/start: the engine off or on, and how
+//! recently it switched; a stage may leave modes unused), and gives,
 //! for each stage, grid point and mode, a representative full state (the other components, e.g.
 //! speed and gear, from a nominal trajectory). The value function J_i(mode, u_prev, x) is computed
 //! by backward recursion with the cost-to-go linearly interpolated in x; the previous control is
@@ -45,26 +46,38 @@ pub trait DpProblem: Problem {
     fn mode_of(&self, _stage: usize, _state: &Self::State) -> usize {
         0
     }
-    /// The transitions under control `u` from every grid point of `mode` at `stage`, into
-    /// `out` (one per grid point). Default: [`Problem::transition`] from each
+    /// Whether `mode` stands for a state at `stage` (default: every mode). A mode not in use is
+    /// neither computed nor valued (its cost-to-go is infinite): [`Self::mode_of`] must never
+    /// give it at that stage.
+    fn mode_in_use(&self, _stage: usize, _mode: usize) -> bool {
+        true
+    }
+    /// The transitions under control `u` from every grid point of every mode in use at `stage`,
+    /// into `out` (mode `m`'s grid points at `out[m * grid_len..][..grid_len]`; modes not in use
+    /// are left as they are). Default: [`Problem::transition`] from each
     /// [`Self::grid_state_in_mode`]. A problem whose transitions share work across grid points
-    /// overrides it; it must give what the default gives.
-    fn grid_steps(&self, stage: usize, mode: usize, u: f64, out: &mut [GridStep]) {
-        grid_steps_one_by_one(self, stage, mode, u, out);
+    /// or modes overrides it; it must give what the default gives.
+    fn grid_steps(&self, stage: usize, u: f64, out: &mut [GridStep]) {
+        grid_steps_one_by_one(self, stage, u, out);
     }
 }
 
-/// [`DpProblem::grid_steps`]' default: one [`Problem::transition`] per grid point.
+/// [`DpProblem::grid_steps`]' default: one [`Problem::transition`] per grid point and mode.
 pub fn grid_steps_one_by_one<P: DpProblem + ?Sized>(
     p: &P,
     stage: usize,
-    mode: usize,
     u: f64,
     out: &mut [GridStep],
 ) {
-    for (j, o) in out.iter_mut().enumerate() {
-        let s = p.grid_state_in_mode(stage, j, mode);
-        *o = GridStep::of(p, stage, &p.transition(stage, &s, u));
+    let g = p.grid_len();
+    for (mode, row) in out.chunks_mut(g).enumerate().take(p.modes().max(1)) {
+        if !p.mode_in_use(stage, mode) {
+            continue;
+        }
+        for (j, o) in row.iter_mut().enumerate() {
+            let s = p.grid_state_in_mode(stage, j, mode);
+            *o = GridStep::of(p, stage, &p.transition(stage, &s, u));
+        }
     }
 }
 
@@ -225,7 +238,11 @@ impl DynamicProgramming {
         let mut terminal = vec![0.0f64; shape.layer_len()];
         for m in 0..shape.modes {
             for x in 0..shape.grid {
-                let v = p.terminal_cost(&p.grid_state_in_mode(n, x, m));
+                let v = if p.mode_in_use(n, m) {
+                    p.terminal_cost(&p.grid_state_in_mode(n, x, m))
+                } else {
+                    f64::INFINITY
+                };
                 for prev in 0..shape.prev {
                     terminal[(m * shape.prev + prev) * shape.grid + x] = v;
                 }
@@ -315,9 +332,9 @@ impl DynamicProgramming {
     }
 }
 
-/// J_i from J_{i+1}: for each mode and level u, q[x] = stage cost + interpolated cost-to-go
-/// over the grid (one [`DpProblem::grid_steps`] call); then J_i[mode][prev][x] = the least q over
-/// the slew window of prev. `q` is scratch space, reused across stages.
+/// J_i from J_{i+1}: for each level u, q[mode][x] = stage cost + interpolated cost-to-go over
+/// every mode's grid (one [`DpProblem::grid_steps`] call); then J_i[mode][prev][x] = the least q
+/// over the slew window of prev. `q` is scratch space, reused across stages.
 fn backward_stage<P: DpProblem>(
     p: &P,
     lat: &crate::lattice::Lattice,
@@ -328,15 +345,20 @@ fn backward_stage<P: DpProblem>(
     q: &mut Vec<f64>,
 ) -> Vec<f64> {
     let g = shape.grid;
-    q.resize(shape.modes * shape.levels * g, 0.0);
-    q.par_chunks_mut(g).enumerate().for_each_init(
-        || vec![GridStep::default(); g],
-        |steps, (mu, row)| {
-            let (m, u) = (mu / shape.levels, mu % shape.levels);
-            p.grid_steps(i, m, lat.value(u), steps);
-            for (qx, st) in row.iter_mut().zip(steps.iter()) {
-                let mode = st.mode.min(shape.modes - 1);
-                *qx = st.cost + interp(shape.row(next, mode, u), st.position);
+    let in_use: Vec<bool> = (0..shape.modes).map(|m| p.mode_in_use(i, m)).collect();
+    q.resize(shape.levels * shape.modes * g, 0.0);
+    q.par_chunks_mut(shape.modes * g).enumerate().for_each_init(
+        || vec![GridStep::default(); shape.modes * g],
+        |steps, (u, rows)| {
+            p.grid_steps(i, lat.value(u), steps);
+            for (m, (row, st)) in rows.chunks_mut(g).zip(steps.chunks(g)).enumerate() {
+                if !in_use[m] {
+                    continue;
+                }
+                for (qx, st) in row.iter_mut().zip(st) {
+                    let mode = st.mode.min(shape.modes - 1);
+                    *qx = st.cost + interp(shape.row(next, mode, u), st.position);
+                }
             }
         },
     );
@@ -346,13 +368,17 @@ fn backward_stage<P: DpProblem>(
         let (m, prev) = (mp / shape.prev, mp % shape.prev);
         let (lo, hi) = lat.window(if shape.prev > 1 { Some(prev) } else { None });
         out.fill(f64::INFINITY);
+        if !in_use[m] {
+            return;
+        }
         for u in lo..=hi {
-            let row = &q[(m * shape.levels + u) * g..][..g];
+            let row = &q[(u * shape.modes + m) * g..][..g];
             for (o, v) in out.iter_mut().zip(row) {
                 *o = o.min(*v);
             }
         }
     });
-    *evals += (shape.modes * g * shape.levels) as u64;
+    let used = in_use.iter().filter(|&&b| b).count();
+    *evals += (used * g * shape.levels) as u64;
     cur
 }

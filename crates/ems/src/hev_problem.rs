@@ -18,6 +18,7 @@ use abc_opt::{DpProblem, GridStep, Lattice, Problem, Transition};
 use hev_model::{PreparedSegment, Segment, SplitAcrossSoc, StepOutput, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
+use crate::engine_clock::EngineModes;
 use crate::equivalence::fuel_value_g;
 
 /// Demand lattice step and slew limit.
@@ -85,6 +86,8 @@ pub struct HevProblem<'a> {
     pub lattice: Lattice,
     pub objective: Objective,
     nominal: Vec<VehicleState>,
+    /// DP's engine modes (on/off and the switch clock; [`crate::engine_clock`]).
+    engine_modes: EngineModes,
     dp_grid: usize,
     /// Per segment, the step prepared for the entry speed the plan reaches when nothing limits
     /// it (empty: not prepared). Candidates entering at that speed skip the demand-independent
@@ -108,6 +111,7 @@ impl<'a> HevProblem<'a> {
             lattice,
             objective: Objective::ChargeSustaining,
             nominal: Vec::new(),
+            engine_modes: EngineModes::always_on(),
             dp_grid: 0,
             prepared: Vec::new(),
         }
@@ -144,16 +148,30 @@ impl<'a> HevProblem<'a> {
 
     /// Prepares DP: `grid` SoC points over the vehicle's SoC window; speeds and gears of the grid
     /// states come from a nominal run at zero demand (speed hardly depends on the demand). With
-    /// stop/start the engine's on/off state is a second DP coordinate (start costs are seen);
-    /// its clock is taken as past the minimum on/off times, which only the forward pass applies.
+    /// stop/start the engine's state is a second DP coordinate, as modes: off or on, settled or
+    /// switched recently, with the clock the nominal run's segment times give
+    /// ([`crate::engine_clock`]): start costs and the minimum on/off times are seen where they
+    /// are paid.
     pub fn with_dp_grid(mut self, grid: usize) -> Self {
         let mut s = self.initial;
         self.nominal = Vec::with_capacity(self.segments.len() + 1);
         self.nominal.push(s);
+        let mut moving_s = Vec::with_capacity(self.segments.len());
         for seg in &self.segments {
-            s = self.vehicle.step(&s, 0.0, seg).next;
+            let o = self.vehicle.step(&s, 0.0, seg);
+            let dwell = if seg.dwell_s.is_finite() {
+                seg.dwell_s.max(0.0)
+            } else {
+                0.0
+            };
+            moving_s.push((o.time_s - dwell).max(0.0));
+            s = o.next;
             self.nominal.push(s);
         }
+        self.engine_modes = match self.vehicle.engine().stop_start {
+            Some(rules) => EngineModes::propagate(rules, &self.initial, &self.segments, &moving_s),
+            None => EngineModes::always_on(),
+        };
         self.dp_grid = grid.max(2);
         self
     }
@@ -278,24 +296,23 @@ impl DpProblem for HevProblem<'_> {
     fn grid_state(&self, stage: usize, j: usize) -> VehicleState {
         self.grid_state_in_mode(stage, j, 1)
     }
-    /// With engine stop/start the engine's on/off state is a DP mode: a start's fuel and battery
-    /// energy are then seen where they are paid. Without it the engine is always on (one mode).
+    /// With engine stop/start the engine's state is a DP mode ([`crate::engine_clock`]): off or
+    /// on, settled or recently switched. Without it the engine is always on (one mode).
     fn modes(&self) -> usize {
-        if self.vehicle.engine().stop_start.is_some() {
-            2
-        } else {
-            1
-        }
+        self.engine_modes.modes()
     }
-    /// Grid point `j` of the SoC window in `mode` (0: engine off, 1: on), its clock past every
-    /// dwell rule: DP does not see the minimum on/off times (the forward pass does).
+    fn mode_in_use(&self, stage: usize, mode: usize) -> bool {
+        self.engine_modes.in_use(stage, mode)
+    }
+    /// Grid point `j` of the SoC window, the engine as `mode` says.
     fn grid_state_in_mode(&self, stage: usize, j: usize, mode: usize) -> VehicleState {
         let (lo, hi) = self.dp_soc_range();
         let soc = lo + (hi - lo) * j as f64 / (self.dp_grid - 1) as f64;
+        let (engine_on, engine_state_s) = self.engine_modes.state(stage, mode);
         VehicleState {
             soc,
-            engine_on: mode == 1 || self.modes() == 1,
-            engine_state_s: hev_model::step_types::ENGINE_STATE_CAP_S,
+            engine_on,
+            engine_state_s,
             ..self.nominal[stage.min(self.nominal.len() - 1)]
         }
     }
@@ -303,15 +320,18 @@ impl DpProblem for HevProblem<'_> {
         let (lo, hi) = self.dp_soc_range();
         (s.soc - lo) / (hi - lo) * (self.dp_grid - 1) as f64
     }
-    fn mode_of(&self, _stage: usize, s: &VehicleState) -> usize {
-        usize::from(s.engine_on && self.modes() == 2)
+    fn mode_of(&self, stage: usize, s: &VehicleState) -> usize {
+        self.engine_modes.mode_of(stage, s)
     }
     /// The grid states of a mode differ only in SoC: one torque split serves most of them
-    /// ([`hev_model::SplitAcrossSoc`]; exactly the plain step's results).
-    fn grid_steps(&self, stage: usize, mode: usize, u: f64, out: &mut [GridStep]) {
+    /// ([`hev_model::SplitAcrossSoc`]). A recent engine mode steps as the settled one (or an
+    /// earlier recent one) of its kind but for the clock wherever the split did not consult the
+    /// stop/start rule ([`Vehicle::restep_for_clock`]). Exactly the plain step's results.
+    fn grid_steps(&self, stage: usize, u: f64, out: &mut [GridStep]) {
+        let g = self.dp_grid;
         // The grid states' speed is the nominal run's; where that run was slowed (a climb at the
         // traction limit) it is not the speed the segment was prepared for: prepare for it here.
-        let speed = self.grid_state_in_mode(stage, 0, mode).speed_mps;
+        let speed = self.grid_state_in_mode(stage, 0, 0).speed_mps;
         let own;
         let prep = match self.prepared.get(stage) {
             Some(p) if p.speed_mps().to_bits() == speed.to_bits() => p,
@@ -320,11 +340,41 @@ impl DpProblem for HevProblem<'_> {
                 &own
             }
         };
-        let mut split = SplitAcrossSoc::new(u);
-        for (j, o) in out.iter_mut().enumerate() {
-            let s = self.grid_state_in_mode(stage, j, mode);
-            let step = self.vehicle.step_with_split(prep, &mut split, &s);
-            *o = GridStep::of(self, stage, &self.transition_of(&step));
+        let modes: Vec<usize> = (0..self.modes())
+            .filter(|&m| self.engine_modes.in_use(stage, m))
+            .collect();
+        let mut splits = vec![SplitAcrossSoc::new(u); self.modes()];
+        // Per mode, this grid point's state, next state and cost when its own split stepped it.
+        let mut stepped: Vec<Option<(VehicleState, VehicleState, f64)>> = vec![None; self.modes()];
+        for j in 0..g {
+            for &mode in &modes {
+                let s = self.grid_state_in_mode(stage, j, mode);
+                let shared = modes.iter().take_while(|&&b| b < mode).find_map(|&b| {
+                    let (bs, bnext, bcost) = stepped[b].as_ref()?;
+                    let next = self
+                        .vehicle
+                        .restep_for_clock(prep, &splits[b], bs, bnext, &s)?;
+                    Some((next, *bcost))
+                });
+                let (next, cost) = match shared {
+                    Some(t) => {
+                        stepped[mode] = None;
+                        t
+                    }
+                    None => {
+                        let o = self.vehicle.step_with_split(prep, &mut splits[mode], &s);
+                        let t = self.transition_of(&o);
+                        stepped[mode] = Some((s, t.next, t.cost));
+                        (t.next, t.cost)
+                    }
+                };
+                let t = Transition {
+                    next,
+                    cost,
+                    feasible: true,
+                };
+                out[mode * g + j] = GridStep::of(self, stage, &t);
+            }
         }
     }
 }

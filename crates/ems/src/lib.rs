@@ -8,6 +8,7 @@ pub mod closed_loop;
 pub mod controller;
 pub mod dp_controller;
 pub mod ecms;
+pub mod engine_clock;
 pub mod equivalence;
 pub mod hev_problem;
 pub mod receding_abc;

@@ -1,6 +1,7 @@
-//! DP's backward pass steps every SoC grid point with one torque split per mode and demand
-//! (`HevProblem::grid_steps`); it must give exactly what stepping each grid state alone gives,
-//! so that the yardstick's values do not depend on the shortcut.
+//! DP's backward pass steps every SoC grid point with one torque split per mode and demand, and
+//! recent engine modes of one kind once (`HevProblem::grid_steps`); it must give exactly what
+//! stepping each grid state alone gives, so that the yardstick's values do not depend on the
+//! shortcut.
 
 use abc_opt::dp::{grid_steps_one_by_one, DpProblem, GridStep};
 use abc_opt::Problem;
@@ -27,7 +28,8 @@ fn segments() -> Vec<Segment> {
     v
 }
 
-fn check(vehicle: &Vehicle) {
+/// Checks every stage, mode and level; returns the most modes a stage uses.
+fn check(vehicle: &Vehicle) -> usize {
     let init = VehicleState::new(80.0 / 3.6, 0.6, 5);
     let p = HevProblem::new(
         vehicle,
@@ -39,27 +41,41 @@ fn check(vehicle: &Vehicle) {
     .with_dp_grid(61)
     .with_prepared(Vec::new());
     let lat = *p.lattice();
-    let mut shared = vec![GridStep::default(); p.grid_len()];
+    let g = p.grid_len();
+    let mut shared = vec![GridStep::default(); p.modes() * g];
     let mut alone = shared.clone();
+    let mut recent_modes = 0;
     for stage in 0..p.stages() {
-        for mode in 0..p.modes() {
-            for k in 0..lat.levels {
-                p.grid_steps(stage, mode, lat.value(k), &mut shared);
-                grid_steps_one_by_one(&p, stage, mode, lat.value(k), &mut alone);
-                assert_eq!(shared, alone, "stage {stage} mode {mode} level {k}");
+        let in_use: Vec<usize> = (0..p.modes())
+            .filter(|&m| p.mode_in_use(stage, m))
+            .collect();
+        recent_modes = recent_modes.max(in_use.len());
+        for k in 0..lat.levels {
+            p.grid_steps(stage, lat.value(k), &mut shared);
+            grid_steps_one_by_one(&p, stage, lat.value(k), &mut alone);
+            for &mode in &in_use {
+                let rows = |v: &[GridStep]| v[mode * g..][..g].to_vec();
+                assert_eq!(
+                    rows(&shared),
+                    rows(&alone),
+                    "stage {stage} mode {mode} level {k}"
+                );
             }
         }
     }
+    recent_modes
 }
 
 #[test]
 fn shared_split_grid_steps_are_the_one_by_one_steps_with_stop_start() {
     let v = Vehicle::ioniq().unwrap().with_soc_window(0.4, 0.8).unwrap();
     assert!(v.engine().stop_start.is_some());
-    check(&v);
+    // Off and on settled, and two recent starts whose steps are shared (80 km/h: 2.25 s a
+    // segment against a 5 s minimum on-time).
+    assert!(check(&v) >= 4, "the route exercises recent engine modes");
 }
 
 #[test]
 fn shared_split_grid_steps_are_the_one_by_one_steps_on_the_thesis_car() {
-    check(&Vehicle::ioniq_thesis().unwrap());
+    assert_eq!(check(&Vehicle::ioniq_thesis().unwrap()), 1);
 }

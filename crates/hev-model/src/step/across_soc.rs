@@ -1,5 +1,7 @@
 //! One torque split for many SoCs: a planner that steps the same segment, entry state and demand
 //! from many SoCs (DP's grid) splits once and finishes each SoC with only the battery's part.
+//! Likewise for engine clocks: a split that never consulted the stop/start rule serves a state
+//! whose engine switched at another time ([`Vehicle::restep_for_clock`]).
 //!
 //! SoC enters the split only through the battery's gate: whether the motor may discharge or
 //! charge and the power limits its power is checked against. A split records every question it
@@ -12,11 +14,12 @@
 //! (its gate then depends on the corrected time), the SoC is split afresh, and that split serves
 //! the SoCs after it.
 
-use super::electric::{BatteryAsks, BatteryGate};
+use super::electric::{BatteryGate, SplitAsks};
 use super::gear::Eval;
+use super::EngineRule;
 use super::{PreparedSegment, StepInputs};
 use crate::battery::CellPoint;
-use crate::step_types::{Clipped, StepOutput, VehicleState};
+use crate::step_types::{Clipped, StepOutput, VehicleState, ENGINE_STATE_CAP_S};
 use crate::vehicle::Vehicle;
 
 /// What a split asked of one of the battery's power limits.
@@ -64,9 +67,15 @@ struct Asks {
     boost: Option<bool>,
     /// Whether the motor was allowed to charge (None: not asked).
     generation: Option<bool>,
+    /// Whether a fuel rate depended on the minimum on-time (a declutched engine idling). Always
+    /// so when the chosen gear is declutched: then the rule also decides whether the engine
+    /// stops, and a split that did not ask it has the engine running.
+    idle_rule: bool,
+    /// Whether an EV fill depended on the minimum off-time.
+    ev_rule: bool,
 }
 
-impl BatteryAsks for Asks {
+impl SplitAsks for Asks {
     fn discharge(&mut self, w: f64, limit_w: f64) {
         self.discharge.ask(w, limit_w);
     }
@@ -79,6 +88,12 @@ impl BatteryAsks for Asks {
     fn generation(&mut self, allowed: bool) {
         self.generation = Some(allowed);
     }
+    fn idle_rule(&mut self) {
+        self.idle_rule = true;
+    }
+    fn ev_rule(&mut self) {
+        self.ev_rule = true;
+    }
 }
 
 impl Asks {
@@ -89,14 +104,20 @@ impl Asks {
             && self.discharge.admitted_by(gate.limits.discharge_w)
             && self.charge.admitted_by(gate.limits.charge_w)
     }
+
+    /// Whether `rule` answers every rule question as `made_with` did.
+    fn rule_admitted(&self, made_with: EngineRule, rule: EngineRule) -> bool {
+        (!self.idle_rule || made_with.idle_declutched == rule.idle_declutched)
+            && (!self.ev_rule || made_with.prefer_ev == rule.prefer_ev)
+    }
 }
 
 /// A split made at one state, with what it asked of the battery.
 #[derive(Debug, Clone, Copy)]
 struct Made {
     gear: u8,
-    engine_on: bool,
-    engine_state_bits: u64,
+    /// The stop/start rule it was made under (the engine's state enters the split only so).
+    rule: EngineRule,
     /// False: serves no other SoC (the end speed was corrected).
     reusable: bool,
     ev: Eval,
@@ -106,8 +127,8 @@ struct Made {
 }
 
 /// One demand's torque split on one prepared segment, made at the first SoC stepped and reused
-/// for every later SoC it serves ([`Vehicle::step_with_split`]); the other state components
-/// (entry speed, gear, engine on/off and its clock) must match for a reuse.
+/// for every later SoC it serves ([`Vehicle::step_with_split`]); the entry speed and gear must
+/// match for a reuse, and the stop/start rule where the split consulted it.
 #[derive(Debug, Clone, Copy)]
 pub struct SplitAcrossSoc {
     demand: f64,
@@ -120,14 +141,18 @@ impl SplitAcrossSoc {
         SplitAcrossSoc { demand, made: None }
     }
 
-    /// Whether the split made so far serves `state` at `gate`.
-    fn serves(&self, state: &VehicleState, gate: impl FnOnce(f64) -> BatteryGate) -> bool {
+    /// Whether the split made so far serves `state` (sanitised as `inputs`) at `gate`.
+    fn serves(
+        &self,
+        state: &VehicleState,
+        inputs: &StepInputs,
+        gate: impl FnOnce(f64) -> BatteryGate,
+    ) -> bool {
         match &self.made {
             Some(m) => {
                 m.reusable
                     && state.gear == m.gear
-                    && state.engine_on == m.engine_on
-                    && state.engine_state_s.to_bits() == m.engine_state_bits
+                    && m.asks.rule_admitted(m.rule, inputs.rule)
                     && m.asks.admitted_by(&gate(m.ev.time_s))
             }
             None => false,
@@ -151,11 +176,51 @@ impl Vehicle {
         }
         let inputs = self.step_inputs(prep, state, split.demand);
         let cell = self.battery.point(inputs.soc);
-        if !split.serves(state, |time_s| self.battery_gate(&cell, time_s)) {
+        if !split.serves(state, &inputs, |time_s| self.battery_gate(&cell, time_s)) {
             split.made = Some(self.split_at(prep, state, &inputs, &cell));
         }
         let m = split.made.as_ref().expect("made above");
         self.conclude(prep, &inputs, &cell, &m.ev, inputs.flags | m.eval_flags)
+    }
+
+    /// The step of `state` given `base_state`'s on `prep`, which `split` made or reused last
+    /// ([`Self::step_with_split`]) and which ended in `base_next`, where `state` differs from
+    /// `base_state` only in the engine's clock. When the split did not consult the stop/start
+    /// rule where the two clocks' rules differ, and the segment ends without a stop (whose
+    /// idling the clock sets), `state`'s step is the base step but for the clock it leaves:
+    /// this gives that step's next state, exactly, and every other output is the base step's.
+    /// Otherwise None (step it).
+    pub fn restep_for_clock(
+        &self,
+        prep: &PreparedSegment,
+        split: &SplitAcrossSoc,
+        base_state: &VehicleState,
+        base_next: &VehicleState,
+        state: &VehicleState,
+    ) -> Option<VehicleState> {
+        let m = split.made.as_ref()?;
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+        if prep.dwell > 0.0
+            || !m.reusable
+            || state.gear != base_state.gear
+            || state.engine_on != base_state.engine_on
+            || !same(state.speed_mps, base_state.speed_mps)
+            || !same(state.soc, base_state.soc)
+            || !same(prep.speed_mps, state.speed_mps)
+        {
+            return None;
+        }
+        let inputs = self.step_inputs(prep, state, split.demand);
+        let base_inputs = self.step_inputs(prep, base_state, split.demand);
+        if inputs.flags != base_inputs.flags || !m.asks.rule_admitted(m.rule, inputs.rule) {
+            return None;
+        }
+        let mut next = *base_next;
+        // Kept in its state, the engine counts on from its own clock; switched, from zero.
+        if next.engine_on == inputs.was_on {
+            next.engine_state_s = (inputs.state_s + m.ev.time_s).min(ENGINE_STATE_CAP_S);
+        }
+        Some(next)
     }
 
     /// The split of `state` (its sanitised `inputs`, its battery `cell`) on `prep`.
@@ -172,8 +237,7 @@ impl Vehicle {
             self.evaluate_corrected(prep, inputs, cell, &mut eval_flags, &mut asks);
         Made {
             gear: state.gear,
-            engine_on: state.engine_on,
-            engine_state_bits: state.engine_state_s.to_bits(),
+            rule: inputs.rule,
             reusable: !re_evaluated,
             ev,
             eval_flags,
@@ -201,8 +265,9 @@ mod tests {
             for k in 1..20 {
                 let soc = soc_min + (soc_max - soc_min) * k as f64 / 20.0;
                 let at = VehicleState { soc, ..p.state };
+                let inputs = v.step_inputs(&prep, &at, p.demand);
                 assert!(
-                    split.serves(&at, |t| gate(soc, t)),
+                    split.serves(&at, &inputs, |t| gate(soc, t)),
                     "{} at SoC {soc}",
                     p.name
                 );
@@ -216,6 +281,47 @@ mod tests {
             soc: soc_min,
             ..climb.state
         };
-        assert!(!split.serves(&at, |t| gate(soc_min, t)));
+        let inputs = v.step_inputs(&prep, &at, climb.demand);
+        assert!(!split.serves(&at, &inputs, |t| gate(soc_min, t)));
+    }
+
+    /// A settled engine's split serves a recent one's clock exactly where the rule was not
+    /// asked: at every reference point and demand, the restep is the plain step, it happens
+    /// with the engine driving, and it is refused where a just-started engine must idle.
+    #[test]
+    fn a_split_serves_another_clock_where_the_rule_was_not_asked() {
+        let v = Vehicle::ioniq().unwrap();
+        let (mut served, mut refused) = (0, 0);
+        for p in reference_points() {
+            let prep = v.prepare(p.state.speed_mps, &p.segment);
+            for demand in [-1.0, -0.4, 0.0, 0.4, 1.0] {
+                for on in [false, true] {
+                    let settled = VehicleState {
+                        engine_on: on,
+                        engine_state_s: ENGINE_STATE_CAP_S,
+                        ..p.state
+                    };
+                    let recent = VehicleState {
+                        engine_state_s: 0.7,
+                        ..settled
+                    };
+                    let mut split = SplitAcrossSoc::new(demand);
+                    let base = v.step_with_split(&prep, &mut split, &settled);
+                    let plain = v.step(&recent, demand, &p.segment);
+                    match v.restep_for_clock(&prep, &split, &settled, &base.next, &recent) {
+                        Some(next) => {
+                            let o = StepOutput { next, ..base };
+                            assert_eq!(o, plain, "{} demand {demand} on {on}", p.name);
+                            served += 1;
+                        }
+                        None => refused += 1,
+                    }
+                }
+            }
+        }
+        assert!(
+            served > 0 && refused > 0,
+            "served {served}, refused {refused}"
+        );
     }
 }

@@ -1,6 +1,6 @@
 //! Braking: series regeneration up to what the motor and battery take, friction for the rest.
 
-use super::electric::{BatteryAsks, BatteryGate, MotorMemo, MotorUse};
+use super::electric::{BatteryGate, MotorMemo, MotorUse, SplitAsks};
 use super::gear::{GearEval, GearPre};
 use super::EngineRule;
 use crate::step_types::*;
@@ -11,7 +11,7 @@ impl Vehicle {
     /// friction takes the rest.
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn eval_brake<A: BatteryAsks>(
+    pub(super) fn eval_brake<A: SplitAsks>(
         &self,
         g: usize,
         pre: &GearPre,
@@ -54,6 +54,7 @@ impl Vehicle {
         } else {
             0.0
         };
+        asks.idle_rule();
         GearEval {
             gear: g as u8 + 1,
             feasible: wheel_force <= force + 1e-9 * force.abs().max(1.0),

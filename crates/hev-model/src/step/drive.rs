@@ -1,7 +1,7 @@
 //! The torque split when the wheels need traction (thesis §5.3.3–5.3.4): the motor follows the
 //! demand, the engine fills the rest, EV when the engine share is too small.
 
-use super::electric::{BatteryAsks, BatteryGate, MotorMemo, MotorUse};
+use super::electric::{BatteryGate, MotorMemo, MotorUse, SplitAsks};
 use super::gear::{GearEval, GearPre};
 use super::EngineRule;
 use crate::step_types::*;
@@ -11,7 +11,7 @@ impl Vehicle {
     /// Torque split in gear index `g` (0-based) when the wheels need positive traction.
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn eval_drive<A: BatteryAsks>(
+    pub(super) fn eval_drive<A: SplitAsks>(
         &self,
         g: usize,
         pre: &GearPre,
@@ -65,8 +65,11 @@ impl Vehicle {
             // can (§5.3.2.1, §5.3.4); with zero demand the engine drives alone at any torque. Below
             // the lowest gear's window the car launches electrically if it can, else the clutch slips.
             // A stopped engine held off by its minimum off-time stays off if the motor can drive.
-            let ev_fill =
-                (demand > 0.0 && t_e < eng.min_boost_torque_nm) || !locked || rule.prefer_ev;
+            let ev_fill_anyway = (demand > 0.0 && t_e < eng.min_boost_torque_nm) || !locked;
+            if t_e > 0.0 && !ev_fill_anyway {
+                asks.ev_rule();
+            }
+            let ev_fill = ev_fill_anyway || rule.prefer_ev;
             if t_e > 0.0 && ev_fill {
                 let mut f2 = Clipped::NONE;
                 asks.boost(boost_ok);
@@ -130,6 +133,7 @@ impl Vehicle {
         let fuel_rate = if t_e > 0.0 {
             eng.fuel_map.eval_located(pre.fuel_cell, t_e).max(0.0)
         } else {
+            asks.idle_rule();
             self.declutched_fuel_rate(rule)
         };
         let p_fuel = fuel_rate * eng.lhv_j_per_g;

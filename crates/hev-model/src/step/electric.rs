@@ -14,10 +14,10 @@ pub(super) struct BatteryGate {
     pub(super) gen_ok: bool,
 }
 
-/// The questions a split asks of the battery's gate, and the answers: recorded when one split
-/// is to serve many SoCs ([`super::across_soc`]), ignored (`()`) on the normal path, where it
-/// compiles to nothing.
-pub(super) trait BatteryAsks {
+/// The questions a split asks of the battery's gate and of the engine's stop/start rule, and the
+/// answers: recorded when one split is to serve many SoCs and engine clocks
+/// ([`super::across_soc`]), ignored (`()`) on the normal path, where it compiles to nothing.
+pub(super) trait SplitAsks {
     /// A motoring power of `w` W was checked against the discharge limit `limit_w`.
     fn discharge(&mut self, _w: f64, _limit_w: f64) {}
     /// A generating power of `w` W (magnitude) was checked against the charge limit `limit_w`.
@@ -26,9 +26,13 @@ pub(super) trait BatteryAsks {
     fn boost(&mut self, _allowed: bool) {}
     /// The split branched on whether the motor may charge.
     fn generation(&mut self, _allowed: bool) {}
+    /// A gear's fuel rate depended on whether a declutched engine idles (the minimum on-time).
+    fn idle_rule(&mut self) {}
+    /// A gear's EV fill was decided by the minimum off-time alone.
+    fn ev_rule(&mut self) {}
 }
 
-impl BatteryAsks for () {}
+impl SplitAsks for () {}
 
 /// Which way the motor's torque is meant to act.
 #[derive(Debug, Clone, Copy)]
@@ -123,7 +127,7 @@ impl Vehicle {
     /// electrical power, drawn when motoring or delivered when generating, stays within `p_max` W.
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn limit_power<A: BatteryAsks>(
+    pub(super) fn limit_power<A: SplitAsks>(
         &self,
         use_: MotorUse,
         m: MotorSpeed,

@@ -1,6 +1,6 @@
 //! Candidate gears, their evaluation and the choice among them (thesis §5.3.2, eq. 36–38).
 
-use super::electric::{BatteryAsks, MotorSpeed};
+use super::electric::{MotorSpeed, SplitAsks};
 use super::{EngineRule, FORCE_EPS_N};
 use crate::battery::CellPoint;
 use crate::dynamics::RoadForces;
@@ -72,7 +72,7 @@ impl Vehicle {
     /// Evaluates all candidate gears for a given end speed and picks one (what is asked of the
     /// battery's gate told to `asks`).
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn evaluate<A: BatteryAsks>(
+    pub(super) fn evaluate<A: SplitAsks>(
         &self,
         v0: f64,
         v1: f64,
@@ -145,7 +145,7 @@ impl Vehicle {
     }
 
     /// Finishes [`Self::evaluate`] for a battery cell, current gear and demand.
-    pub(super) fn evaluate_with<A: BatteryAsks>(
+    pub(super) fn evaluate_with<A: SplitAsks>(
         &self,
         pre: &EvalPre,
         current_gear: usize,

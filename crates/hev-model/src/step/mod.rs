@@ -290,7 +290,7 @@ impl Vehicle {
     /// 2–4. Evaluate; if the force cannot be delivered, correct the end speed and re-evaluate
     /// (what is asked of the battery's gate told to `asks`). Also says whether it re-evaluated.
     #[inline(always)]
-    fn evaluate_corrected<A: electric::BatteryAsks>(
+    fn evaluate_corrected<A: electric::SplitAsks>(
         &self,
         prep: &PreparedSegment,
         inputs: &StepInputs,
