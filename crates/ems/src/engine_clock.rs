@@ -19,7 +19,7 @@
 //! other coordinates do.
 
 use hev_model::vehicle::StopStart;
-use hev_model::{Segment, VehicleState};
+use hev_model::VehicleState;
 
 /// Recent clocks closer than this are one representative, s.
 const MERGE_S: f64 = 0.05;
@@ -43,29 +43,17 @@ impl EngineModes {
         }
     }
 
-    /// The modes of a trip from `initial` over `segments`, whose nominal moving times (the
-    /// segment's travel time without its stop) are `moving_s`.
-    pub fn propagate(
-        rules: StopStart,
-        initial: &VehicleState,
-        segments: &[Segment],
-        moving_s: &[f64],
-    ) -> Self {
+    /// The modes of a trip from `initial` over segments whose nominal (moving time, stop at the
+    /// end) are `times_s`, s: the segment's travel time without its stop, and the stop.
+    pub fn propagate(rules: StopStart, initial: &VehicleState, times_s: &[(f64, f64)]) -> Self {
         let settle = |on: bool, clock: f64| -> Option<(bool, f64)> {
-            let rule = if on { rules.min_on_s } else { rules.min_off_s };
-            (clock.is_finite() && clock < rule).then_some((on, clock.max(0.0)))
+            (clock.is_finite() && rules.holds(on, clock)).then_some((on, clock.max(0.0)))
         };
-        let mut recent = Vec::with_capacity(segments.len() + 1);
-
+        let mut recent = Vec::with_capacity(times_s.len() + 1);
         let mut now: Vec<(bool, f64)> = settle(initial.engine_on, initial.engine_state_s)
             .into_iter()
             .collect();
-        for (seg, &t) in segments.iter().zip(moving_s) {
-            let dwell = if seg.dwell_s.is_finite() {
-                seg.dwell_s.max(0.0)
-            } else {
-                0.0
-            };
+        for &(t, dwell) in times_s {
             let mut next = Vec::new();
             let settled = [(false, f64::INFINITY), (true, f64::INFINITY)];
             for &(on, clock) in now.iter().chain(&settled) {
@@ -101,9 +89,9 @@ impl EngineModes {
         self.modes
     }
 
-    /// Whether `mode` stands for a state at `stage` (the others are not computed).
-    pub fn in_use(&self, stage: usize, mode: usize) -> bool {
-        mode < 2.min(self.modes) + self.recent.get(stage).map_or(0, Vec::len)
+    /// How many modes stand for a state at `stage`: modes 0..that (the others are not computed).
+    pub fn modes_in_use(&self, stage: usize) -> usize {
+        2.min(self.modes) + self.recent.get(stage).map_or(0, Vec::len)
     }
 
     /// The on/off state and clock (s) of `mode` at `stage`.
@@ -124,12 +112,10 @@ impl EngineModes {
     /// The mode that stands for `state` at `stage`.
     pub fn mode_of(&self, stage: usize, state: &VehicleState) -> usize {
         let Some(rules) = self.rules else { return 0 };
-        let on = state.engine_on;
-        let rule = if on { rules.min_on_s } else { rules.min_off_s };
-        let clock = state.engine_state_s;
+        let (on, clock) = (state.engine_on, state.engine_state_s);
         let settled = usize::from(on);
         // Past the rule, or not a number (the step reads that as long ago): settled.
-        if clock.is_nan() || clock >= rule {
+        if !rules.holds(on, clock) {
             return settled;
         }
         self.recent
@@ -149,7 +135,7 @@ fn after_stop(rules: &StopStart, on: bool, clock: f64, dwell: f64) -> (bool, f64
     if !on {
         return (false, clock + dwell);
     }
-    let idle = (rules.min_on_s - clock).clamp(0.0, dwell);
+    let idle = rules.idle_at_stop_s(clock, dwell);
     if idle < dwell {
         (false, dwell - idle)
     } else {

@@ -156,20 +156,17 @@ impl<'a> HevProblem<'a> {
         let mut s = self.initial;
         self.nominal = Vec::with_capacity(self.segments.len() + 1);
         self.nominal.push(s);
-        let mut moving_s = Vec::with_capacity(self.segments.len());
+        // Per segment, the nominal moving time and the stop at its end, s.
+        let mut times_s = Vec::with_capacity(self.segments.len());
         for seg in &self.segments {
-            let o = self.vehicle.step(&s, 0.0, seg);
-            let dwell = if seg.dwell_s.is_finite() {
-                seg.dwell_s.max(0.0)
-            } else {
-                0.0
-            };
-            moving_s.push((o.time_s - dwell).max(0.0));
+            let prep = self.vehicle.prepare(s.speed_mps, seg);
+            let o = self.vehicle.step_prepared(&prep, &s, 0.0);
+            times_s.push(((o.time_s - prep.dwell_s()).max(0.0), prep.dwell_s()));
             s = o.next;
             self.nominal.push(s);
         }
         self.engine_modes = match self.vehicle.engine().stop_start {
-            Some(rules) => EngineModes::propagate(rules, &self.initial, &self.segments, &moving_s),
+            Some(rules) => EngineModes::propagate(rules, &self.initial, &times_s),
             None => EngineModes::always_on(),
         };
         self.dp_grid = grid.max(2);
@@ -302,7 +299,7 @@ impl DpProblem for HevProblem<'_> {
         self.engine_modes.modes()
     }
     fn mode_in_use(&self, stage: usize, mode: usize) -> bool {
-        self.engine_modes.in_use(stage, mode)
+        mode < self.engine_modes.modes_in_use(stage)
     }
     /// Grid point `j` of the SoC window, the engine as `mode` says.
     fn grid_state_in_mode(&self, stage: usize, j: usize, mode: usize) -> VehicleState {
@@ -340,16 +337,14 @@ impl DpProblem for HevProblem<'_> {
                 &own
             }
         };
-        let modes: Vec<usize> = (0..self.modes())
-            .filter(|&m| self.engine_modes.in_use(stage, m))
-            .collect();
-        let mut splits = vec![SplitAcrossSoc::new(u); self.modes()];
+        let modes = self.engine_modes.modes_in_use(stage);
+        let mut splits = vec![SplitAcrossSoc::new(u); modes];
         // Per mode, this grid point's state, next state and cost when its own split stepped it.
-        let mut stepped: Vec<Option<(VehicleState, VehicleState, f64)>> = vec![None; self.modes()];
+        let mut stepped: Vec<Option<(VehicleState, VehicleState, f64)>> = vec![None; modes];
         for j in 0..g {
-            for &mode in &modes {
+            for mode in 0..modes {
                 let s = self.grid_state_in_mode(stage, j, mode);
-                let shared = modes.iter().take_while(|&&b| b < mode).find_map(|&b| {
+                let shared = (0..mode).find_map(|b| {
                     let (bs, bnext, bcost) = stepped[b].as_ref()?;
                     let next = self
                         .vehicle

@@ -149,6 +149,27 @@ pub struct StopStart {
     pub start_energy_j: f64,
 }
 
+impl StopStart {
+    /// Whether an engine `engine_on` for `clock_s` s is still held by its rule (the minimum
+    /// on-time keeps a started engine running, the minimum off-time a stopped one off).
+    #[inline]
+    pub fn holds(&self, engine_on: bool, clock_s: f64) -> bool {
+        clock_s
+            < if engine_on {
+                self.min_on_s
+            } else {
+                self.min_off_s
+            }
+    }
+
+    /// How long a running engine, on for `clock_s` s, idles at a stop of `dwell_s` s before it
+    /// may stop, s (what is left of its minimum on-time, at most the stop).
+    #[inline]
+    pub fn idle_at_stop_s(&self, clock_s: f64, dwell_s: f64) -> f64 {
+        (self.min_on_s - clock_s).clamp(0.0, dwell_s)
+    }
+}
+
 /// Flat-road resistance F(v) = A + B·v + C·v², N with v in m/s. On a grade A is scaled by cos α.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RoadLoad {

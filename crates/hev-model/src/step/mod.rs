@@ -78,6 +78,11 @@ impl PreparedSegment {
         self.speed_mps
     }
 
+    /// The standstill at the segment's end, s, as the step reads it (sanitised).
+    pub fn dwell_s(&self) -> f64 {
+        self.dwell
+    }
+
     /// End speed the segment aims for, m/s (the next segment's entry speed unless the powertrain
     /// or the brakes fall short).
     pub fn aimed_end_speed_mps(&self) -> f64 {
@@ -272,8 +277,8 @@ impl Vehicle {
                 prefer_ev: false,
             },
             Some(ss) => EngineRule {
-                idle_declutched: was_on && state_s < ss.min_on_s,
-                prefer_ev: !was_on && state_s < ss.min_off_s,
+                idle_declutched: was_on && ss.holds(true, state_s),
+                prefer_ev: !was_on && ss.holds(false, state_s),
             },
         };
         StepInputs {
@@ -396,7 +401,7 @@ impl Vehicle {
             v_next = 0.0;
             let idle_s = match stop_start {
                 None => dwell,
-                Some(ss) if engine_on => (ss.min_on_s - engine_state_s).clamp(0.0, dwell),
+                Some(ss) if engine_on => ss.idle_at_stop_s(engine_state_s, dwell),
                 Some(_) => 0.0,
             };
             dwell_fuel = self.engine.idle_fuel_g_s * idle_s;
