@@ -54,7 +54,6 @@ impl Vehicle {
         } else {
             0.0
         };
-        asks.idle_rule();
         GearEval {
             gear: g as u8 + 1,
             feasible: wheel_force <= force + 1e-9 * force.abs().max(1.0),
@@ -62,7 +61,7 @@ impl Vehicle {
             engine_speed: 0.0,
             engine_torque: 0.0,
             clutch: Clutch::Open,
-            fuel_rate: self.declutched_fuel_rate(rule),
+            fuel_rate: self.declutched_fuel_rate(rule, asks),
             motor_torque: t_m,
             motor_eff: eff,
             elec_power: p_elec,

@@ -133,8 +133,7 @@ impl Vehicle {
         let fuel_rate = if t_e > 0.0 {
             eng.fuel_map.eval_located(pre.fuel_cell, t_e).max(0.0)
         } else {
-            asks.idle_rule();
-            self.declutched_fuel_rate(rule)
+            self.declutched_fuel_rate(rule, asks)
         };
         let p_fuel = fuel_rate * eng.lhv_j_per_g;
         let p_wheel = wheel_force * v_mean;
@@ -177,9 +176,11 @@ impl Vehicle {
         eng.fuel_map.eval(w, t_e).max(eng.idle_fuel_g_s)
     }
 
-    /// Fuel rate of a declutched engine: idling or stopped.
+    /// Fuel rate of a declutched engine: idling or stopped (which the rule decides: told to
+    /// `asks`).
     #[inline]
-    pub(super) fn declutched_fuel_rate(&self, rule: EngineRule) -> f64 {
+    pub(super) fn declutched_fuel_rate<A: SplitAsks>(&self, rule: EngineRule, asks: &mut A) -> f64 {
+        asks.idle_rule();
         if rule.idle_declutched {
             self.engine.idle_fuel_g_s
         } else {
