@@ -39,13 +39,25 @@ pub struct PowerLimits {
     pub charge_w: f64,
 }
 
-/// Open-circuit voltage and resistances at one SoC, looked up once per segment.
+/// Open-circuit voltage and resistances at one SoC, looked up once per segment, with the parts
+/// of the power limits that depend on the SoC alone (a planner stepping many segments from the
+/// same SoCs looks them up once: [`BatteryModel::point`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CellPoint {
     pub soc: f64,
     pub ocv_v: f64,
     pub r_discharge_ohm: f64,
     pub r_charge_ohm: f64,
+    /// Charge above SoC_min, C (may be negative).
+    above_min_c: f64,
+    /// Charge room below SoC_max, C (may be negative).
+    below_max_c: f64,
+    /// Matched-load discharge current V_oc/(2R), A.
+    matched_current_a: f64,
+    /// Discharge current that keeps the terminal voltage at its minimum, A (≥ 0).
+    voltage_discharge_a: f64,
+    /// Charge current that keeps the terminal voltage at its maximum, A (≥ 0).
+    voltage_charge_a: f64,
 }
 
 impl CellPoint {
@@ -69,11 +81,20 @@ impl BatteryModel {
             let y = t.values();
             y[i] + f * (y[i + 1] - y[i])
         };
+        let voc = lerp(&self.tables.ocv_v);
+        let r_d = lerp(&self.tables.r_discharge_ohm);
+        let r_c = lerp(&self.tables.r_charge_ohm);
+        let cap = self.capacity_c();
         CellPoint {
             soc,
-            ocv_v: lerp(&self.tables.ocv_v),
-            r_discharge_ohm: lerp(&self.tables.r_discharge_ohm),
-            r_charge_ohm: lerp(&self.tables.r_charge_ohm),
+            ocv_v: voc,
+            r_discharge_ohm: r_d,
+            r_charge_ohm: r_c,
+            above_min_c: (soc - self.soc_min) * cap,
+            below_max_c: (self.soc_max - soc) * cap,
+            matched_current_a: voc / (2.0 * r_d),
+            voltage_discharge_a: ((voc - self.min_voltage_v) / r_d).max(0.0),
+            voltage_charge_a: ((self.max_voltage_v - voc) / r_c).max(0.0),
         }
     }
 
@@ -133,34 +154,43 @@ impl BatteryModel {
     /// discharge below `soc_min`, no charge above `soc_max` by the end of the segment).
     #[inline]
     pub fn limits(&self, c: &CellPoint, time_s: f64) -> PowerLimits {
-        let soc = c.soc;
+        PowerLimits {
+            discharge_w: self.discharge_limit_w(c, time_s),
+            charge_w: self.charge_limit_w(c, time_s),
+        }
+    }
+
+    /// [`Self::limits`]' discharge side, W (≥ 0).
+    #[inline]
+    pub fn discharge_limit_w(&self, c: &CellPoint, time_s: f64) -> f64 {
         let voc = c.ocv_v;
-        let eta = self.coulombic_efficiency;
-        let cap = self.capacity_c();
         let t = time_s.max(1e-9);
-        // Discharge.
+        // The SoC window over the segment, the current rating, the matched load and the
+        // terminal-voltage window (the last two from the cell point).
         let r_d = c.r_discharge_ohm;
-        let i_window = ((soc - self.soc_min) * cap / t * eta).max(0.0);
-        let i_volt = ((voc - self.min_voltage_v) / r_d).max(0.0);
+        let i_window = (c.above_min_c / t * self.coulombic_efficiency).max(0.0);
         let i_d = i_window
             .min(self.max_current_a)
-            .min(voc / (2.0 * r_d))
-            .min(i_volt);
+            .min(c.matched_current_a)
+            .min(c.voltage_discharge_a);
         let p_d = (voc * i_d - r_d * i_d * i_d)
             .min(self.max_discharge_power_w)
             .max(0.0);
-        // Charge (current magnitude).
+        // Shave a hair so that rounding can never carry the SoC across the window edge.
+        p_d * (1.0 - 1e-9)
+    }
+
+    /// [`Self::limits`]' charge side (power magnitude), W (≥ 0).
+    #[inline]
+    pub fn charge_limit_w(&self, c: &CellPoint, time_s: f64) -> f64 {
+        let voc = c.ocv_v;
+        let t = time_s.max(1e-9);
         let r_c = c.r_charge_ohm;
-        let i_window_c = ((self.soc_max - soc) * cap / (t * eta)).max(0.0);
-        let i_volt_c = ((self.max_voltage_v - voc) / r_c).max(0.0);
-        let i_c = i_window_c.min(self.max_current_a).min(i_volt_c);
+        let i_window_c = (c.below_max_c / (t * self.coulombic_efficiency)).max(0.0);
+        let i_c = i_window_c.min(self.max_current_a).min(c.voltage_charge_a);
         let p_c = (voc * i_c + r_c * i_c * i_c)
             .min(self.max_charge_power_w)
             .max(0.0);
-        // Shave a hair so that rounding can never carry the SoC across the window edge.
-        PowerLimits {
-            discharge_w: p_d * (1.0 - 1e-9),
-            charge_w: p_c * (1.0 - 1e-9),
-        }
+        p_c * (1.0 - 1e-9)
     }
 }

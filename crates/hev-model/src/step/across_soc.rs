@@ -14,7 +14,7 @@
 //! (its gate then depends on the corrected time), the SoC is split afresh, and that split serves
 //! the SoCs after it.
 
-use super::electric::{BatteryGate, SplitAsks};
+use super::electric::SplitAsks;
 use super::gear::Eval;
 use super::EngineRule;
 use super::{PreparedSegment, StepInputs};
@@ -47,6 +47,11 @@ impl LimitAsks {
         } else {
             self.clipped_at_w = Some(limit_w);
         }
+    }
+
+    /// Whether any question was asked of this limit.
+    fn asked(&self) -> bool {
+        self.passed_w > f64::NEG_INFINITY || self.clipped_at_w.is_some()
     }
 
     /// Whether `limit_w` answers every recorded question alike.
@@ -97,12 +102,23 @@ impl SplitAsks for Asks {
 }
 
 impl Asks {
-    /// Whether `gate` answers every recorded question as the split's own gate did.
-    fn admitted_by(&self, gate: &BatteryGate) -> bool {
-        self.boost.is_none_or(|a| a == gate.boost_ok)
-            && self.generation.is_none_or(|a| a == gate.gen_ok)
-            && self.discharge.admitted_by(gate.limits.discharge_w)
-            && self.charge.admitted_by(gate.limits.charge_w)
+    /// Whether the battery's gate at `cell` over `time_s` answers every recorded question as the
+    /// split's own gate did. Only the sides the split asked about are looked at (a split that
+    /// never asked about charging does not compute the charge limit).
+    fn admitted_at(&self, v: &Vehicle, cell: &CellPoint, time_s: f64) -> bool {
+        if self.boost.is_some() || self.discharge.asked() {
+            let (limit_w, boost_ok) = v.discharge_gate(cell, time_s);
+            if !(self.boost.is_none_or(|a| a == boost_ok) && self.discharge.admitted_by(limit_w)) {
+                return false;
+            }
+        }
+        if self.generation.is_some() || self.charge.asked() {
+            let (limit_w, gen_ok) = v.charge_gate(cell, time_s);
+            if !(self.generation.is_none_or(|a| a == gen_ok) && self.charge.admitted_by(limit_w)) {
+                return false;
+            }
+        }
+        true
     }
 
     /// Whether `rule` answers every rule question as `made_with` did.
@@ -141,19 +157,21 @@ impl SplitAcrossSoc {
         SplitAcrossSoc { demand, made: None }
     }
 
-    /// Whether the split made so far serves `state` (sanitised as `inputs`) at `gate`.
+    /// Whether the split made so far serves `state` (sanitised as `inputs`, its battery at
+    /// `cell`).
     fn serves(
         &self,
+        v: &Vehicle,
         state: &VehicleState,
         inputs: &StepInputs,
-        gate: impl FnOnce(f64) -> BatteryGate,
+        cell: &CellPoint,
     ) -> bool {
         match &self.made {
             Some(m) => {
                 m.reusable
                     && state.gear == m.gear
                     && m.asks.rule_admitted(m.rule, inputs.rule)
-                    && m.asks.admitted_by(&gate(m.ev.time_s))
+                    && m.asks.admitted_at(v, cell, m.ev.time_s)
             }
             None => false,
         }
@@ -171,12 +189,30 @@ impl Vehicle {
         split: &mut SplitAcrossSoc,
         state: &VehicleState,
     ) -> StepOutput {
+        self.step_with_split_at(prep, split, state, None)
+    }
+
+    /// [`Self::step_with_split`] with the battery's cell point at `state`'s SoC looked up
+    /// beforehand (`cell`: [`crate::vehicle::BatteryModel::point`] of that SoC; a point of
+    /// another SoC, or None, is looked up afresh). Same result; a planner stepping the same SoCs
+    /// over and over (DP's grid) saves the lookup.
+    #[inline]
+    pub fn step_with_split_at(
+        &self,
+        prep: &PreparedSegment,
+        split: &mut SplitAcrossSoc,
+        state: &VehicleState,
+        cell: Option<&CellPoint>,
+    ) -> StepOutput {
         if prep.speed_mps.to_bits() != state.speed_mps.to_bits() {
             return self.step(state, split.demand, &prep.segment);
         }
         let inputs = self.step_inputs(prep, state, split.demand);
-        let cell = self.battery.point(inputs.soc);
-        if !split.serves(state, &inputs, |time_s| self.battery_gate(&cell, time_s)) {
+        let cell = match cell {
+            Some(c) if c.soc.to_bits() == inputs.soc.to_bits() => *c,
+            _ => self.battery.point(inputs.soc),
+        };
+        if !split.serves(self, state, &inputs, &cell) {
             split.made = Some(self.split_at(prep, state, &inputs, &cell));
         }
         let m = split.made.as_ref().expect("made above");
@@ -257,7 +293,6 @@ mod tests {
     fn a_split_serves_the_window_and_not_its_edge() {
         let v = Vehicle::ioniq().unwrap();
         let (soc_min, soc_max) = (v.battery().soc_min, v.battery().soc_max);
-        let gate = |soc: f64, time_s| v.battery_gate(&v.battery.point(soc), time_s);
         for p in reference_points() {
             let prep = v.prepare(p.state.speed_mps, &p.segment);
             let mut split = SplitAcrossSoc::new(p.demand);
@@ -267,7 +302,7 @@ mod tests {
                 let at = VehicleState { soc, ..p.state };
                 let inputs = v.step_inputs(&prep, &at, p.demand);
                 assert!(
-                    split.serves(&at, &inputs, |t| gate(soc, t)),
+                    split.serves(&v, &at, &inputs, &v.battery.point(soc)),
                     "{} at SoC {soc}",
                     p.name
                 );
@@ -282,7 +317,7 @@ mod tests {
             ..climb.state
         };
         let inputs = v.step_inputs(&prep, &at, climb.demand);
-        assert!(!split.serves(&at, &inputs, |t| gate(soc_min, t)));
+        assert!(!split.serves(&v, &at, &inputs, &v.battery.point(soc_min)));
     }
 
     /// A settled engine's split serves a recent one's clock exactly where the rule was not

@@ -74,16 +74,34 @@ impl Vehicle {
     /// The battery's gate at `cell` over a segment of `time_s` s.
     #[inline]
     pub(super) fn battery_gate(&self, cell: &CellPoint, time_s: f64) -> BatteryGate {
-        let bat = &self.battery;
-        // The accessories come first: the motor gets what the battery can give beyond them.
-        let mut limits = bat.limits(cell, time_s);
-        limits.discharge_w = (limits.discharge_w - self.accessory_load_w).max(0.0);
-        limits.charge_w += self.accessory_load_w;
+        let (discharge_w, boost_ok) = self.discharge_gate(cell, time_s);
+        let (charge_w, gen_ok) = self.charge_gate(cell, time_s);
         BatteryGate {
-            limits,
-            boost_ok: cell.soc > bat.soc_min && limits.discharge_w > 0.0,
-            gen_ok: cell.soc < bat.soc_max && limits.charge_w > 0.0,
+            limits: PowerLimits {
+                discharge_w,
+                charge_w,
+            },
+            boost_ok,
+            gen_ok,
         }
+    }
+
+    /// The gate's discharge side: what the motor may draw, W, and whether it may discharge at
+    /// all. The accessories come first: the motor gets what the battery can give beyond them.
+    #[inline]
+    pub(super) fn discharge_gate(&self, cell: &CellPoint, time_s: f64) -> (f64, bool) {
+        let bat = &self.battery;
+        let w = (bat.discharge_limit_w(cell, time_s) - self.accessory_load_w).max(0.0);
+        (w, cell.soc > bat.soc_min && w > 0.0)
+    }
+
+    /// The gate's charge side: what the motor may feed in, W, and whether it may charge at all
+    /// (the accessories take their part of the charge first).
+    #[inline]
+    pub(super) fn charge_gate(&self, cell: &CellPoint, time_s: f64) -> (f64, bool) {
+        let bat = &self.battery;
+        let w = bat.charge_limit_w(cell, time_s) + self.accessory_load_w;
+        (w, cell.soc < bat.soc_max && w > 0.0)
     }
 
     /// The motor at shaft speed `w` rad/s.
