@@ -15,6 +15,7 @@
 //!   length. DP and ABC always take the lattice from here.
 
 use abc_opt::{DpProblem, GridStep, Lattice, Problem, Transition};
+use hev_model::battery::CellPoint;
 use hev_model::{PreparedSegment, Segment, SplitAcrossSoc, StepOutput, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
@@ -89,6 +90,9 @@ pub struct HevProblem<'a> {
     /// DP's engine modes (on/off and the switch clock; [`crate::engine_clock`]).
     engine_modes: EngineModes,
     dp_grid: usize,
+    /// DP's grid SoCs and the battery's cell point at each (looked up once, not per step).
+    dp_socs: Vec<f64>,
+    dp_cells: Vec<CellPoint>,
     /// Per segment, the step prepared for the entry speed the plan reaches when nothing limits
     /// it (empty: not prepared). Candidates entering at that speed skip the demand-independent
     /// work; others are stepped afresh, with the same result.
@@ -113,6 +117,8 @@ impl<'a> HevProblem<'a> {
             nominal: Vec::new(),
             engine_modes: EngineModes::always_on(),
             dp_grid: 0,
+            dp_socs: Vec::new(),
+            dp_cells: Vec::new(),
             prepared: Vec::new(),
         }
     }
@@ -170,6 +176,13 @@ impl<'a> HevProblem<'a> {
             None => EngineModes::always_on(),
         };
         self.dp_grid = grid.max(2);
+        let (lo, hi) = self.dp_soc_range();
+        let last = (self.dp_grid - 1) as f64;
+        self.dp_socs = (0..self.dp_grid)
+            .map(|j| lo + (hi - lo) * j as f64 / last)
+            .collect();
+        let battery = self.vehicle.battery();
+        self.dp_cells = self.dp_socs.iter().map(|&soc| battery.point(soc)).collect();
         self
     }
 
@@ -303,11 +316,9 @@ impl DpProblem for HevProblem<'_> {
     }
     /// Grid point `j` of the SoC window, the engine as `mode` says.
     fn grid_state_in_mode(&self, stage: usize, j: usize, mode: usize) -> VehicleState {
-        let (lo, hi) = self.dp_soc_range();
-        let soc = lo + (hi - lo) * j as f64 / (self.dp_grid - 1) as f64;
         let (engine_on, engine_state_s) = self.engine_modes.state(stage, mode);
         VehicleState {
-            soc,
+            soc: self.dp_socs[j],
             engine_on,
             engine_state_s,
             ..self.nominal[stage.min(self.nominal.len() - 1)]
@@ -341,9 +352,16 @@ impl DpProblem for HevProblem<'_> {
         let mut splits = vec![SplitAcrossSoc::new(u); modes];
         // Per mode, this grid point's state, next state and cost when its own split stepped it.
         let mut stepped: Vec<Option<(VehicleState, VehicleState, f64)>> = vec![None; modes];
-        for j in 0..g {
+        // Per mode, its grid state but for the SoC.
+        let templates: Vec<VehicleState> = (0..modes)
+            .map(|mode| self.grid_state_in_mode(stage, 0, mode))
+            .collect();
+        for (j, (&soc, cell)) in self.dp_socs.iter().zip(&self.dp_cells).enumerate() {
             for mode in 0..modes {
-                let s = self.grid_state_in_mode(stage, j, mode);
+                let s = VehicleState {
+                    soc,
+                    ..templates[mode]
+                };
                 let shared = (0..mode).find_map(|b| {
                     let (bs, bnext, bcost) = stepped[b].as_ref()?;
                     let next = self
@@ -357,7 +375,12 @@ impl DpProblem for HevProblem<'_> {
                         t
                     }
                     None => {
-                        let o = self.vehicle.step_with_split(prep, &mut splits[mode], &s);
+                        let o = self.vehicle.step_with_split_at(
+                            prep,
+                            &mut splits[mode],
+                            &s,
+                            Some(cell),
+                        );
                         let t = self.transition_of(&o);
                         stepped[mode] = Some((s, t.next, t.cost));
                         (t.next, t.cost)
