@@ -135,7 +135,9 @@ pub enum DpError {
 fn interp(row: &[f64], x: f64) -> f64 {
     let g = row.len();
     let x = x.clamp(0.0, (g - 1) as f64);
-    let i = (x.floor() as usize).min(g - 2);
+    // x ≥ 0 (or NaN, which casts to 0 as its floor would): the cast is the floor, without a
+    // call into libm where the target has no rounding instruction.
+    let i = (x as usize).min(g - 2);
     let f = x - i as f64;
     row[i] + f * (row[i + 1] - row[i])
 }
@@ -252,10 +254,15 @@ impl DynamicProgramming {
         let mut kept: std::collections::BTreeMap<usize, Vec<f64>> = Default::default();
         let mut next = terminal;
         let mut q = Vec::new();
+        // Layers no longer needed, reused for the next ones (no allocation, no page faults).
+        let mut spare: Vec<Vec<f64>> = Vec::new();
         for i in (0..n).rev() {
-            let cur = backward_stage(p, &lat, shape, i, &next, &mut evals, &mut q);
+            let mut cur = spare.pop().unwrap_or_default();
+            backward_stage(p, &lat, shape, i, &next, &mut evals, &mut q, &mut cur);
             if keep(i + 1) {
                 kept.insert(i + 1, next);
+            } else {
+                spare.push(next);
             }
             next = cur;
             done += 1;
@@ -279,10 +286,11 @@ impl DynamicProgramming {
                     let end = ((i + 1) / plan.block + 1) * plan.block;
                     let end = end.min(n);
                     block_start = (i + 1) / plan.block * plan.block + 1;
-                    block_layers.clear();
+                    spare.append(&mut block_layers);
                     for k in (block_start..end).rev() {
                         let later = block_layers.last().unwrap_or(&kept[&end]);
-                        let layer = backward_stage(p, &lat, shape, k, later, &mut evals, &mut q);
+                        let mut layer = spare.pop().unwrap_or_default();
+                        backward_stage(p, &lat, shape, k, later, &mut evals, &mut q, &mut layer);
                         block_layers.push(layer);
                         done += 1;
                         progress(done, total);
@@ -334,7 +342,9 @@ impl DynamicProgramming {
 
 /// J_i from J_{i+1}: for each level u, q[mode][x] = stage cost + interpolated cost-to-go over
 /// every mode's grid (one [`DpProblem::grid_steps`] call); then J_i[mode][prev][x] = the least q
-/// over the slew window of prev. `q` is scratch space, reused across stages.
+/// over the slew window of prev, into `cur` (every value written). `q` is scratch space, reused
+/// across stages.
+#[allow(clippy::too_many_arguments)]
 fn backward_stage<P: DpProblem>(
     p: &P,
     lat: &crate::lattice::Lattice,
@@ -343,7 +353,8 @@ fn backward_stage<P: DpProblem>(
     next: &[f64],
     evals: &mut u64,
     q: &mut Vec<f64>,
-) -> Vec<f64> {
+    cur: &mut Vec<f64>,
+) {
     let g = shape.grid;
     let in_use: Vec<bool> = (0..shape.modes).map(|m| p.mode_in_use(i, m)).collect();
     q.resize(shape.levels * shape.modes * g, 0.0);
@@ -363,7 +374,7 @@ fn backward_stage<P: DpProblem>(
         },
     );
     let q = &q[..];
-    let mut cur = vec![0.0f64; shape.layer_len()];
+    cur.resize(shape.layer_len(), 0.0);
     cur.par_chunks_mut(g).enumerate().for_each(|(mp, out)| {
         let (m, prev) = (mp / shape.prev, mp % shape.prev);
         let (lo, hi) = lat.window(if shape.prev > 1 { Some(prev) } else { None });
@@ -380,5 +391,4 @@ fn backward_stage<P: DpProblem>(
     });
     let used = in_use.iter().filter(|&&b| b).count();
     *evals += (used * g * shape.levels) as u64;
-    cur
 }
