@@ -356,6 +356,8 @@ impl DpProblem for HevProblem<'_> {
         let templates: Vec<VehicleState> = (0..modes)
             .map(|mode| self.grid_state_in_mode(stage, 0, mode))
             .collect();
+        // Per mode, the last next state's engine (on, clock bits) and its mode.
+        let mut next_modes: Vec<Option<((bool, u64), usize)>> = vec![None; modes];
         for (j, (&soc, cell)) in self.dp_socs.iter().zip(&self.dp_cells).enumerate() {
             for mode in 0..modes {
                 let s = VehicleState {
@@ -386,12 +388,21 @@ impl DpProblem for HevProblem<'_> {
                         (t.next, t.cost)
                     }
                 };
-                let t = Transition {
-                    next,
-                    cost,
-                    feasible: true,
+                // The next state's mode: most grid points of a mode end in the same engine state.
+                let key = (next.engine_on, next.engine_state_s.to_bits());
+                let next_mode = match next_modes[mode] {
+                    Some((k, m)) if k == key => m,
+                    _ => {
+                        let m = self.mode_of(stage + 1, &next);
+                        next_modes[mode] = Some((key, m));
+                        m
+                    }
                 };
-                out[mode * g + j] = GridStep::of(self, stage, &t);
+                out[mode * g + j] = GridStep {
+                    cost,
+                    position: self.grid_position(stage + 1, &next),
+                    mode: next_mode,
+                };
             }
         }
     }

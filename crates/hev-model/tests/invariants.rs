@@ -156,8 +156,9 @@ proptest! {
     }
 
     /// One split carried across SoCs gives bit for bit what a plain step gives at each of them:
-    /// the window's edges, its inside, the state's own SoC and garbage; and for a state that
-    /// differs in more than SoC (it is split afresh).
+    /// the window's edges, its inside, the state's own SoC and garbage; and for states that
+    /// differ in more than SoC, one thing at a time (the engine's clock, its on/off, the gear)
+    /// and all at once (none of them may be taken from the state stepped before).
     #[test]
     fn split_across_soc_is_the_plain_step((s, d, seg) in finite_case(), soc2 in any_f64(),
                                           gear2 in 1u8..=6, clock2 in 0.0f64..20.0) {
@@ -173,10 +174,17 @@ proptest! {
             let p = v.step(&at, d, &seg);
             prop_assert_eq!(format!("{a:?}"), format!("{p:?}"), "SoC {}", soc);
         }
-        let other = VehicleState { gear: gear2, engine_state_s: clock2, engine_on: !s.engine_on, ..s };
-        let a = v.step_with_split(&prep, &mut split, &other);
-        let p = v.step(&other, d, &seg);
-        prop_assert_eq!(format!("{a:?}"), format!("{p:?}"));
+        let others = [
+            VehicleState { engine_state_s: clock2, ..s },
+            VehicleState { engine_on: !s.engine_on, ..s },
+            VehicleState { gear: gear2, ..s },
+            VehicleState { gear: gear2, engine_state_s: clock2, engine_on: !s.engine_on, ..s },
+        ];
+        for other in others {
+            let a = v.step_with_split(&prep, &mut split, &other);
+            let p = v.step(&other, d, &seg);
+            prop_assert_eq!(format!("{a:?}"), format!("{p:?}"), "{:?}", other);
+        }
     }
 
     #[test]

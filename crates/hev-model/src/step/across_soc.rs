@@ -149,12 +149,45 @@ struct Made {
 pub struct SplitAcrossSoc {
     demand: f64,
     made: Option<Made>,
+    /// The last state's sanitised inputs but for the SoC, and what of the state they came from
+    /// (gear, engine on, clock bits): the states a split steps differ mostly in SoC alone.
+    inputs: Option<((u8, bool, u64), StepInputs)>,
 }
 
 impl SplitAcrossSoc {
     /// A split of `demand` (the motor demand as in [`Vehicle::step`]), made at the first step.
     pub fn new(demand: f64) -> Self {
-        SplitAcrossSoc { demand, made: None }
+        SplitAcrossSoc {
+            demand,
+            made: None,
+            inputs: None,
+        }
+    }
+
+    /// What of `state` its inputs but for the SoC depend on (the entry speed is the prepared
+    /// segment's).
+    fn key(state: &VehicleState) -> (u8, bool, u64) {
+        (state.gear, state.engine_on, state.engine_state_s.to_bits())
+    }
+
+    /// `state`'s inputs on `prep` but for the SoC: remembered from the last state when it
+    /// differed only in SoC, else sanitised afresh and remembered.
+    #[inline]
+    fn inputs_but_soc(
+        &mut self,
+        v: &Vehicle,
+        prep: &PreparedSegment,
+        state: &VehicleState,
+    ) -> StepInputs {
+        let key = Self::key(state);
+        match self.inputs {
+            Some((k, inputs)) if k == key => inputs,
+            _ => {
+                let inputs = v.step_inputs_but_soc(prep, state, self.demand);
+                self.inputs = Some((key, inputs));
+                inputs
+            }
+        }
     }
 
     /// Whether the split made so far serves `state` (sanitised as `inputs`, its battery at
@@ -207,7 +240,8 @@ impl Vehicle {
         if prep.speed_mps.to_bits() != state.speed_mps.to_bits() {
             return self.step(state, split.demand, &prep.segment);
         }
-        let inputs = self.step_inputs(prep, state, split.demand);
+        let mut inputs = split.inputs_but_soc(self, prep, state);
+        inputs.soc = self.sanitised_soc(state.soc, &mut inputs.flags);
         let cell = match cell {
             Some(c) if c.soc.to_bits() == inputs.soc.to_bits() => *c,
             _ => self.battery.point(inputs.soc),
@@ -246,9 +280,16 @@ impl Vehicle {
         {
             return None;
         }
-        let inputs = self.step_inputs(prep, state, split.demand);
-        let base_inputs = self.step_inputs(prep, base_state, split.demand);
-        if inputs.flags != base_inputs.flags || !m.asks.rule_admitted(m.rule, inputs.rule) {
+        // The SoCs are the same: so are their flags, and the rest is compared without them.
+        let inputs = self.step_inputs_but_soc(prep, state, split.demand);
+        let base_flags = match split.inputs {
+            Some((k, base)) if k == SplitAcrossSoc::key(base_state) => base.flags,
+            _ => {
+                self.step_inputs_but_soc(prep, base_state, split.demand)
+                    .flags
+            }
+        };
+        if inputs.flags != base_flags || !m.asks.rule_admitted(m.rule, inputs.rule) {
             return None;
         }
         let mut next = *base_next;

@@ -255,15 +255,27 @@ impl Vehicle {
     /// The step's inputs, sanitised (what was out of range is flagged).
     #[inline(always)]
     fn step_inputs(&self, prep: &PreparedSegment, state: &VehicleState, demand: f64) -> StepInputs {
+        let mut inputs = self.step_inputs_but_soc(prep, state, demand);
+        inputs.soc = self.sanitised_soc(state.soc, &mut inputs.flags);
+        inputs
+    }
+
+    /// The SoC as the step reads it (what was out of range is flagged).
+    #[inline(always)]
+    fn sanitised_soc(&self, soc: f64, flags: &mut Clipped) -> f64 {
+        clamp_flag(finite_or(soc, self.battery.soc_min, flags), 0.0, 1.0, flags)
+    }
+
+    /// [`Self::step_inputs`] but for the SoC (left NaN): all that a state's SoC does not enter.
+    #[inline(always)]
+    fn step_inputs_but_soc(
+        &self,
+        prep: &PreparedSegment,
+        state: &VehicleState,
+        demand: f64,
+    ) -> StepInputs {
         let mut flags = prep.flags;
-        let bat = &self.battery;
         let demand = clamp_flag(finite_or(demand, 0.0, &mut flags), -1.0, 1.0, &mut flags);
-        let soc = clamp_flag(
-            finite_or(state.soc, bat.soc_min, &mut flags),
-            0.0,
-            1.0,
-            &mut flags,
-        );
         let gear = (state.gear as usize).clamp(1, self.gear_count());
         if gear != state.gear as usize {
             flags |= Clipped::BAD_INPUT;
@@ -284,7 +296,7 @@ impl Vehicle {
         StepInputs {
             flags,
             demand,
-            soc,
+            soc: f64::NAN,
             gear,
             was_on,
             state_s,
