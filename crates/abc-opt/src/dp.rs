@@ -12,7 +12,8 @@
 //! the real cost. Optimal within grid resolution (and exact when states fall on grid points).
 //!
 //! Memory: one value layer is modes × L_prev × G values of 8 bytes (L_prev: the number of levels
-//! when a slew limit applies, else 1; G: the grid size). When all N + 1 layers fit in
+//! when a slew limit applies, else 1; G: the grid size; a stage's layer stops at its last mode in
+//! use, so the figure is a bound). When all N + 1 layers fit in
 //! `full_table_bytes` they are kept; otherwise only every K-th layer (K ≈ √N) is kept by the
 //! backward pass, and the forward pass recomputes the K layers of each block from its checkpoint
 //! just before driving through it — the same values, so the same plan, for ≈ 2√N layers of memory
@@ -165,11 +166,26 @@ impl Layout {
     fn layer_len(&self) -> usize {
         self.modes * self.prev * self.grid
     }
-    /// The row over x of (mode, control u) in a layer of the next stage.
+    /// The length of stage `i`'s layer: up to its last mode in use (the modes after it are not
+    /// stored; their cost-to-go is infinite).
+    fn stage_layer_len<P: DpProblem>(&self, p: &P, i: usize) -> usize {
+        let used = (0..self.modes).rev().find(|&m| p.mode_in_use(i, m));
+        used.map_or(0, |m| m + 1) * self.prev * self.grid
+    }
+    /// The row over x of (mode, control u) in a layer of the next stage (None: a mode past the
+    /// layer's last one in use).
     #[inline]
-    fn row<'a>(&self, layer: &'a [f64], mode: usize, u: usize) -> &'a [f64] {
+    fn row<'a>(&self, layer: &'a [f64], mode: usize, u: usize) -> Option<&'a [f64]> {
         let prev = if self.prev > 1 { u } else { 0 };
-        &layer[(mode * self.prev + prev) * self.grid..][..self.grid]
+        layer
+            .get((mode * self.prev + prev) * self.grid..)?
+            .get(..self.grid)
+    }
+    /// The interpolated cost-to-go of (mode, u) at x in a layer of the next stage.
+    #[inline]
+    fn value(&self, layer: &[f64], mode: usize, u: usize, x: f64) -> f64 {
+        self.row(layer, mode, u)
+            .map_or(f64::INFINITY, |r| interp(r, x))
     }
 }
 
@@ -250,6 +266,8 @@ impl DynamicProgramming {
                 }
             }
         }
+        terminal.truncate(shape.stage_layer_len(p, n));
+        terminal.shrink_to_fit();
         let keep = |i: usize| !recompute || i.is_multiple_of(plan.block) || i == n;
         let mut kept: std::collections::BTreeMap<usize, Vec<f64>> = Default::default();
         let mut next = terminal;
@@ -308,7 +326,7 @@ impl DynamicProgramming {
                 let mode = p.mode_of(i + 1, &t.next).min(shape.modes - 1);
                 let v = t.cost
                     + if t.feasible { 0.0 } else { INFEASIBLE_PENALTY }
-                    + interp(shape.row(next, mode, u), pos);
+                    + shape.value(next, mode, u, pos);
                 if v < best.0 {
                     best = (v, u, Some(t));
                 }
@@ -368,13 +386,18 @@ fn backward_stage<P: DpProblem>(
                 }
                 for (qx, st) in row.iter_mut().zip(st) {
                     let mode = st.mode.min(shape.modes - 1);
-                    *qx = st.cost + interp(shape.row(next, mode, u), st.position);
+                    *qx = st.cost + shape.value(next, mode, u, st.position);
                 }
             }
         },
     );
     let q = &q[..];
-    cur.resize(shape.layer_len(), 0.0);
+    // Exactly the stage's size: a layer kept holds only its stage's modes.
+    let len = shape.stage_layer_len(p, i);
+    if cur.capacity() != len {
+        *cur = Vec::with_capacity(len);
+    }
+    cur.resize(len, 0.0);
     cur.par_chunks_mut(g).enumerate().for_each(|(mp, out)| {
         let (m, prev) = (mp / shape.prev, mp % shape.prev);
         let (lo, hi) = lat.window(if shape.prev > 1 { Some(prev) } else { None });

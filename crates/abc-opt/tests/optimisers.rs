@@ -224,3 +224,98 @@ fn checkpointed_dp_gives_the_plan_of_the_full_table_in_less_memory() {
         }
     }
 }
+
+/// [`ChargeBudget`] with a discrete mode: how many of the last controls were high (0, 1, 2 or
+/// more), which makes a high control cheaper. Mode 2 cannot occur before stage 2 and mode 1
+/// not at stage 0: those modes are not in use there, so the first layers are shorter.
+#[derive(Debug, Clone)]
+struct ChargeWithStreak(ChargeBudget);
+
+impl ChargeWithStreak {
+    fn high(&self, u: f64) -> bool {
+        u >= ((self.0.lattice.levels - 1) / 2) as f64
+    }
+}
+
+impl Problem for ChargeWithStreak {
+    type State = (i32, usize);
+    fn stages(&self) -> usize {
+        self.0.stages()
+    }
+    fn initial_state(&self) -> (i32, usize) {
+        (self.0.initial_state(), 0)
+    }
+    fn lattice(&self) -> &abc_opt::Lattice {
+        self.0.lattice()
+    }
+    fn transition(
+        &self,
+        stage: usize,
+        &(charge, streak): &(i32, usize),
+        u: f64,
+    ) -> abc_opt::Transition<(i32, usize)> {
+        let t = self.0.transition(stage, &charge, u);
+        let high = self.high(u);
+        abc_opt::Transition {
+            next: (t.next, if high { (streak + 1).min(2) } else { 0 }),
+            cost: t.cost - if high { 0.3 * streak as f64 } else { 0.0 },
+            feasible: t.feasible,
+        }
+    }
+    fn terminal_cost(&self, &(charge, _): &(i32, usize)) -> f64 {
+        self.0.terminal_cost(&charge)
+    }
+    fn nonnegative_costs(&self) -> bool {
+        true
+    }
+}
+
+impl abc_opt::DpProblem for ChargeWithStreak {
+    fn grid_len(&self) -> usize {
+        self.0.grid_len()
+    }
+    fn grid_state(&self, stage: usize, j: usize) -> (i32, usize) {
+        (self.0.grid_state(stage, j), 0)
+    }
+    fn grid_position(&self, stage: usize, &(charge, _): &(i32, usize)) -> f64 {
+        self.0.grid_position(stage, &charge)
+    }
+    fn modes(&self) -> usize {
+        3
+    }
+    fn grid_state_in_mode(&self, stage: usize, j: usize, mode: usize) -> (i32, usize) {
+        (self.0.grid_state(stage, j), mode)
+    }
+    fn mode_of(&self, _stage: usize, &(_, streak): &(i32, usize)) -> usize {
+        streak
+    }
+    fn mode_in_use(&self, stage: usize, mode: usize) -> bool {
+        mode <= stage
+    }
+}
+
+/// DP with modes, some not in use at the first stages (their layers end early), is exact on a
+/// grid-exact problem: it agrees with exhaustive search, with the full table and checkpointed.
+#[test]
+fn dp_with_modes_not_in_use_agrees_with_exhaustive_search() {
+    for (seed, slew, stages) in [(1, None, 8), (2, Some(1), 8), (3, Some(2), 7), (4, None, 1)] {
+        let p = ChargeWithStreak(ChargeBudget::random(stages, 5, slew, seed));
+        let ex = exhaustive_search(&p, 1 << 24).unwrap();
+        for dp in [
+            DynamicProgramming::default(),
+            DynamicProgramming {
+                full_table_bytes: 0,
+                ..Default::default()
+            },
+        ] {
+            let s = dp.solve(&p).unwrap();
+            assert!(
+                (ex.cost - s.cost).abs() < 1e-9,
+                "seed {seed}: exhaustive {} dp {}",
+                ex.cost,
+                s.cost
+            );
+            assert!((evaluate(&p, &s.levels).0 - s.cost).abs() < 1e-9);
+        }
+    }
+}
