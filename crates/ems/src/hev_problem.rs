@@ -15,7 +15,7 @@
 //!   length. DP and ABC always take the lattice from here.
 
 use abc_opt::{DpProblem, GridStep, Lattice, Problem, Transition};
-use hev_model::battery::CellPoint;
+use hev_model::battery::SocPoint;
 use hev_model::{PreparedSegment, Segment, SplitAcrossSoc, StepOutput, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
@@ -90,9 +90,9 @@ pub struct HevProblem<'a> {
     /// DP's engine modes (on/off and the switch clock; [`crate::engine_clock`]).
     engine_modes: EngineModes,
     dp_grid: usize,
-    /// DP's grid SoCs and the battery's cell point at each (looked up once, not per step).
+    /// DP's grid SoCs and the battery at each (looked up once, not per step).
     dp_socs: Vec<f64>,
-    dp_cells: Vec<CellPoint>,
+    dp_cells: Vec<SocPoint>,
     /// Per segment, the step prepared for the entry speed the plan reaches when nothing limits
     /// it (empty: not prepared). Candidates entering at that speed skip the demand-independent
     /// work; others are stepped afresh, with the same result.
@@ -182,7 +182,11 @@ impl<'a> HevProblem<'a> {
             .map(|j| lo + (hi - lo) * j as f64 / last)
             .collect();
         let battery = self.vehicle.battery();
-        self.dp_cells = self.dp_socs.iter().map(|&soc| battery.point(soc)).collect();
+        self.dp_cells = self
+            .dp_socs
+            .iter()
+            .map(|&soc| battery.soc_point(soc))
+            .collect();
         self
     }
 

@@ -39,15 +39,26 @@ pub struct PowerLimits {
     pub charge_w: f64,
 }
 
-/// Open-circuit voltage and resistances at one SoC, looked up once per segment, with the parts
-/// of the power limits that depend on the SoC alone (a planner stepping many segments from the
-/// same SoCs looks them up once: [`BatteryModel::point`]).
+/// Open-circuit voltage and resistances at one SoC, looked up once per segment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CellPoint {
     pub soc: f64,
     pub ocv_v: f64,
     pub r_discharge_ohm: f64,
     pub r_charge_ohm: f64,
+}
+
+/// A cell point with the SoC-only parts of its power limits ([`BatteryModel::soc_point`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SocPoint {
+    pub cell: CellPoint,
+    pub limits: CellLimits,
+}
+
+/// The parts of the power limits that depend on the SoC alone ([`BatteryModel::cell_limits`]):
+/// a planner stepping many segments from the same SoCs (DP's grid) computes them once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellLimits {
     /// Charge above SoC_min, C (may be negative).
     above_min_c: f64,
     /// Charge room below SoC_max, C (may be negative).
@@ -81,15 +92,30 @@ impl BatteryModel {
             let y = t.values();
             y[i] + f * (y[i + 1] - y[i])
         };
-        let voc = lerp(&self.tables.ocv_v);
-        let r_d = lerp(&self.tables.r_discharge_ohm);
-        let r_c = lerp(&self.tables.r_charge_ohm);
-        let cap = self.capacity_c();
         CellPoint {
             soc,
-            ocv_v: voc,
-            r_discharge_ohm: r_d,
-            r_charge_ohm: r_c,
+            ocv_v: lerp(&self.tables.ocv_v),
+            r_discharge_ohm: lerp(&self.tables.r_discharge_ohm),
+            r_charge_ohm: lerp(&self.tables.r_charge_ohm),
+        }
+    }
+
+    /// The cell point at `soc` and its limits' SoC-only parts.
+    #[inline]
+    pub fn soc_point(&self, soc: f64) -> SocPoint {
+        let cell = self.point(soc);
+        SocPoint {
+            cell,
+            limits: self.cell_limits(&cell),
+        }
+    }
+
+    /// The SoC-only parts of the power limits at `c`.
+    #[inline]
+    pub fn cell_limits(&self, c: &CellPoint) -> CellLimits {
+        let (soc, voc, r_d, r_c) = (c.soc, c.ocv_v, c.r_discharge_ohm, c.r_charge_ohm);
+        let cap = self.capacity_c();
+        CellLimits {
             above_min_c: (soc - self.soc_min) * cap,
             below_max_c: (self.soc_max - soc) * cap,
             matched_current_a: voc / (2.0 * r_d),
@@ -154,25 +180,26 @@ impl BatteryModel {
     /// discharge below `soc_min`, no charge above `soc_max` by the end of the segment).
     #[inline]
     pub fn limits(&self, c: &CellPoint, time_s: f64) -> PowerLimits {
+        let l = self.cell_limits(c);
         PowerLimits {
-            discharge_w: self.discharge_limit_w(c, time_s),
-            charge_w: self.charge_limit_w(c, time_s),
+            discharge_w: self.discharge_limit_w(c, &l, time_s),
+            charge_w: self.charge_limit_w(c, &l, time_s),
         }
     }
 
-    /// [`Self::limits`]' discharge side, W (≥ 0).
+    /// [`Self::limits`]' discharge side, W (≥ 0), with `c`'s [`Self::cell_limits`] `l`.
     #[inline]
-    pub fn discharge_limit_w(&self, c: &CellPoint, time_s: f64) -> f64 {
+    pub fn discharge_limit_w(&self, c: &CellPoint, l: &CellLimits, time_s: f64) -> f64 {
         let voc = c.ocv_v;
         let t = time_s.max(1e-9);
         // The SoC window over the segment, the current rating, the matched load and the
         // terminal-voltage window (the last two from the cell point).
         let r_d = c.r_discharge_ohm;
-        let i_window = (c.above_min_c / t * self.coulombic_efficiency).max(0.0);
+        let i_window = (l.above_min_c / t * self.coulombic_efficiency).max(0.0);
         let i_d = i_window
             .min(self.max_current_a)
-            .min(c.matched_current_a)
-            .min(c.voltage_discharge_a);
+            .min(l.matched_current_a)
+            .min(l.voltage_discharge_a);
         let p_d = (voc * i_d - r_d * i_d * i_d)
             .min(self.max_discharge_power_w)
             .max(0.0);
@@ -180,14 +207,15 @@ impl BatteryModel {
         p_d * (1.0 - 1e-9)
     }
 
-    /// [`Self::limits`]' charge side (power magnitude), W (≥ 0).
+    /// [`Self::limits`]' charge side (power magnitude), W (≥ 0), with `c`'s
+    /// [`Self::cell_limits`] `l`.
     #[inline]
-    pub fn charge_limit_w(&self, c: &CellPoint, time_s: f64) -> f64 {
+    pub fn charge_limit_w(&self, c: &CellPoint, l: &CellLimits, time_s: f64) -> f64 {
         let voc = c.ocv_v;
         let t = time_s.max(1e-9);
         let r_c = c.r_charge_ohm;
-        let i_window_c = (c.below_max_c / (t * self.coulombic_efficiency)).max(0.0);
-        let i_c = i_window_c.min(self.max_current_a).min(c.voltage_charge_a);
+        let i_window_c = (l.below_max_c / (t * self.coulombic_efficiency)).max(0.0);
+        let i_c = i_window_c.min(self.max_current_a).min(l.voltage_charge_a);
         let p_c = (voc * i_c + r_c * i_c * i_c)
             .min(self.max_charge_power_w)
             .max(0.0);

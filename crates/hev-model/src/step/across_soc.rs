@@ -18,7 +18,7 @@ use super::electric::SplitAsks;
 use super::gear::Eval;
 use super::EngineRule;
 use super::{PreparedSegment, StepInputs};
-use crate::battery::CellPoint;
+use crate::battery::{CellPoint, SocPoint};
 use crate::step_types::{Clipped, StepOutput, VehicleState, ENGINE_STATE_CAP_S};
 use crate::vehicle::Vehicle;
 
@@ -105,15 +105,16 @@ impl Asks {
     /// Whether the battery's gate at `cell` over `time_s` answers every recorded question as the
     /// split's own gate did. Only the sides the split asked about are looked at (a split that
     /// never asked about charging does not compute the charge limit).
-    fn admitted_at(&self, v: &Vehicle, cell: &CellPoint, time_s: f64) -> bool {
+    fn admitted_at(&self, v: &Vehicle, at: &SocPoint, time_s: f64) -> bool {
+        let (cell, l) = (&at.cell, &at.limits);
         if self.boost.is_some() || self.discharge.asked() {
-            let (limit_w, boost_ok) = v.discharge_gate(cell, time_s);
+            let (limit_w, boost_ok) = v.discharge_gate(cell, l, time_s);
             if !(self.boost.is_none_or(|a| a == boost_ok) && self.discharge.admitted_by(limit_w)) {
                 return false;
             }
         }
         if self.generation.is_some() || self.charge.asked() {
-            let (limit_w, gen_ok) = v.charge_gate(cell, time_s);
+            let (limit_w, gen_ok) = v.charge_gate(cell, l, time_s);
             if !(self.generation.is_none_or(|a| a == gen_ok) && self.charge.admitted_by(limit_w)) {
                 return false;
             }
@@ -197,14 +198,14 @@ impl SplitAcrossSoc {
         v: &Vehicle,
         state: &VehicleState,
         inputs: &StepInputs,
-        cell: &CellPoint,
+        at: &SocPoint,
     ) -> bool {
         match &self.made {
             Some(m) => {
                 m.reusable
                     && state.gear == m.gear
                     && m.asks.rule_admitted(m.rule, inputs.rule)
-                    && m.asks.admitted_at(v, cell, m.ev.time_s)
+                    && m.asks.admitted_at(v, at, m.ev.time_s)
             }
             None => false,
         }
@@ -225,9 +226,9 @@ impl Vehicle {
         self.step_with_split_at(prep, split, state, None)
     }
 
-    /// [`Self::step_with_split`] with the battery's cell point at `state`'s SoC looked up
-    /// beforehand (`cell`: [`crate::vehicle::BatteryModel::point`] of that SoC; a point of
-    /// another SoC, or None, is looked up afresh). Same result; a planner stepping the same SoCs
+    /// [`Self::step_with_split`] with the battery at `state`'s SoC looked up beforehand (`at`:
+    /// [`crate::vehicle::BatteryModel::soc_point`] of that SoC; a point of another SoC, or
+    /// None, is looked up afresh). Same result; a planner stepping the same SoCs
     /// over and over (DP's grid) saves the lookup.
     #[inline]
     pub fn step_with_split_at(
@@ -235,22 +236,26 @@ impl Vehicle {
         prep: &PreparedSegment,
         split: &mut SplitAcrossSoc,
         state: &VehicleState,
-        cell: Option<&CellPoint>,
+        at: Option<&SocPoint>,
     ) -> StepOutput {
         if prep.speed_mps.to_bits() != state.speed_mps.to_bits() {
             return self.step(state, split.demand, &prep.segment);
         }
         let mut inputs = split.inputs_but_soc(self, prep, state);
         inputs.soc = self.sanitised_soc(state.soc, &mut inputs.flags);
-        let cell = match cell {
-            Some(c) if c.soc.to_bits() == inputs.soc.to_bits() => *c,
-            _ => self.battery.point(inputs.soc),
+        let own;
+        let at = match at {
+            Some(p) if p.cell.soc.to_bits() == inputs.soc.to_bits() => p,
+            _ => {
+                own = self.battery.soc_point(inputs.soc);
+                &own
+            }
         };
-        if !split.serves(self, state, &inputs, &cell) {
-            split.made = Some(self.split_at(prep, state, &inputs, &cell));
+        if !split.serves(self, state, &inputs, at) {
+            split.made = Some(self.split_at(prep, state, &inputs, &at.cell));
         }
         let m = split.made.as_ref().expect("made above");
-        self.conclude(prep, &inputs, &cell, &m.ev, inputs.flags | m.eval_flags)
+        self.conclude(prep, &inputs, &at.cell, &m.ev, inputs.flags | m.eval_flags)
     }
 
     /// The step of `state` given `base_state`'s on `prep`, which `split` made or reused last
@@ -343,7 +348,7 @@ mod tests {
                 let at = VehicleState { soc, ..p.state };
                 let inputs = v.step_inputs(&prep, &at, p.demand);
                 assert!(
-                    split.serves(&v, &at, &inputs, &v.battery.point(soc)),
+                    split.serves(&v, &at, &inputs, &v.battery.soc_point(soc)),
                     "{} at SoC {soc}",
                     p.name
                 );
@@ -358,7 +363,7 @@ mod tests {
             ..climb.state
         };
         let inputs = v.step_inputs(&prep, &at, climb.demand);
-        assert!(!split.serves(&v, &at, &inputs, &v.battery.point(soc_min)));
+        assert!(!split.serves(&v, &at, &inputs, &v.battery.soc_point(soc_min)));
     }
 
     /// A settled engine's split serves a recent one's clock exactly where the rule was not

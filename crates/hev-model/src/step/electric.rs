@@ -1,6 +1,6 @@
 //! Motor power (eq. 7–9) and the battery's power limits on the motor.
 
-use crate::battery::{CellPoint, PowerLimits};
+use crate::battery::{CellLimits, CellPoint, PowerLimits};
 use crate::step_types::Clipped;
 use crate::vehicle::Vehicle;
 
@@ -74,8 +74,9 @@ impl Vehicle {
     /// The battery's gate at `cell` over a segment of `time_s` s.
     #[inline]
     pub(super) fn battery_gate(&self, cell: &CellPoint, time_s: f64) -> BatteryGate {
-        let (discharge_w, boost_ok) = self.discharge_gate(cell, time_s);
-        let (charge_w, gen_ok) = self.charge_gate(cell, time_s);
+        let l = self.battery.cell_limits(cell);
+        let (discharge_w, boost_ok) = self.discharge_gate(cell, &l, time_s);
+        let (charge_w, gen_ok) = self.charge_gate(cell, &l, time_s);
         BatteryGate {
             limits: PowerLimits {
                 discharge_w,
@@ -89,18 +90,23 @@ impl Vehicle {
     /// The gate's discharge side: what the motor may draw, W, and whether it may discharge at
     /// all. The accessories come first: the motor gets what the battery can give beyond them.
     #[inline]
-    pub(super) fn discharge_gate(&self, cell: &CellPoint, time_s: f64) -> (f64, bool) {
+    pub(super) fn discharge_gate(
+        &self,
+        cell: &CellPoint,
+        l: &CellLimits,
+        time_s: f64,
+    ) -> (f64, bool) {
         let bat = &self.battery;
-        let w = (bat.discharge_limit_w(cell, time_s) - self.accessory_load_w).max(0.0);
+        let w = (bat.discharge_limit_w(cell, l, time_s) - self.accessory_load_w).max(0.0);
         (w, cell.soc > bat.soc_min && w > 0.0)
     }
 
     /// The gate's charge side: what the motor may feed in, W, and whether it may charge at all
     /// (the accessories take their part of the charge first).
     #[inline]
-    pub(super) fn charge_gate(&self, cell: &CellPoint, time_s: f64) -> (f64, bool) {
+    pub(super) fn charge_gate(&self, cell: &CellPoint, l: &CellLimits, time_s: f64) -> (f64, bool) {
         let bat = &self.battery;
-        let w = bat.charge_limit_w(cell, time_s) + self.accessory_load_w;
+        let w = bat.charge_limit_w(cell, l, time_s) + self.accessory_load_w;
         (w, cell.soc < bat.soc_max && w > 0.0)
     }
 
