@@ -90,8 +90,7 @@ pub struct HevProblem<'a> {
     /// DP's engine modes (on/off and the switch clock; [`crate::engine_clock`]).
     engine_modes: EngineModes,
     dp_grid: usize,
-    /// DP's grid SoCs and the battery at each (looked up once, not per step).
-    dp_socs: Vec<f64>,
+    /// DP's grid SoCs with the battery at each (looked up once, not per step).
     dp_cells: Vec<SocPoint>,
     /// Per segment, the step prepared for the entry speed the plan reaches when nothing limits
     /// it (empty: not prepared). Candidates entering at that speed skip the demand-independent
@@ -117,7 +116,6 @@ impl<'a> HevProblem<'a> {
             nominal: Vec::new(),
             engine_modes: EngineModes::always_on(),
             dp_grid: 0,
-            dp_socs: Vec::new(),
             dp_cells: Vec::new(),
             prepared: Vec::new(),
         }
@@ -178,14 +176,9 @@ impl<'a> HevProblem<'a> {
         self.dp_grid = grid.max(2);
         let (lo, hi) = self.dp_soc_range();
         let last = (self.dp_grid - 1) as f64;
-        self.dp_socs = (0..self.dp_grid)
-            .map(|j| lo + (hi - lo) * j as f64 / last)
-            .collect();
         let battery = self.vehicle.battery();
-        self.dp_cells = self
-            .dp_socs
-            .iter()
-            .map(|&soc| battery.soc_point(soc))
+        self.dp_cells = (0..self.dp_grid)
+            .map(|j| battery.soc_point(lo + (hi - lo) * j as f64 / last))
             .collect();
         self
     }
@@ -322,7 +315,7 @@ impl DpProblem for HevProblem<'_> {
     fn grid_state_in_mode(&self, stage: usize, j: usize, mode: usize) -> VehicleState {
         let (engine_on, engine_state_s) = self.engine_modes.state(stage, mode);
         VehicleState {
-            soc: self.dp_socs[j],
+            soc: self.dp_cells[j].cell.soc,
             engine_on,
             engine_state_s,
             ..self.nominal[stage.min(self.nominal.len() - 1)]
@@ -362,10 +355,10 @@ impl DpProblem for HevProblem<'_> {
             .collect();
         // Per mode, the last next state's engine (on, clock bits) and its mode.
         let mut next_modes: Vec<Option<((bool, u64), usize)>> = vec![None; modes];
-        for (j, (&soc, cell)) in self.dp_socs.iter().zip(&self.dp_cells).enumerate() {
+        for (j, cell) in self.dp_cells.iter().enumerate() {
             for mode in 0..modes {
                 let s = VehicleState {
-                    soc,
+                    soc: cell.cell.soc,
                     ..templates[mode]
                 };
                 let shared = (0..mode).find_map(|b| {

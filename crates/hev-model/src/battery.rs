@@ -125,7 +125,7 @@ impl BatteryModel {
     }
 
     /// Terminal current for a terminal power (eq. 14 in this convention), A. `power_w` must not
-    /// exceed the matched-load maximum V_oc²/(4R); callers respect [`Self::limits`].
+    /// exceed the matched-load maximum V_oc²/(4R); callers respect [`Self::discharge_limit_w`].
     #[inline]
     pub fn current_for_power(&self, soc: f64, power_w: f64) -> f64 {
         let c = self.point(soc);
@@ -175,19 +175,10 @@ impl BatteryModel {
         soc - flow.effective_current_a * time_s / self.capacity_c()
     }
 
-    /// Terminal power limits over a segment of `time_s` starting at `soc`: the spec power and current
-    /// limits, the terminal-voltage window, the matched-load maximum, and the SoC window (no
-    /// discharge below `soc_min`, no charge above `soc_max` by the end of the segment).
-    #[inline]
-    pub fn limits(&self, c: &CellPoint, time_s: f64) -> PowerLimits {
-        let l = self.cell_limits(c);
-        PowerLimits {
-            discharge_w: self.discharge_limit_w(c, &l, time_s),
-            charge_w: self.charge_limit_w(c, &l, time_s),
-        }
-    }
-
-    /// [`Self::limits`]' discharge side, W (≥ 0), with `c`'s [`Self::cell_limits`] `l`.
+    /// The terminal power limits over a segment of `time_s` from the cell point `c` (with its
+    /// [`Self::cell_limits`] `l`): the spec power and current limits, the terminal-voltage
+    /// window, the matched-load maximum, and the SoC window (no discharge below `soc_min`, no
+    /// charge above `soc_max` by the end of the segment). This is the discharge side, W (≥ 0).
     #[inline]
     pub fn discharge_limit_w(&self, c: &CellPoint, l: &CellLimits, time_s: f64) -> f64 {
         let voc = c.ocv_v;
@@ -207,8 +198,7 @@ impl BatteryModel {
         p_d * (1.0 - 1e-9)
     }
 
-    /// [`Self::limits`]' charge side (power magnitude), W (≥ 0), with `c`'s
-    /// [`Self::cell_limits`] `l`.
+    /// [`Self::discharge_limit_w`]'s charge side (power magnitude), W (≥ 0).
     #[inline]
     pub fn charge_limit_w(&self, c: &CellPoint, l: &CellLimits, time_s: f64) -> f64 {
         let voc = c.ocv_v;
