@@ -136,17 +136,35 @@ fn route_then_replay_for_each_scenario() {
 
 #[test]
 fn the_same_seed_replays_identically() {
+    // Deadlines aside (the colony stops on the clock when one passes, and a cold start may
+    // search for half a segment's time): a fixed generous deadline leaves only the seed.
     let d = dir("seed");
     let route = short_route(&d, "hill");
     let a = ok(bin()
         .arg("replay")
         .arg(&route)
-        .args(["--seed", "7", "--threads", "1", "--json"])
+        .args([
+            "--seed",
+            "7",
+            "--threads",
+            "1",
+            "--deadline-ms",
+            "60000",
+            "--json",
+        ])
         .arg(d.join("a.json")));
     let b = ok(bin()
         .arg("replay")
         .arg(&route)
-        .args(["--seed", "7", "--threads", "2", "--json"])
+        .args([
+            "--seed",
+            "7",
+            "--threads",
+            "2",
+            "--deadline-ms",
+            "60000",
+            "--json",
+        ])
         .arg(d.join("b.json")));
     let fuel = |p: &str| -> f64 {
         let v: serde_json::Value =

@@ -35,6 +35,33 @@ pub struct RecedingAbcConfig {
     /// Lagrangian seeding of a warm-started replan (None: the colony's own setting, which
     /// seeds cold starts only).
     pub warm_seeding: Option<LagrangianConfig>,
+    /// The colony of a cold start (None: `abc`'s). A cold start has the whole plan to find
+    /// and happens once a trip, so it may search far longer than a warm replan.
+    pub cold_colony: Option<ColonySize>,
+}
+
+/// Share of the segment's deadline a cold start's colony may search: it stops in time, so its
+/// plan is applied rather than dropped as a miss (which would make the next replan cold again).
+pub const COLD_DEADLINE_SHARE: f64 = 0.5;
+
+/// How large a colony is and how long it searches: the part of [`AbcConfig`] a cold start sets
+/// apart from the warm replans (seed, moves and seeding stay `abc`'s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ColonySize {
+    pub population: usize,
+    pub max_iterations: usize,
+    pub stall_iterations: usize,
+}
+
+impl ColonySize {
+    /// The size `c` gives.
+    pub fn of(c: &AbcConfig) -> Self {
+        ColonySize {
+            population: c.population,
+            max_iterations: c.max_iterations,
+            stall_iterations: c.stall_iterations,
+        }
+    }
 }
 
 impl Default for RecedingAbcConfig {
@@ -63,6 +90,17 @@ impl Default for RecedingAbcConfig {
                 lambda_evaluations: 6,
                 rounds: 1,
                 with_warm_start: true,
+            }),
+            // The first plan decides where charge is made and spent over the whole horizon; warm
+            // replans only polish it. On the real car's hill, valley and descent (seeds 1–6) this
+            // colony took the mean gap to DP from +0.21 / +0.67 / +2.21 % to +0.05 / −0.09 /
+            // −0.32 % (worst seed +0.14 / −0.06 / +0.35 %), in 0.3–1.1 s once per trip on 2
+            // cores; 64 × 400 left +0.75 % on a valley seed, 256 × 400 took twice as long for
+            // little more (docs/results.md).
+            cold_colony: Some(ColonySize {
+                population: 128,
+                max_iterations: 400,
+                stall_iterations: 60,
             }),
         }
     }
@@ -145,8 +183,15 @@ impl Controller for RecedingAbc {
         } else {
             Some(&self.warm[..])
         };
+        let (size, colony_deadline) = match (warm, self.cfg.cold_colony) {
+            (None, Some(c)) => (c, COLD_DEADLINE_SHARE * deadline),
+            _ => (ColonySize::of(&self.cfg.abc), deadline),
+        };
         self.abc.config = AbcConfig {
-            deadline_s: Some(deadline),
+            population: size.population,
+            max_iterations: size.max_iterations,
+            stall_iterations: size.stall_iterations,
+            deadline_s: Some(colony_deadline),
             max_evaluations: match warm {
                 Some(_) => self
                     .cfg
