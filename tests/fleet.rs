@@ -147,7 +147,8 @@ fn a_route_sweep_split_three_ways_equals_the_whole_in_every_field_but_timings() 
     ok(bin()
         .arg("replay")
         .arg(&rec)
-        .args(["--controller", "abc", "--json"])
+        // A sweep's replans have the batch deadline (crates/cli/src/settings.rs).
+        .args(["--controller", "abc", "--deadline-ms", "60000", "--json"])
         .arg(&summary));
     let s = json(&summary);
     let r = row("TSDC_tripno_42648_cycle.csv", "abc");

@@ -16,6 +16,10 @@ use crate::args::{AbcArgs, ModelArgs, RunArgs};
 pub const MAX_THREADS: usize = 256;
 /// Most plant sub-steps per segment.
 pub const MAX_SUBSTEPS: usize = 100;
+/// Replan deadline of batch runs (sweeps), ms: generous, so that the colony stops on its
+/// budget, never on the clock, and a cell's figures do not depend on the machine's load or on
+/// how the sweep is split across shards (as scripts/results.sh does with `--deadline-ms`).
+pub const BATCH_DEADLINE_MS: f64 = 60_000.0;
 
 /// `--NAME v` in % → a fraction, refused outside 0–100.
 pub fn percent(name: &str, v: f64) -> anyhow::Result<f64> {

@@ -68,7 +68,7 @@ fn run_routes(a: &SweepArgs, shard: (usize, usize)) -> anyhow::Result<(usize, us
         },
         threads: a.threads,
         recover: a.recover,
-        deadline_ms: None,
+        deadline_ms: Some(settings::BATCH_DEADLINE_MS),
         substeps: 1,
         dp_grid: a.dp_grid,
     })?;

@@ -181,7 +181,10 @@ fn run_cell(
         &cfg,
         seed,
         rb,
-        &ems::receding_abc::RecedingAbcConfig::default(),
+        &ems::receding_abc::RecedingAbcConfig {
+            deadline_s: Some(crate::settings::BATCH_DEADLINE_MS / 1000.0),
+            ..Default::default()
+        },
         ems::dp_controller::DEFAULT_DP_GRID,
     )?;
     let s = run_closed_loop(&v, &route, &speed, built.controller.as_mut(), &cfg)?.summary;
