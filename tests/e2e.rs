@@ -1137,6 +1137,8 @@ fn docs_results_are_what_compare_prints() {
             "60000",
             "--seed",
             "1",
+            "--dp-grid",
+            "1601",
             "--markdown",
         ])
         .arg(&md));
