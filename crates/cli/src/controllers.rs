@@ -2,7 +2,7 @@
 
 use ehorizon::{Route, SpeedPlan};
 use ems::dp_controller::DpController;
-use ems::ecms::{tune_lambda, Ecms, Equivalence};
+use ems::ecms::{tune_equivalence, Ecms, Equivalence};
 use ems::hev_problem::{route_segments, DemandLattice};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::rule_based::{RuleBased, RuleBasedParams};
@@ -118,14 +118,18 @@ pub fn build(
             parameters: format!("{rule_based:?}"),
         },
         ControllerKind::Ecms => {
-            let (lambda, runs) = tune_lambda(vehicle, route, speed, cfg, lattice)?;
+            let (equivalence, runs) = tune_equivalence(vehicle, route, speed, cfg, lattice)?;
             Built {
-                controller: Box::new(Ecms::new(
-                    vehicle.clone(),
-                    Equivalence::Fixed(lambda),
-                    lattice,
-                )),
-                parameters: format!("lambda {lambda:.4} (bisection, {runs} runs)"),
+                controller: Box::new(Ecms::new(vehicle.clone(), equivalence, lattice)),
+                parameters: match equivalence {
+                    Equivalence::Fixed(l) => format!("lambda {l:.4} (bisection, {runs} runs)"),
+                    Equivalence::Tuned { lambda0, kp } | Equivalence::Adaptive { lambda0, kp } => {
+                        format!(
+                            "lambda0 {lambda0:.4}, kp {kp} (no fixed lambda balances the route; \
+                             bisection, {runs} runs)"
+                        )
+                    }
+                },
             }
         }
         ControllerKind::EcmsAdaptive => Built {

@@ -6,7 +6,7 @@
 
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
-use ems::ecms::{tune_lambda, Ecms, Equivalence};
+use ems::ecms::{tune_equivalence, Ecms};
 use ems::hev_problem::{route_segments, DemandLattice};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::rule_based::{RuleBased, RuleBasedParams};
@@ -40,11 +40,11 @@ fn main() {
         let lattice = DemandLattice::default();
         let segs = route_segments(&route, &speed);
         let s0 = initial_state(&v, &route, &speed, soc);
-        let (lambda, _) = tune_lambda(&v, &route, &speed, &cfg, lattice).unwrap();
+        let (equivalence, _) = tune_equivalence(&v, &route, &speed, &cfg, lattice).unwrap();
         let mut controllers: Vec<Box<dyn Controller>> = vec![
             Box::new(ThesisStrategy::plan(&v, &segs, s0, soc, 1)),
             Box::new(RuleBased::new(v.clone(), rb)),
-            Box::new(Ecms::new(v.clone(), Equivalence::Fixed(lambda), lattice)),
+            Box::new(Ecms::new(v.clone(), equivalence, lattice)),
             Box::new(Ecms::adaptive(v.clone(), lattice)),
             Box::new(RecedingAbc::new(v.clone(), RecedingAbcConfig::default())),
             Box::new(
@@ -80,6 +80,6 @@ fn main() {
                 thesis
             );
         }
-        eprintln!("{}: ecms λ = {lambda:.3}", scenario.name());
+        eprintln!("{}: ecms {equivalence:?}", scenario.name());
     }
 }

@@ -1,10 +1,11 @@
 //! Equivalent consumption minimisation (thesis eq. 1): each segment, the demand on the lattice
 //! that minimises fuel + λ · (battery chemical energy used) / Q_LHV, evaluated with one model step
-//! per candidate. λ (dimensionless equivalence factor) is either fixed — found per route by
-//! bisection so that ΔSoC = 0 (or, where that leaves λ open, for least corrected fuel), the
-//! offline-tuned best case — or adapted online from the SoC error
-//! (λ = λ₀ + k_p·(SoC_target − SoC)), which needs no route knowledge. ECMS uses the demand lattice
-//! but not its slew limit: it is instantaneous by design.
+//! per candidate. λ (dimensionless equivalence factor) is either tuned for the route — fixed,
+//! found by bisection so that ΔSoC = 0 (or, where that leaves λ open, for least corrected fuel),
+//! or, where no fixed λ balances the trip, a tuned λ₀ with SoC feedback: the offline-tuned best
+//! case (`ecms`) — or adapted online from the SoC error (λ = λ₀ + k_p·(SoC_target − SoC)) from a
+//! default λ₀, which needs no route knowledge (`ecms-adaptive`). ECMS uses the demand lattice but
+//! not its slew limit: it is instantaneous by design.
 
 use hev_model::{Segment, Vehicle};
 
@@ -15,7 +16,16 @@ use crate::hev_problem::DemandLattice;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Equivalence {
     Fixed(f64),
-    Adaptive { lambda0: f64, kp: f64 },
+    /// λ₀ tuned for the route, with SoC feedback (`ecms` where no fixed λ balances the route).
+    Tuned {
+        lambda0: f64,
+        kp: f64,
+    },
+    /// The untuned default λ₀ with SoC feedback (`ecms-adaptive`).
+    Adaptive {
+        lambda0: f64,
+        kp: f64,
+    },
 }
 
 pub struct Ecms {
@@ -28,7 +38,7 @@ pub struct Ecms {
 impl Ecms {
     pub fn new(vehicle: Vehicle, equivalence: Equivalence, lattice: DemandLattice) -> Self {
         let name = match equivalence {
-            Equivalence::Fixed(_) => "ecms",
+            Equivalence::Fixed(_) | Equivalence::Tuned { .. } => "ecms",
             Equivalence::Adaptive { .. } => "ecms-adaptive",
         };
         Ecms {
@@ -61,7 +71,7 @@ impl Controller for Ecms {
         let t0 = std::time::Instant::now();
         let lambda = match self.equivalence {
             Equivalence::Fixed(l) => l,
-            Equivalence::Adaptive { lambda0, kp } => {
+            Equivalence::Tuned { lambda0, kp } | Equivalence::Adaptive { lambda0, kp } => {
                 (lambda0 + kp * (obs.soc_target - obs.state.soc)).max(0.0)
             }
         };
@@ -98,12 +108,45 @@ impl Controller for Ecms {
     }
 }
 
-/// The fixed λ for a route (the offline-tuned best case), charge-balanced: closed-loop runs over
-/// a log-spaced scan of λ in [0.05, 20], each bracket whose end SoC straddles the target refined
-/// by bisection; of the λ that end within ±0.25 %-points of the target, the one with the least
-/// fuel. The end SoC is not monotone in λ once the engine stops and starts, so a bisection over
-/// the whole range alone can miss the balanced λ. Where no λ balances the trip, the one that
-/// comes closest (the summary then flags |ΔSoC|). Returns λ and the runs it took.
+/// SoC-feedback gains tried, in order, when no fixed λ balances a route ([`tune_equivalence`]).
+pub const FALLBACK_KP: [f64; 3] = [10.0, 30.0, 100.0];
+
+/// The equivalence for a route (the offline-tuned best case), charge-balanced: the fixed λ of
+/// [`tune_lambda`] where it ends the trip inside the summaries' ±0.5 %-point band; where it does
+/// not (the end SoC jumps across the target between neighbouring λ once the engine stops and
+/// starts), a tuned λ₀ with SoC feedback, λ = λ₀ + k_p·(SoC_target − SoC), k_p the first of
+/// [`FALLBACK_KP`] that ends within ±0.25 %-points; else whatever came closest (the summary then
+/// flags |ΔSoC|).
+/// Returns it and the closed-loop runs the tuning took.
+pub fn tune_equivalence(
+    vehicle: &Vehicle,
+    route: &ehorizon::Route,
+    speed: &ehorizon::SpeedPlan,
+    cfg: &crate::LoopConfig,
+    lattice: DemandLattice,
+) -> Result<(Equivalence, usize), ehorizon::RouteError> {
+    let mut runs = 0;
+    let mut closest: Option<Tuned> = None;
+    for kp in std::iter::once(None).chain(FALLBACK_KP.iter().copied().map(Some)) {
+        let of = |l: f64| match kp {
+            None => Equivalence::Fixed(l),
+            Some(kp) => Equivalence::Tuned { lambda0: l, kp },
+        };
+        let t = tune(vehicle, route, speed, cfg, lattice, of)?;
+        runs += t.runs;
+        // A fixed λ that keeps the summaries' ±0.5 %-point band stays: the feedback law, tuned
+        // in its place, costs more fuel where both balance (the thesis hill: +5.4 %).
+        if t.balanced || (kp.is_none() && t.miss.abs() < crate::summary::DELTA_SOC_FLAG) {
+            return Ok((t.equivalence, runs));
+        }
+        if closest.as_ref().is_none_or(|c| t.miss.abs() < c.miss.abs()) {
+            closest = Some(t);
+        }
+    }
+    Ok((closest.expect("tried").equivalence, runs))
+}
+
+/// The fixed λ for a route: [`tune`] over fixed equivalences. Returns λ and the runs it took.
 pub fn tune_lambda(
     vehicle: &Vehicle,
     route: &ehorizon::Route,
@@ -111,6 +154,38 @@ pub fn tune_lambda(
     cfg: &crate::LoopConfig,
     lattice: DemandLattice,
 ) -> Result<(f64, usize), ehorizon::RouteError> {
+    let t = tune(vehicle, route, speed, cfg, lattice, Equivalence::Fixed)?;
+    let lambda = match t.equivalence {
+        Equivalence::Fixed(l) => l,
+        _ => unreachable!("fixed equivalences only"),
+    };
+    Ok((lambda, t.runs))
+}
+
+/// What [`tune`] found.
+struct Tuned {
+    equivalence: Equivalence,
+    /// Whether it ends within ±0.25 %-points of the target.
+    balanced: bool,
+    /// Its end SoC minus the target, fraction.
+    miss: f64,
+    runs: usize,
+}
+
+/// λ (fixed, or λ₀ of a feedback law: `of` says which) for a route, charge-balanced:
+/// closed-loop runs over a log-spaced scan of λ in [0.05, 20], each bracket whose end SoC
+/// straddles the target refined by bisection; of the λ that end within ±0.25 %-points of the
+/// target, the one with the least fuel. The end SoC is not monotone in λ once the engine stops
+/// and starts, so a bisection over the whole range alone can miss the balanced λ. Where no λ
+/// balances the trip, the one that comes closest.
+fn tune(
+    vehicle: &Vehicle,
+    route: &ehorizon::Route,
+    speed: &ehorizon::SpeedPlan,
+    cfg: &crate::LoopConfig,
+    lattice: DemandLattice,
+    of: impl Fn(f64) -> Equivalence,
+) -> Result<Tuned, ehorizon::RouteError> {
     /// End SoC within this of the target counts as balanced.
     const BALANCED: f64 = 0.0025;
     const SCAN: usize = 24;
@@ -118,7 +193,7 @@ pub fn tune_lambda(
     let mut runs = 0;
     let mut run = |lambda: f64| -> Result<(f64, f64), ehorizon::RouteError> {
         runs += 1;
-        let mut c = Ecms::new(vehicle.clone(), Equivalence::Fixed(lambda), lattice);
+        let mut c = Ecms::new(vehicle.clone(), of(lambda), lattice);
         let s = crate::run_closed_loop(vehicle, route, speed, &mut c, cfg)?.summary;
         Ok((s.soc_end - target, s.fuel_g))
     };
@@ -156,6 +231,13 @@ pub fn tune_lambda(
         .iter()
         .filter(|t| t.1.abs() <= BALANCED)
         .min_by(|x, y| x.2.total_cmp(&y.2));
-    let best = balanced.or_else(|| tried.iter().min_by(|x, y| x.1.abs().total_cmp(&y.1.abs())));
-    Ok((best.map_or(1.0, |t| t.0), runs))
+    let best = balanced
+        .or_else(|| tried.iter().min_by(|x, y| x.1.abs().total_cmp(&y.1.abs())))
+        .expect("the scan ran");
+    Ok(Tuned {
+        equivalence: of(best.0),
+        balanced: balanced.is_some(),
+        miss: best.1,
+        runs,
+    })
 }

@@ -208,3 +208,36 @@ fn table11_brute_force_and_the_colony_agree() {
         );
     }
 }
+
+#[test]
+fn tuned_ecms_balances_the_ascent_where_no_fixed_lambda_does() {
+    // The real car's 8 km ascent (SoC 60 %, SoC_min 40 %): with a fixed λ the end SoC jumps
+    // across the target (38 % ↔ 80 % between neighbouring λ); the tuning falls back to λ₀ with
+    // SoC feedback, which ends within the ±0.5 %-point band.
+    use ems::ecms::{tune_equivalence, tune_lambda, Ecms, Equivalence};
+    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.4, 0.8).unwrap();
+    let route = Scenario::Ascent.route(&ScenarioParams::default()).unwrap();
+    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
+    let cfg = LoopConfig {
+        soc_init: 0.6,
+        ..Default::default()
+    };
+    let lattice = DemandLattice::default();
+    let end_soc = |e: Equivalence| {
+        let mut c = Ecms::new(vehicle.clone(), e, lattice);
+        run_closed_loop(&vehicle, &route, &speed, &mut c, &cfg)
+            .unwrap()
+            .summary
+            .soc_end
+    };
+    let (lambda, _) = tune_lambda(&vehicle, &route, &speed, &cfg, lattice).unwrap();
+    let fixed = end_soc(Equivalence::Fixed(lambda));
+    assert!(
+        (fixed - 0.6).abs() > 0.005,
+        "a fixed λ balances now: {fixed}"
+    );
+    let (e, _) = tune_equivalence(&vehicle, &route, &speed, &cfg, lattice).unwrap();
+    assert!(matches!(e, Equivalence::Tuned { .. }), "{e:?}");
+    let tuned = end_soc(e);
+    assert!((tuned - 0.6).abs() <= 0.0025, "tuned ECMS ends at {tuned}");
+}
