@@ -155,15 +155,13 @@ pub fn tune_lambda(
     lattice: DemandLattice,
 ) -> Result<(f64, usize), ehorizon::RouteError> {
     let t = tune(vehicle, route, speed, cfg, lattice, Equivalence::Fixed)?;
-    let lambda = match t.equivalence {
-        Equivalence::Fixed(l) => l,
-        _ => unreachable!("fixed equivalences only"),
-    };
-    Ok((lambda, t.runs))
+    Ok((t.lambda, t.runs))
 }
 
 /// What [`tune`] found.
 struct Tuned {
+    /// The λ (or λ₀) found, and the equivalence it gives.
+    lambda: f64,
     equivalence: Equivalence,
     /// Whether it ends within ±0.25 %-points of the target.
     balanced: bool,
@@ -235,6 +233,7 @@ fn tune(
         .or_else(|| tried.iter().min_by(|x, y| x.1.abs().total_cmp(&y.1.abs())))
         .expect("the scan ran");
     Ok(Tuned {
+        lambda: best.0,
         equivalence: of(best.0),
         balanced: balanced.is_some(),
         miss: best.1,
