@@ -1,7 +1,9 @@
 //! One torque split for many SoCs: a planner that steps the same segment, entry state and demand
 //! from many SoCs (DP's grid) splits once and finishes each SoC with only the battery's part.
 //! Likewise for engine clocks: a split that never consulted the stop/start rule serves a state
-//! whose engine switched at another time ([`Vehicle::restep_for_clock`]).
+//! whose engine switched at another time ([`Vehicle::restep_for_clock`]); and for the gear a
+//! state enters in: a split records the gear its choice takes from every entering gear, and
+//! serves a state whose gear leads to the same choice ([`Vehicle::same_step_in_gear`]).
 //!
 //! SoC enters the split only through the battery's gate: whether the motor may discharge or
 //! charge and the power limits its power is checked against. A split records every question it
@@ -20,7 +22,7 @@ use super::EngineRule;
 use super::{PreparedSegment, StepInputs};
 use crate::battery::{CellPoint, SocPoint};
 use crate::step_types::{Clipped, StepOutput, VehicleState, ENGINE_STATE_CAP_S};
-use crate::vehicle::Vehicle;
+use crate::vehicle::{Vehicle, MAX_GEARS};
 
 /// What a split asked of one of the battery's power limits.
 #[derive(Debug, Clone, Copy)]
@@ -78,6 +80,8 @@ struct Asks {
     idle_rule: bool,
     /// Whether an EV fill depended on the minimum off-time.
     ev_rule: bool,
+    /// Per entering gear index, the gear index the choice would take.
+    choices: [u8; MAX_GEARS],
 }
 
 impl SplitAsks for Asks {
@@ -98,6 +102,12 @@ impl SplitAsks for Asks {
     }
     fn ev_rule(&mut self) {
         self.ev_rule = true;
+    }
+    fn wants_gear_choices(&self) -> bool {
+        true
+    }
+    fn gear_choice(&mut self, current: usize, chosen: usize) {
+        self.choices[current] = chosen as u8;
     }
 }
 
@@ -303,6 +313,38 @@ impl Vehicle {
             next.engine_state_s = (inputs.state_s + m.ev.time_s).min(ENGINE_STATE_CAP_S);
         }
         Some(next)
+    }
+
+    /// Whether `state`'s step on `prep` is `base_state`'s, which `split` made or reused last
+    /// ([`Self::step_with_split`]), where `state` differs from `base_state` only in the gear it
+    /// enters in: so when the split's gear choice from `state`'s gear is the one it made from
+    /// `base_state`'s and the end speed was not corrected. Then every output but the
+    /// shift-inhibit diagnostic is the base step's, exactly (the entering gear enters the step
+    /// only through that choice).
+    pub fn same_step_in_gear(
+        &self,
+        prep: &PreparedSegment,
+        split: &SplitAcrossSoc,
+        base_state: &VehicleState,
+        state: &VehicleState,
+    ) -> bool {
+        let Some(m) = split.made.as_ref() else {
+            return false;
+        };
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+        let n = self.gear_count();
+        let index = |g: u8| usize::from(g).checked_sub(1).filter(|&i| i < n);
+        let (Some(base), Some(own)) = (index(base_state.gear), index(state.gear)) else {
+            return false;
+        };
+        m.reusable
+            && m.gear == base_state.gear
+            && state.engine_on == base_state.engine_on
+            && same(state.engine_state_s, base_state.engine_state_s)
+            && same(state.speed_mps, base_state.speed_mps)
+            && same(state.soc, base_state.soc)
+            && same(prep.speed_mps, state.speed_mps)
+            && m.asks.choices[base] == m.asks.choices[own]
     }
 
     /// The split of `state` (its sanitised `inputs`, its battery `cell`) on `prep`.

@@ -30,6 +30,12 @@ pub(super) trait SplitAsks {
     fn idle_rule(&mut self) {}
     /// A gear's EV fill was decided by the minimum off-time alone.
     fn ev_rule(&mut self) {}
+    /// Whether the gear each entering gear would lead to is wanted ([`Self::gear_choice`]).
+    fn wants_gear_choices(&self) -> bool {
+        false
+    }
+    /// Entering in gear index `current`, the choice would be gear index `chosen`.
+    fn gear_choice(&mut self, _current: usize, _chosen: usize) {}
 }
 
 impl SplitAsks for () {}

@@ -180,6 +180,13 @@ impl Vehicle {
             current_gear,
             required > 0.0,
         );
+        if asks.wants_gear_choices() {
+            for g in 0..n {
+                let (c, _) =
+                    self.choose_gear(&evals[..n], candidates, feasible, g + 1, required > 0.0);
+                asks.gear_choice(g, c);
+            }
+        }
         Eval {
             v1: pre.v1,
             time_s: pre.time_s,

@@ -83,6 +83,15 @@ impl PreparedSegment {
         self.dwell
     }
 
+    /// The gears the step chooses among on this segment, as a mask (bit g − 1: gear g): those
+    /// whose input speed is in the window at the aimed mean speed, else first or top gear. The
+    /// gear a step ends in is one of them unless the powertrain or the brakes fall short of the
+    /// aimed end speed (then the gears of the corrected speed). The entering gear matters only
+    /// when it is one of them (shift inhibit, thesis §5.3.2.3).
+    pub fn candidate_gears(&self) -> u8 {
+        self.first.candidates
+    }
+
     /// End speed the segment aims for, m/s (the next segment's entry speed unless the powertrain
     /// or the brakes fall short).
     pub fn aimed_end_speed_mps(&self) -> f64 {
