@@ -13,7 +13,7 @@
 //!
 //! Memory: one value layer is modes × L_prev × G values of 8 bytes (L_prev: the number of levels
 //! when a slew limit applies, else 1; G: the grid size; a stage's layer stops at its last mode in
-//! use, so the figure is a bound). When all N + 1 layers fit in
+//! use). When all N + 1 layers fit in
 //! `full_table_bytes` they are kept; otherwise only every K-th layer (K ≈ √N) is kept by the
 //! backward pass, and the forward pass recomputes the K layers of each block from its checkpoint
 //! just before driving through it — the same values, so the same plan, for ≈ 2√N layers of memory
@@ -194,32 +194,54 @@ impl Layout {
 struct Plan {
     /// Layers kept between checkpoints (N: all of them).
     block: usize,
-    /// Layers allocated at most.
-    layers: usize,
+    /// Bytes the layers take at most.
+    bytes: usize,
 }
 
-fn storage_plan(stages: usize, layer_bytes: usize, full_table_bytes: usize) -> Plan {
-    let all = stages + 1;
-    if all.saturating_mul(layer_bytes) <= full_table_bytes {
+/// The plan for layers of `layer_bytes[i]` bytes at stages 0..=N: all of them when they fit in
+/// `full_table_bytes`, else checkpoints every K ≈ √N stages and one block's layers at a time.
+fn storage_plan(layer_bytes: &[usize], full_table_bytes: usize) -> Plan {
+    let stages = layer_bytes.len().saturating_sub(1);
+    let all = layer_bytes.iter().fold(0usize, |a, &b| a.saturating_add(b));
+    if all <= full_table_bytes {
         return Plan {
             block: stages.max(1),
-            layers: all,
+            bytes: all,
         };
     }
     let block = ((stages as f64).sqrt().ceil() as usize).max(1);
-    // Checkpoints at 0, K, 2K, … and N, plus one block's layers for the forward pass.
-    let checkpoints = stages.div_ceil(block) + 1;
+    // Checkpoints at 0, K, 2K, … and N; between two of them, the block's layers the forward
+    // pass recomputes; and the layer in flight (the backward pass' next one).
+    let checkpoints: usize = layer_bytes
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| i.is_multiple_of(block) || i == stages)
+        .map(|(_, &b)| b)
+        .sum();
+    let widest_block = layer_bytes
+        .chunks(block)
+        .map(|c| c.iter().skip(1).sum::<usize>())
+        .max()
+        .unwrap_or(0);
+    let widest = layer_bytes.iter().copied().max().unwrap_or(0);
     Plan {
         block,
-        layers: checkpoints + block,
+        bytes: checkpoints + widest_block + widest,
     }
 }
 
 impl DynamicProgramming {
-    /// Bytes the value layers of `p` take with these settings.
+    /// Bytes the value layers of `p` take with these settings (at most).
     pub fn table_bytes<P: DpProblem>(&self, p: &P) -> usize {
-        let layer_bytes = Layout::of(p).layer_len() * 8;
-        storage_plan(p.stages(), layer_bytes, self.full_table_bytes).layers * layer_bytes
+        self.plan(p).bytes
+    }
+
+    fn plan<P: DpProblem>(&self, p: &P) -> Plan {
+        let shape = Layout::of(p);
+        let bytes: Vec<usize> = (0..=p.stages())
+            .map(|i| shape.stage_layer_len(p, i) * 8)
+            .collect();
+        storage_plan(&bytes, self.full_table_bytes)
     }
 
     pub fn solve<P: DpProblem>(&self, p: &P) -> Result<Solution, DpError> {
@@ -240,14 +262,13 @@ impl DynamicProgramming {
         if shape.grid < 2 {
             return Err(DpError::Grid(shape.grid));
         }
-        let need = self.table_bytes(p);
-        if need > self.memory_limit_bytes {
+        let plan = self.plan(p);
+        if plan.bytes > self.memory_limit_bytes {
             return Err(DpError::TooLarge {
-                need,
+                need: plan.bytes,
                 limit: self.memory_limit_bytes,
             });
         }
-        let plan = storage_plan(n, shape.layer_len() * 8, self.full_table_bytes);
         let recompute = plan.block < n;
         let total = n + n + if recompute { n } else { 0 };
         let mut done = 0;
