@@ -59,7 +59,7 @@ fn bench(c: &mut Criterion) {
                     s0,
                     0.7,
                     DemandLattice::default(),
-                    DEFAULT_DP_GRID,
+                    ems::hev_problem::DpGrid::soc(DEFAULT_DP_GRID),
                 )
                 .unwrap()
                 .solution

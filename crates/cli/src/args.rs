@@ -221,6 +221,9 @@ pub struct SweepArgs {
     /// SoC grid points of the whole-route DP (--routes).
     #[arg(long, default_value_t = ems::dp_controller::DEFAULT_DP_GRID)]
     pub dp_grid: usize,
+    /// Whether DP carries the engaged gear in its state (--routes; as `replay --dp-gear`).
+    #[arg(long, value_enum, default_value_t = DpGearArg::Carried)]
+    pub dp_gear: DpGearArg,
     /// Segment length of imported routes, m (--routes).
     #[arg(long, default_value_t = 50.0)]
     pub segment_length: f64,
@@ -332,6 +335,29 @@ pub struct RunArgs {
     /// and rise with more (docs/results.md: grid convergence).
     #[arg(long, default_value_t = ems::dp_controller::DEFAULT_DP_GRID)]
     pub dp_grid: usize,
+    /// Whether DP (`dp`, `rh-dp`) carries the engaged gear in its state. `nominal` takes the
+    /// gear of a run at zero demand: about a third of the time and memory (the 805 km cycle
+    /// fits only so), but DP is then not a strict bound (docs/results.md).
+    #[arg(long, value_enum, default_value_t = DpGearArg::Carried)]
+    pub dp_gear: DpGearArg,
+}
+
+/// `--dp-gear`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DpGearArg {
+    /// The gear is a DP coordinate: DP is optimal on the model, within its SoC grid.
+    Carried,
+    /// The gear of the nominal run (faster, not a strict bound).
+    Nominal,
+}
+
+impl From<DpGearArg> for ems::gear_modes::DpGear {
+    fn from(g: DpGearArg) -> Self {
+        match g {
+            DpGearArg::Carried => ems::gear_modes::DpGear::Carried,
+            DpGearArg::Nominal => ems::gear_modes::DpGear::Nominal,
+        }
+    }
 }
 
 #[derive(Args)]

@@ -81,7 +81,7 @@ pub fn build(
     seed: u64,
     rule_based: &RuleBasedParams,
     abc: &RecedingAbcConfig,
-    dp_grid: usize,
+    dp_grid: ems::hev_problem::DpGrid,
 ) -> anyhow::Result<Built> {
     let lattice = DemandLattice::default();
     Ok(match kind {
@@ -163,16 +163,28 @@ pub fn build(
                     bar.set_length(total as u64);
                     bar.set_position(done as u64);
                 },
-            )?;
+            )
+            .map_err(|e| match e {
+                abc_opt::dp::DpError::TooLarge { .. } => anyhow::anyhow!(
+                    "dp: {e}; fewer SoC points (--dp-grid {}) or --dp-gear nominal (about a third \
+                     of the memory and time, but then not a strict bound) make it fit",
+                    dp_grid.soc_points
+                ),
+                e => anyhow::anyhow!("dp: {e}"),
+            })?;
             bar.finish_and_clear();
             Built {
                 controller: Box::new(dp),
-                parameters: format!("SoC grid {dp_grid}, lattice {lattice:?}"),
+                parameters: format!(
+                    "SoC grid {}, gear {:?}, lattice {lattice:?}",
+                    dp_grid.soc_points, dp_grid.gear
+                ),
             }
         }
         ControllerKind::RhDp => {
             let c = ems::receding_dp::RecedingDpConfig {
                 deadline_s: abc.deadline_s,
+                gear: dp_grid.gear,
                 ..Default::default()
             };
             Built {

@@ -88,8 +88,8 @@ pub struct Setup {
     /// Receding-horizon ABC settings from the flags (the seed is set per run).
     pub abc: RecedingAbcConfig,
     pub seed: u64,
-    /// SoC grid of the whole-route DP.
-    pub dp_grid: usize,
+    /// How the whole-route DP (and rh-dp, but for its SoC grid) discretises the state.
+    pub dp: ems::hev_problem::DpGrid,
 }
 
 impl Setup {
@@ -132,7 +132,10 @@ impl Setup {
             rule_based,
             abc: abc_config(&a.abc, deadline_s),
             seed: a.abc.seed,
-            dp_grid: a.dp_grid,
+            dp: ems::hev_problem::DpGrid {
+                soc_points: a.dp_grid,
+                gear: a.dp_gear.into(),
+            },
             cfg: LoopConfig {
                 soc_init: soc,
                 substeps: a.substeps,

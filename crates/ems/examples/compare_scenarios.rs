@@ -7,7 +7,7 @@
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
 use ems::ecms::{tune_equivalence, Ecms};
-use ems::hev_problem::{route_segments, DemandLattice};
+use ems::hev_problem::{route_segments, DemandLattice, DpGrid};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::rule_based::{RuleBased, RuleBasedParams};
 use ems::thesis_strategy::ThesisStrategy;
@@ -48,7 +48,15 @@ fn main() {
             Box::new(Ecms::adaptive(v.clone(), lattice)),
             Box::new(RecedingAbc::new(v.clone(), RecedingAbcConfig::default())),
             Box::new(
-                DpController::plan(&v, segs.clone(), s0, soc, lattice, DEFAULT_DP_GRID).unwrap(),
+                DpController::plan(
+                    &v,
+                    segs.clone(),
+                    s0,
+                    soc,
+                    lattice,
+                    DpGrid::soc(DEFAULT_DP_GRID),
+                )
+                .unwrap(),
             ),
         ];
         let rows: Vec<Summary> = controllers

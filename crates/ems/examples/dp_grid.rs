@@ -5,7 +5,7 @@
 
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::DpController;
-use ems::hev_problem::{route_segments, DemandLattice};
+use ems::hev_problem::{route_segments, DemandLattice, DpGrid};
 use ems::{initial_state, run_closed_loop, LoopConfig};
 use hev_model::Vehicle;
 
@@ -40,7 +40,7 @@ fn main() {
                 s0,
                 0.6,
                 DemandLattice::default(),
-                grid,
+                DpGrid::soc(grid),
             )
             .unwrap();
             if grid == 401 {

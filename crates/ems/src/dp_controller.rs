@@ -5,7 +5,7 @@ use abc_opt::{DynamicProgramming, Solution};
 use hev_model::{Segment, Vehicle, VehicleState};
 
 use crate::controller::{Controller, Decision, Observation};
-use crate::hev_problem::{DemandLattice, HevProblem};
+use crate::hev_problem::{DemandLattice, DpGrid, HevProblem};
 
 /// SoC grid points DP uses by default (0.15 %-point spacing over a 20–80 % window; converged
 /// within 0.05 % against 801 points on three of the four scenarios, docs/results.md).
@@ -24,7 +24,7 @@ impl DpController {
         initial: VehicleState,
         soc_target: f64,
         lattice: DemandLattice,
-        grid: usize,
+        grid: DpGrid,
     ) -> Result<Self, abc_opt::dp::DpError> {
         Self::plan_with_progress(
             vehicle,
@@ -44,12 +44,12 @@ impl DpController {
         initial: VehicleState,
         soc_target: f64,
         lattice: DemandLattice,
-        grid: usize,
+        grid: DpGrid,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self, abc_opt::dp::DpError> {
         let problem = HevProblem::new(vehicle, segments, initial, soc_target, lattice.lattice())
             .with_objective(crate::hev_problem::Objective::CorrectedInBand)
-            .with_dp_grid(grid)
+            .with_dp(grid)
             .with_prepared(Vec::new());
         let solution = DynamicProgramming::default().solve_with_progress(&problem, progress)?;
         Ok(DpController {

@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::engine_clock::EngineModes;
 use crate::equivalence::fuel_value_g;
+use crate::gear_modes::{DpGear, GearModes};
 
 /// Demand lattice step and slew limit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -52,6 +53,25 @@ pub const SOC_TOLERANCE: f64 = 0.001;
 pub const SOC_SURPLUS_CREDITED: f64 = 0.0025;
 /// Steep terminal term, g per (unit SoC)².
 pub const SOC_HARD_PENALTY_G: f64 = 2e5;
+
+/// How DP discretises the state besides the engine's stop/start modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DpGrid {
+    /// SoC grid points over the vehicle's SoC window.
+    pub soc_points: usize,
+    /// Whether the engaged gear is a DP coordinate.
+    pub gear: DpGear,
+}
+
+impl DpGrid {
+    /// `soc_points` SoC points, the gear carried.
+    pub fn soc(soc_points: usize) -> Self {
+        DpGrid {
+            soc_points,
+            gear: DpGear::Carried,
+        }
+    }
+}
 
 /// What a plan is judged by.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -89,6 +109,11 @@ pub struct HevProblem<'a> {
     nominal: Vec<VehicleState>,
     /// DP's engine modes (on/off and the switch clock; [`crate::engine_clock`]).
     engine_modes: EngineModes,
+    /// DP's gear modes ([`crate::gear_modes`]); a stage's DP mode is its gear mode × its engine
+    /// modes in use + its engine mode.
+    gear_modes: GearModes,
+    /// The most DP modes a stage has.
+    dp_modes: usize,
     dp_grid: usize,
     /// DP's grid SoCs with the battery at each (looked up once, not per step).
     dp_cells: Vec<SocPoint>,
@@ -115,6 +140,8 @@ impl<'a> HevProblem<'a> {
             objective: Objective::ChargeSustaining,
             nominal: Vec::new(),
             engine_modes: EngineModes::always_on(),
+            gear_modes: GearModes::nominal(),
+            dp_modes: 1,
             dp_grid: 0,
             dp_cells: Vec::new(),
             prepared: Vec::new(),
@@ -150,22 +177,31 @@ impl<'a> HevProblem<'a> {
         self
     }
 
-    /// Prepares DP: `grid` SoC points over the vehicle's SoC window; speeds and gears of the grid
-    /// states come from a nominal run at zero demand (speed hardly depends on the demand). With
-    /// stop/start the engine's state is a second DP coordinate, as modes: off or on, settled or
-    /// switched recently, with the clock the nominal run's segment times give
-    /// ([`crate::engine_clock`]): start costs and the minimum on/off times are seen where they
-    /// are paid.
-    pub fn with_dp_grid(mut self, grid: usize) -> Self {
+    /// Prepares DP: `grid` SoC points over the vehicle's SoC window; the speeds of the grid
+    /// states come from a nominal run at zero demand (speed hardly depends on the demand). The
+    /// engaged gear is a DP coordinate, as modes: the gears a state can be in that the segment's
+    /// gear choice tells apart ([`crate::gear_modes`]), so the shift inhibit is seen. With
+    /// stop/start so is the engine's state: off or on, settled or switched recently, with the
+    /// clock the nominal run's segment times give ([`crate::engine_clock`]): start costs and the
+    /// minimum on/off times are seen where they are paid.
+    pub fn with_dp_grid(self, grid: usize) -> Self {
+        self.with_dp(DpGrid::soc(grid))
+    }
+
+    /// [`Self::with_dp_grid`] with the gear carried or not as `dp` says.
+    pub fn with_dp(mut self, dp: DpGrid) -> Self {
+        let grid = dp.soc_points;
         let mut s = self.initial;
         self.nominal = Vec::with_capacity(self.segments.len() + 1);
         self.nominal.push(s);
         // Per segment, the nominal moving time and the stop at its end, s.
         let mut times_s = Vec::with_capacity(self.segments.len());
+        let mut candidates = Vec::with_capacity(self.segments.len());
         for seg in &self.segments {
             let prep = self.vehicle.prepare(s.speed_mps, seg);
             let o = self.vehicle.step_prepared(&prep, &s, 0.0);
             times_s.push(((o.time_s - prep.dwell_s()).max(0.0), prep.dwell_s()));
+            candidates.push(prep.candidate_gears());
             s = o.next;
             self.nominal.push(s);
         }
@@ -173,6 +209,14 @@ impl<'a> HevProblem<'a> {
             Some(rules) => EngineModes::propagate(rules, &self.initial, &times_s),
             None => EngineModes::always_on(),
         };
+        self.gear_modes = match dp.gear {
+            DpGear::Carried => GearModes::propagate(self.initial.gear, &candidates),
+            DpGear::Nominal => GearModes::nominal(),
+        };
+        self.dp_modes = (0..=self.segments.len())
+            .map(|i| self.gear_modes.modes_in_use(i) * self.engines_at(i))
+            .max()
+            .unwrap_or(1);
         self.dp_grid = grid.max(2);
         let (lo, hi) = self.dp_soc_range();
         let last = (self.dp_grid - 1) as f64;
@@ -296,29 +340,64 @@ impl HevProblem<'_> {
     }
 }
 
+/// What of a state its DP mode depends on: gear, engine on, engine clock (bits).
+type EngagedKey = (u8, bool, u64);
+
+impl HevProblem<'_> {
+    /// The number of engine modes in use at `stage`.
+    #[inline]
+    fn engines_at(&self, stage: usize) -> usize {
+        self.engine_modes.modes_in_use(stage)
+    }
+
+    /// DP mode `mode` of `stage` as (gear mode, engine mode). A stage numbers its own modes
+    /// from 0, gear mode by gear mode, so its value layer holds no mode it does not use.
+    #[inline]
+    fn split_mode(&self, stage: usize, mode: usize) -> (usize, usize) {
+        let e = self.engines_at(stage);
+        (mode / e, mode % e)
+    }
+
+    /// The DP mode of `stage` with gear mode `gear` and engine mode `engine`.
+    #[inline]
+    fn join_mode(&self, stage: usize, gear: usize, engine: usize) -> usize {
+        gear * self.engines_at(stage) + engine
+    }
+}
+
 impl DpProblem for HevProblem<'_> {
     fn grid_len(&self) -> usize {
         self.dp_grid
     }
     fn grid_state(&self, stage: usize, j: usize) -> VehicleState {
-        self.grid_state_in_mode(stage, j, 1)
+        // The first gear mode, the engine on and settled (the only engine mode without
+        // stop/start).
+        let on = 1.min(self.engines_at(stage) - 1);
+        self.grid_state_in_mode(stage, j, self.join_mode(stage, 0, on))
     }
-    /// With engine stop/start the engine's state is a DP mode ([`crate::engine_clock`]): off or
-    /// on, settled or recently switched. Without it the engine is always on (one mode).
+    /// The gear modes ([`crate::gear_modes`]) times, with engine stop/start, the engine's modes
+    /// ([`crate::engine_clock`]): off or on, settled or recently switched. Without stop/start the
+    /// engine is always on (one engine mode).
     fn modes(&self) -> usize {
-        self.engine_modes.modes()
+        self.dp_modes
     }
     fn mode_in_use(&self, stage: usize, mode: usize) -> bool {
-        mode < self.engine_modes.modes_in_use(stage)
+        mode < self.gear_modes.modes_in_use(stage) * self.engines_at(stage)
     }
-    /// Grid point `j` of the SoC window, the engine as `mode` says.
+    /// Grid point `j` of the SoC window, the gear and the engine as `mode` says.
     fn grid_state_in_mode(&self, stage: usize, j: usize, mode: usize) -> VehicleState {
-        let (engine_on, engine_state_s) = self.engine_modes.state(stage, mode);
+        let (gear_mode, engine_mode) = self.split_mode(stage, mode);
+        let (engine_on, engine_state_s) = self.engine_modes.state(stage, engine_mode);
+        let nominal = self.nominal[stage.min(self.nominal.len() - 1)];
         VehicleState {
             soc: self.dp_cells[j].cell.soc,
+            gear: self
+                .gear_modes
+                .gear(stage, gear_mode)
+                .unwrap_or(nominal.gear),
             engine_on,
             engine_state_s,
-            ..self.nominal[stage.min(self.nominal.len() - 1)]
+            ..nominal
         }
     }
     fn grid_position(&self, _stage: usize, s: &VehicleState) -> f64 {
@@ -326,12 +405,18 @@ impl DpProblem for HevProblem<'_> {
         (s.soc - lo) / (hi - lo) * (self.dp_grid - 1) as f64
     }
     fn mode_of(&self, stage: usize, s: &VehicleState) -> usize {
-        self.engine_modes.mode_of(stage, s)
+        self.join_mode(
+            stage,
+            self.gear_modes.mode_of(stage, s.gear),
+            self.engine_modes.mode_of(stage, s),
+        )
     }
     /// The grid states of a mode differ only in SoC: one torque split serves most of them
-    /// ([`hev_model::SplitAcrossSoc`]). A recent engine mode steps as the settled one (or an
-    /// earlier recent one) of its kind but for the clock wherever the split did not consult the
-    /// stop/start rule ([`Vehicle::restep_for_clock`]). Exactly the plain step's results.
+    /// ([`hev_model::SplitAcrossSoc`]). A gear mode steps as an earlier one wherever the split's
+    /// gear choice is the same from both gears ([`Vehicle::same_step_in_gear`]); a recent engine
+    /// mode as the settled one (or an earlier recent one) of its kind and gear but for the clock
+    /// wherever the split did not consult the stop/start rule ([`Vehicle::restep_for_clock`]).
+    /// Exactly the plain step's results.
     fn grid_steps(&self, stage: usize, u: f64, out: &mut [GridStep]) {
         let g = self.dp_grid;
         // The grid states' speed is the nominal run's; where that run was slowed (a climb at the
@@ -345,29 +430,55 @@ impl DpProblem for HevProblem<'_> {
                 &own
             }
         };
-        let modes = self.engine_modes.modes_in_use(stage);
-        let mut splits = vec![SplitAcrossSoc::new(u); modes];
+        let engines = self.engines_at(stage);
+        // The modes in use, as DP modes, and per mode the first of its gear (the modes a recent
+        // engine mode may share a step with).
+        let modes: Vec<(usize, usize, usize)> = (0..self.gear_modes.modes_in_use(stage))
+            .flat_map(|gm| (0..engines).map(move |em| (gm, em)))
+            .map(|(gm, em)| {
+                (
+                    self.join_mode(stage, gm, em),
+                    self.join_mode(stage, gm, 0),
+                    em,
+                )
+            })
+            .collect();
+        let slots = self.modes();
+        let mut splits = vec![SplitAcrossSoc::new(u); slots];
         // Per mode, this grid point's state, next state and cost when its own split stepped it.
-        let mut stepped: Vec<Option<(VehicleState, VehicleState, f64)>> = vec![None; modes];
+        let mut stepped: Vec<Option<(VehicleState, VehicleState, f64)>> = vec![None; slots];
         // Per mode, its grid state but for the SoC.
-        let templates: Vec<VehicleState> = (0..modes)
+        let templates: Vec<VehicleState> = (0..slots)
             .map(|mode| self.grid_state_in_mode(stage, 0, mode))
             .collect();
-        // Per mode, the last next state's engine (on, clock bits) and its mode.
-        let mut next_modes: Vec<Option<((bool, u64), usize)>> = vec![None; modes];
+        // Per mode, the last next state's gear and engine (on, clock bits) and its mode.
+        let mut next_modes: Vec<Option<(EngagedKey, usize)>> = vec![None; slots];
         for (j, cell) in self.dp_cells.iter().enumerate() {
-            for mode in 0..modes {
+            for &(mode, first, engine) in &modes {
                 let s = VehicleState {
                     soc: cell.cell.soc,
                     ..templates[mode]
                 };
-                let shared = (0..mode).find_map(|b| {
-                    let (bs, bnext, bcost) = stepped[b].as_ref()?;
-                    let next = self
-                        .vehicle
-                        .restep_for_clock(prep, &splits[b], bs, bnext, &s)?;
-                    Some((next, *bcost))
-                });
+                // The same engine mode in an earlier gear mode whose choice this gear shares,
+                // else an earlier engine mode of this gear but for the clock.
+                let same_gear_choice = (engine..first).step_by(engines);
+                let shared = same_gear_choice
+                    .filter_map(|b| {
+                        let (bs, bnext, bcost) = stepped[b].as_ref()?;
+                        self.vehicle
+                            .same_step_in_gear(prep, &splits[b], bs, &s)
+                            .then_some((*bnext, *bcost))
+                    })
+                    .next()
+                    .or_else(|| {
+                        (first..mode).find_map(|b| {
+                            let (bs, bnext, bcost) = stepped[b].as_ref()?;
+                            let next = self
+                                .vehicle
+                                .restep_for_clock(prep, &splits[b], bs, bnext, &s)?;
+                            Some((next, *bcost))
+                        })
+                    });
                 let (next, cost) = match shared {
                     Some(t) => {
                         stepped[mode] = None;
@@ -385,8 +496,9 @@ impl DpProblem for HevProblem<'_> {
                         (t.next, t.cost)
                     }
                 };
-                // The next state's mode: most grid points of a mode end in the same engine state.
-                let key = (next.engine_on, next.engine_state_s.to_bits());
+                // The next state's mode: most grid points of a mode end in the same gear and
+                // engine state.
+                let key = (next.gear, next.engine_on, next.engine_state_s.to_bits());
                 let next_mode = match next_modes[mode] {
                     Some((k, m)) if k == key => m,
                     _ => {

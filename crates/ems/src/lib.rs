@@ -10,6 +10,7 @@ pub mod dp_controller;
 pub mod ecms;
 pub mod engine_clock;
 pub mod equivalence;
+pub mod gear_modes;
 pub mod hev_problem;
 pub mod receding_abc;
 pub mod receding_dp;

@@ -14,7 +14,8 @@ use abc_opt::DynamicProgramming;
 use hev_model::{PreparedSegment, Vehicle};
 
 use crate::controller::{Controller, Decision, Observation};
-use crate::hev_problem::{known_horizon, DemandLattice, HevProblem};
+use crate::gear_modes::DpGear;
+use crate::hev_problem::{known_horizon, DemandLattice, DpGrid, HevProblem};
 
 /// SoC grid of each horizon's DP (0.3 %-point spacing over a 20–80 % window; coarser than the
 /// full-route DP's, to keep a replan near a second).
@@ -27,6 +28,8 @@ pub struct RecedingDpConfig {
     /// Longest horizon planned, segments (as the ABC).
     pub max_segments: usize,
     pub grid: usize,
+    /// Whether each horizon's DP carries the gear (as the whole-route DP does by default).
+    pub gear: DpGear,
     /// Fixed deadline per replan, s (None: the segment's travel time); for reporting only.
     pub deadline_s: Option<f64>,
 }
@@ -37,6 +40,7 @@ impl Default for RecedingDpConfig {
             lattice: DemandLattice::default(),
             max_segments: 160,
             grid: RH_DP_GRID,
+            gear: DpGear::Carried,
             deadline_s: None,
         }
     }
@@ -100,7 +104,10 @@ impl Controller for RecedingDp {
         }
         let mut problem =
             HevProblem::new(&self.vehicle, segments, obs.state, obs.soc_target, lattice)
-                .with_dp_grid(self.cfg.grid)
+                .with_dp(DpGrid {
+                    soc_points: self.cfg.grid,
+                    gear: self.cfg.gear,
+                })
                 .with_prepared(std::mem::take(&mut self.prepared));
         let solved = DynamicProgramming::default().solve(&problem);
         self.prepared = problem.take_prepared();

@@ -114,8 +114,15 @@ fn dp_is_the_lower_bound_of_the_receding_abc() {
     };
     let segs = route_segments(&route, &speed);
     let init = VehicleState::new(speed.target_mps[0], 0.6, 5);
-    let mut dp =
-        DpController::plan(&vehicle, segs, init, 0.6, DemandLattice::default(), 201).unwrap();
+    let mut dp = DpController::plan(
+        &vehicle,
+        segs,
+        init,
+        0.6,
+        DemandLattice::default(),
+        ems::hev_problem::DpGrid::soc(201),
+    )
+    .unwrap();
     let d = run_closed_loop(&vehicle, &route, &speed, &mut dp, &cfg)
         .unwrap()
         .summary;

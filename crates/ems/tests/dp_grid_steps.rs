@@ -1,11 +1,13 @@
-//! DP's backward pass steps every SoC grid point with one torque split per mode and demand, and
-//! recent engine modes of one kind once (`HevProblem::grid_steps`); it must give exactly what
+//! DP's backward pass steps every SoC grid point with one torque split per mode and demand, gear
+//! modes whose gear choice agrees once, and recent engine modes of one kind once
+//! (`HevProblem::grid_steps`); it must give exactly what
 //! stepping each grid state alone gives, so that the yardstick's values do not depend on the
 //! shortcut.
 
 use abc_opt::dp::{grid_steps_one_by_one, DpProblem, GridStep};
 use abc_opt::Problem;
-use ems::hev_problem::{DemandLattice, HevProblem};
+use ems::gear_modes::DpGear;
+use ems::hev_problem::{DemandLattice, DpGrid, HevProblem};
 use hev_model::{Segment, Vehicle, VehicleState};
 
 /// Cruise, a steep climb that exhausts boost and traction, a descent into regeneration, a
@@ -30,6 +32,10 @@ fn segments() -> Vec<Segment> {
 
 /// Checks every stage, mode and level; returns the most modes a stage uses.
 fn check(vehicle: &Vehicle) -> usize {
+    check_with(vehicle, DpGear::Carried)
+}
+
+fn check_with(vehicle: &Vehicle, gear: DpGear) -> usize {
     let init = VehicleState::new(80.0 / 3.6, 0.6, 5);
     let p = HevProblem::new(
         vehicle,
@@ -38,7 +44,10 @@ fn check(vehicle: &Vehicle) -> usize {
         0.6,
         DemandLattice::default().lattice(),
     )
-    .with_dp_grid(61)
+    .with_dp(DpGrid {
+        soc_points: 61,
+        gear,
+    })
     .with_prepared(Vec::new());
     let lat = *p.lattice();
     let g = p.grid_len();
@@ -77,5 +86,9 @@ fn shared_split_grid_steps_are_the_one_by_one_steps_with_stop_start() {
 
 #[test]
 fn shared_split_grid_steps_are_the_one_by_one_steps_on_the_thesis_car() {
-    assert_eq!(check(&Vehicle::ioniq_thesis().unwrap()), 1);
+    let v = Vehicle::ioniq_thesis().unwrap();
+    // No stop/start: the modes are the gears a stage can be entered in that its gear choice
+    // tells apart (at 80 km/h more than one gear is in the speed window).
+    assert!(check(&v) >= 2, "the route exercises gear modes");
+    assert_eq!(check_with(&v, DpGear::Nominal), 1);
 }

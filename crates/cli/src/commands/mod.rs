@@ -57,7 +57,7 @@ pub fn replay_into(
             s.seed,
             &s.rule_based,
             &s.abc,
-            s.dp_grid,
+            s.dp,
         )?;
         let mut controller = built.controller;
         let mut source = |i: usize, _pos: f64, _v: f64, out: &mut Vec<ehorizon::Message>| {

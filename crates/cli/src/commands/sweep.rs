@@ -71,6 +71,7 @@ fn run_routes(a: &SweepArgs, shard: (usize, usize)) -> anyhow::Result<(usize, us
         deadline_ms: Some(settings::BATCH_DEADLINE_MS),
         substeps: 1,
         dp_grid: a.dp_grid,
+        dp_gear: a.dp_gear,
     })?;
     let import = Import {
         segment_length_m: a.segment_length,

@@ -120,7 +120,7 @@ pub fn fingerprint(s: &Setup, import: &Import) -> String {
         format!("{:?}", s.rule_based).as_bytes(),
         format!("{:?}", s.cfg).as_bytes(),
         format!("{:?}", s.abc).as_bytes(),
-        format!("seed {} dp {}", s.seed, s.dp_grid).as_bytes(),
+        format!("seed {} dp {:?}", s.seed, s.dp).as_bytes(),
         format!(
             "segment {} columns {:?} cruise {} {} {} {:?} {} recover {}",
             import.segment_length_m,
