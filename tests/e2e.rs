@@ -1148,10 +1148,13 @@ fn docs_results_are_what_compare_prints() {
 
 /// Every table of docs/results.md: DP's fuel at ΔSoC = 0 is at most every other controller's
 /// plus 0.05 % (issue 13's bound), but for the exceptions listed here, which must still be
-/// exceptions (so that a fix updates the list, and a new exception fails).
+/// exceptions (so that a fix updates the list, and a new exception fails). Read from the `vs DP`
+/// column (computed from the unrounded figures; the grams are printed to 0.1 g, too coarse for
+/// 0.05 % of a 55 g trip).
 #[test]
 fn dp_is_the_lowest_fuel_in_every_results_table() {
-    // (table heading start, controller): where DP is not yet a bound (docs/results.md says why).
+    // (table heading start, controller): where DP is not a bound (docs/results.md says why: ECMS
+    // is not slew-limited).
     const KNOWN: [(&str, &str); 1] = [("thesis profile — hill", "ecms")];
     let doc = std::fs::read_to_string(workspace().join("docs/results.md")).unwrap();
     let generated = doc
@@ -1166,9 +1169,13 @@ fn dp_is_the_lowest_fuel_in_every_results_table() {
         let rows = table_rows(block, title);
         let fuel =
             |r: &Vec<String>| -> f64 { r[4].trim_start_matches('⚠').trim().parse().unwrap() };
-        let dp = fuel(rows.iter().find(|r| r[0] == "dp").expect("a dp row"));
+        let vs_dp_pct =
+            |r: &Vec<String>| -> f64 { r[6].trim_end_matches('%').trim().parse().unwrap() };
+        let dp_row = rows.iter().find(|r| r[0] == "dp").expect("a dp row");
+        assert_eq!(vs_dp_pct(dp_row), 0.0, "{title}: the vs DP column");
+        let dp = fuel(dp_row);
         for r in rows.iter().filter(|r| r[0] != "dp") {
-            if fuel(r) < dp * (1.0 - 0.0005) {
+            if vs_dp_pct(r) < -0.05 {
                 found.push((title.to_string(), r[0].clone(), fuel(r), dp));
             }
         }
