@@ -4,7 +4,7 @@
 # `hevmpc compare --markdown` on a recorded route — the code path a user runs, so the document
 # and the CLI cannot disagree (tests/e2e.rs re-runs one of them and compares).
 #
-# Usage: scripts/results.sh [HEVMPC_BINARY]   (default target/release/hevmpc; ~15 min on 2 cores)
+# Usage: scripts/results.sh [HEVMPC_BINARY]   (default target/release/hevmpc; ~25 min on 2 cores)
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 bin=${1:-$here/target/release/hevmpc}
