@@ -184,7 +184,10 @@ pub fn build(
         ControllerKind::RhDp => {
             let c = ems::receding_dp::RecedingDpConfig {
                 deadline_s: abc.deadline_s,
-                gear: dp_grid.gear,
+                grid: ems::hev_problem::DpGrid {
+                    gear: dp_grid.gear,
+                    ..ems::hev_problem::DpGrid::soc(ems::receding_dp::RH_DP_GRID)
+                },
                 ..Default::default()
             };
             Built {

@@ -67,9 +67,7 @@ impl GearModes {
     /// The modes of a trip that enters segment 0 in `initial_gear` (1-based) over segments whose
     /// candidate masks at the nominal speed are `candidates` (bit g − 1: gear g).
     pub fn propagate(initial_gear: u8, candidates: &[u8]) -> Self {
-        let mut possible: u8 = 1u8
-            .checked_shl(u32::from(initial_gear.max(1)) - 1)
-            .unwrap_or(1);
+        let mut possible = gear_bit(initial_gear).unwrap_or(1);
         let mut stages = Vec::with_capacity(candidates.len() + 1);
         for &c in candidates {
             stages.push(Self::stage(possible, c));
@@ -139,8 +137,7 @@ impl GearModes {
         if let Some(k) = gears.iter().position(|&g| g == gear) {
             return k;
         }
-        let candidate =
-            (1u8.checked_shl(u32::from(gear.max(1)) - 1)).is_some_and(|b| s.candidates & b != 0);
+        let candidate = gear_bit(gear).is_some_and(|b| s.candidates & b != 0);
         match s.other {
             Some(k) if !candidate => usize::from(k),
             _ => (0..gears.len())
@@ -148,6 +145,11 @@ impl GearModes {
                 .unwrap_or(0),
         }
     }
+}
+
+/// Gear `gear`'s bit in a candidate mask (bit g − 1: gear g; None: no such bit).
+fn gear_bit(gear: u8) -> Option<u8> {
+    1u8.checked_shl(u32::from(gear.max(1)) - 1)
 }
 
 #[cfg(test)]

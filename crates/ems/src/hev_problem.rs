@@ -443,7 +443,7 @@ impl DpProblem for HevProblem<'_> {
                 )
             })
             .collect();
-        let slots = self.modes();
+        let slots = modes.len();
         let mut splits = vec![SplitAcrossSoc::new(u); slots];
         // Per mode, this grid point's state, next state and cost when its own split stepped it.
         let mut stepped: Vec<Option<(VehicleState, VehicleState, f64)>> = vec![None; slots];

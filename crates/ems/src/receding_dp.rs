@@ -14,7 +14,6 @@ use abc_opt::DynamicProgramming;
 use hev_model::{PreparedSegment, Vehicle};
 
 use crate::controller::{Controller, Decision, Observation};
-use crate::gear_modes::DpGear;
 use crate::hev_problem::{known_horizon, DemandLattice, DpGrid, HevProblem};
 
 /// SoC grid of each horizon's DP (0.3 %-point spacing over a 20–80 % window; coarser than the
@@ -27,9 +26,8 @@ pub struct RecedingDpConfig {
     pub lattice: DemandLattice,
     /// Longest horizon planned, segments (as the ABC).
     pub max_segments: usize,
-    pub grid: usize,
-    /// Whether each horizon's DP carries the gear (as the whole-route DP does by default).
-    pub gear: DpGear,
+    /// Each horizon's DP grid (the gear carried by default, as the whole-route DP's).
+    pub grid: DpGrid,
     /// Fixed deadline per replan, s (None: the segment's travel time); for reporting only.
     pub deadline_s: Option<f64>,
 }
@@ -39,8 +37,7 @@ impl Default for RecedingDpConfig {
         RecedingDpConfig {
             lattice: DemandLattice::default(),
             max_segments: 160,
-            grid: RH_DP_GRID,
-            gear: DpGear::Carried,
+            grid: DpGrid::soc(RH_DP_GRID),
             deadline_s: None,
         }
     }
@@ -104,10 +101,7 @@ impl Controller for RecedingDp {
         }
         let mut problem =
             HevProblem::new(&self.vehicle, segments, obs.state, obs.soc_target, lattice)
-                .with_dp(DpGrid {
-                    soc_points: self.cfg.grid,
-                    gear: self.cfg.gear,
-                })
+                .with_dp(self.cfg.grid)
                 .with_prepared(std::mem::take(&mut self.prepared));
         let solved = DynamicProgramming::default().solve(&problem);
         self.prepared = problem.take_prepared();

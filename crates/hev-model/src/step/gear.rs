@@ -181,9 +181,18 @@ impl Vehicle {
             required > 0.0,
         );
         if asks.wants_gear_choices() {
+            let choose = |g: usize| {
+                self.choose_gear(&evals[..n], candidates, feasible, g + 1, required > 0.0)
+                    .0
+            };
+            // Every entering gear that is not a candidate leads to the same choice.
+            let mut other = None;
             for g in 0..n {
-                let (c, _) =
-                    self.choose_gear(&evals[..n], candidates, feasible, g + 1, required > 0.0);
+                let c = if candidates & (1 << g) != 0 {
+                    choose(g)
+                } else {
+                    *other.get_or_insert_with(|| choose(g))
+                };
                 asks.gear_choice(g, c);
             }
         }
