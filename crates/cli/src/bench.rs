@@ -6,7 +6,7 @@
 
 use abc_opt::{DynamicProgramming, Problem};
 use ems::dp_controller::DEFAULT_DP_GRID;
-use ems::hev_problem::{segments_into, DemandLattice, HevProblem};
+use ems::hev_problem::{segments_into, DemandLattice, HevProblem, HorizonEnd};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::summary::percentile;
 use ems::{run_closed_loop_into, Controller, Decision, LoopConfig, Observation};
@@ -61,6 +61,7 @@ impl Controller for Probe<'_> {
             let mut lattice = lattice_cfg.lattice();
             lattice.initial_level = initial_level;
             let p = HevProblem::new(self.vehicle, segs, obs.state, obs.soc_target, lattice)
+                .with_horizon_end(HorizonEnd::of(obs, n))
                 .with_dp_grid(DEFAULT_DP_GRID)
                 .with_prepared(Vec::new());
             if let Ok(dp) = DynamicProgramming::default().solve(&p) {

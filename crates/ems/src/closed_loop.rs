@@ -175,6 +175,7 @@ pub fn run_closed_loop_into(
             max_speed_mps: speed.max_mps,
             coast: speed.coast,
             soc_target,
+            trip_ends_in_horizon: i + count == n,
         };
         let d = controller.decide(&obs);
         // Plant: the true route grade, sub-stepped; targets interpolated in v² (constant
@@ -263,6 +264,7 @@ pub struct ReplanSnapshot {
     pub max_speed_mps: f64,
     pub coast: bool,
     pub soc_target: f64,
+    pub trip_ends_in_horizon: bool,
 }
 
 impl ReplanSnapshot {
@@ -295,6 +297,7 @@ impl ReplanSnapshot {
             max_speed_mps: speed.max_mps,
             coast: speed.coast,
             soc_target: soc,
+            trip_ends_in_horizon: n == route.segment_count(),
         })
     }
 
@@ -310,6 +313,7 @@ impl ReplanSnapshot {
             max_speed_mps: self.max_speed_mps,
             coast: self.coast,
             soc_target: self.soc_target,
+            trip_ends_in_horizon: self.trip_ends_in_horizon,
         }
     }
 }

@@ -24,6 +24,9 @@ pub struct Observation<'a> {
     pub coast: bool,
     /// SoC the trip must end at (charge-sustaining target).
     pub soc_target: f64,
+    /// Whether the horizon's last segment is the trip's last (where the charge balance applies);
+    /// false when the trip goes on beyond what is known, or its end is not known at all.
+    pub trip_ends_in_horizon: bool,
 }
 
 /// A controller's decision and what it cost to make it.

@@ -21,6 +21,30 @@ pub const RECHARGE_EFFICIENCY: f64 = 0.36;
 /// Fuel energy displaced per unit of stored chemical energy when it is used for boost.
 pub const USE_EQUIVALENCE: f64 = 1.72;
 
+/// Fuel (g) the SoC left at a plan's last segment is worth, relative to `soc_target`, when the
+/// trip goes on beyond it (a receding horizon that does not reach the trip's end): positive for
+/// `soc` below the target (a cost), negative above (a credit).
+///
+/// The marginal value of charge depends on how full the battery is, between the two rates above:
+/// at SoC_min the next unit must be made by load-point shifting (1/[`RECHARGE_EFFICIENCY`]), at
+/// SoC_max a unit is worth only what it displaces when spent ([`USE_EQUIVALENCE`]), since the
+/// regeneration a full battery cannot take is lost. In between it is linear in SoC, and the value
+/// is its integral from `soc` to the target. A horizon end held to the target instead keeps a
+/// full battery charging on the flat ahead of a climb or descent the horizon does not yet see;
+/// a single rate, whichever, makes the plan depend on where it lies between the two
+/// (docs/results.md, the mountain road).
+pub fn continuing_value_g(vehicle: &Vehicle, soc: f64, soc_target: f64) -> f64 {
+    let b = vehicle.battery();
+    let (lo, hi) = (b.soc_min, b.soc_max);
+    let at_min = 1.0 / RECHARGE_EFFICIENCY;
+    let slope = (USE_EQUIVALENCE - at_min) / (hi - lo);
+    let rate = |x: f64| at_min + slope * (x - lo);
+    // The integral of a linear rate: the mean of its ends times the span.
+    let fuel_energy_per_soc = 0.5 * (rate(soc) + rate(soc_target)) * (soc_target - soc);
+    fuel_energy_per_soc * b.capacity_c() * b.tables.ocv_v.eval(soc_target)
+        / vehicle.engine().lhv_j_per_g
+}
+
 /// Fuel (g) a change of stored charge is worth: positive `delta_soc` (charge gained) is a credit,
 /// returned negative; a deficit returns a positive cost. `soc` sets the OCV used.
 pub fn fuel_value_g(vehicle: &Vehicle, delta_soc: f64, soc: f64) -> f64 {

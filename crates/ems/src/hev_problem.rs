@@ -9,7 +9,9 @@
 //!   surplus beyond 0.25 %-points earns nothing, so plans spend it wherever that saves fuel and
 //!   end within the ±0.5 %-point band when the route allows it. A
 //!   constant offset keeps the terminal cost non-negative (the optimum does not move), which lets
-//!   the colony abandon hopeless candidates early.
+//!   the colony abandon hopeless candidates early. That is the trip's end; a receding horizon
+//!   that ends before it ([`HorizonEnd::Continuing`]) values the SoC left by
+//!   [`crate::equivalence::continuing_value_g`] instead, and is not held to the target there.
 //! - Defaults: demand in [−1, 1] with step 0.02 and slew one step per 50 m segment, i.e. the
 //!   thesis' ramp rate (0.01 per 25 m: full boost builds up over 2.5 km) at twice its segment
 //!   length. DP and ABC always take the lattice from here.
@@ -20,7 +22,7 @@ use hev_model::{PreparedSegment, Segment, SplitAcrossSoc, StepOutput, Vehicle, V
 use serde::{Deserialize, Serialize};
 
 use crate::engine_clock::EngineModes;
-use crate::equivalence::fuel_value_g;
+use crate::equivalence::{continuing_value_g, fuel_value_g};
 use crate::gear_modes::{DpGear, GearModes};
 
 /// Demand lattice step and slew limit.
@@ -73,6 +75,30 @@ impl DpGrid {
     }
 }
 
+/// What lies beyond a plan's last segment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HorizonEnd {
+    /// The trip ends there: its charge balance applies.
+    #[default]
+    TripEnd,
+    /// The trip goes on beyond what is known: the charge-sustaining objective values the SoC
+    /// left at its SoC-dependent worth ([`crate::equivalence::continuing_value_g`]) instead of
+    /// holding it to the target.
+    Continuing,
+}
+
+impl HorizonEnd {
+    /// Where a plan over the first `planned` segments of `obs`'s horizon ends: at the trip's end
+    /// only if the horizon reaches it and the plan covers the whole horizon (no gap, no cap).
+    pub fn of(obs: &crate::controller::Observation<'_>, planned: usize) -> Self {
+        if obs.trip_ends_in_horizon && planned == obs.horizon.len() {
+            HorizonEnd::TripEnd
+        } else {
+            HorizonEnd::Continuing
+        }
+    }
+}
+
 /// What a plan is judged by.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Objective {
@@ -106,6 +132,8 @@ pub struct HevProblem<'a> {
     pub soc_target: f64,
     pub lattice: Lattice,
     pub objective: Objective,
+    /// Whether the trip ends at the last segment (what the charge-sustaining terminal does).
+    pub horizon_end: HorizonEnd,
     nominal: Vec<VehicleState>,
     /// DP's engine modes (on/off and the switch clock; [`crate::engine_clock`]).
     engine_modes: EngineModes,
@@ -138,6 +166,7 @@ impl<'a> HevProblem<'a> {
             soc_target,
             lattice,
             objective: Objective::ChargeSustaining,
+            horizon_end: HorizonEnd::TripEnd,
             nominal: Vec::new(),
             engine_modes: EngineModes::always_on(),
             gear_modes: GearModes::nominal(),
@@ -169,6 +198,12 @@ impl<'a> HevProblem<'a> {
     /// The same problem costing fuel only (SoC_min is still enforced by the model).
     pub fn fuel_only(self) -> Self {
         self.with_objective(Objective::FuelOnly)
+    }
+
+    /// The same problem with the trip ending, or not, at its last segment.
+    pub fn with_horizon_end(mut self, end: HorizonEnd) -> Self {
+        self.horizon_end = end;
+        self
     }
 
     /// The same problem judged by `objective`.
@@ -242,6 +277,10 @@ impl<'a> HevProblem<'a> {
         if self.objective == Objective::CorrectedInBand {
             return self.yardstick_terminal_g(soc);
         }
+        if self.continues() {
+            let value = continuing_value_g(self.vehicle, soc, self.soc_target);
+            return (value + self.terminal_offset_g()).max(0.0);
+        }
         let deficit = self.soc_target - soc;
         let beyond = (deficit - SOC_TOLERANCE).max(0.0);
         let credited = deficit.max(-SOC_SURPLUS_CREDITED);
@@ -252,11 +291,23 @@ impl<'a> HevProblem<'a> {
     /// The constant part of [`Self::terminal_penalty_g`], g: subtract it to get the plan's fuel
     /// corrected to the target SoC.
     pub fn terminal_offset_g(&self) -> f64 {
+        if self.continues() {
+            // The most a horizon end can earn: a full battery.
+            let b = self.vehicle.battery();
+            return -continuing_value_g(self.vehicle, b.soc_max, self.soc_target);
+        }
         let credited = match self.objective {
             Objective::CorrectedInBand => YARDSTICK_BAND,
             _ => SOC_SURPLUS_CREDITED,
         };
         -fuel_value_g(self.vehicle, credited, self.soc_target)
+    }
+}
+
+impl HevProblem<'_> {
+    /// Whether the charge-sustaining objective values the SoC left as the trip going on.
+    fn continues(&self) -> bool {
+        self.horizon_end == HorizonEnd::Continuing && self.objective == Objective::ChargeSustaining
     }
 }
 

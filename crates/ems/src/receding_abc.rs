@@ -14,7 +14,7 @@ use abc_opt::{Abc, AbcConfig};
 use hev_model::{Vehicle, VehicleState};
 
 use crate::controller::{Controller, Decision, Observation};
-use crate::hev_problem::{known_horizon, DemandLattice, HevProblem};
+use crate::hev_problem::{known_horizon, DemandLattice, HevProblem, HorizonEnd};
 
 /// Default transition budget of a warm-started replan (≈ 120 simulations of a 160-segment plan).
 pub const WARM_MAX_EVALUATIONS: u64 = 24_000;
@@ -173,8 +173,10 @@ impl Controller for RecedingAbc {
                 ..Default::default()
             };
         }
+        let end = HorizonEnd::of(obs, segments.len());
         let mut problem =
             HevProblem::new(&self.vehicle, segments, obs.state, obs.soc_target, lattice)
+                .with_horizon_end(end)
                 .with_prepared(std::mem::take(&mut self.prepared));
         self.warm.clear();
         self.warm.extend(self.plan.iter().skip(1));

@@ -14,7 +14,7 @@ use abc_opt::DynamicProgramming;
 use hev_model::{PreparedSegment, Vehicle};
 
 use crate::controller::{Controller, Decision, Observation};
-use crate::hev_problem::{known_horizon, DemandLattice, DpGrid, HevProblem};
+use crate::hev_problem::{known_horizon, DemandLattice, DpGrid, HevProblem, HorizonEnd};
 
 /// SoC grid of each horizon's DP (0.3 %-point spacing over a 20–80 % window; coarser than the
 /// full-route DP's, to keep a replan near a second).
@@ -99,8 +99,10 @@ impl Controller for RecedingDp {
                 ..Default::default()
             };
         }
+        let end = HorizonEnd::of(obs, segments.len());
         let mut problem =
             HevProblem::new(&self.vehicle, segments, obs.state, obs.soc_target, lattice)
+                .with_horizon_end(end)
                 .with_dp(self.cfg.grid)
                 .with_prepared(std::mem::take(&mut self.prepared));
         let solved = DynamicProgramming::default().solve(&problem);

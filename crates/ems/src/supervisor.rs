@@ -418,7 +418,8 @@ impl Supervisor {
         observer: &mut dyn Observer,
     ) -> Command {
         let soc_target = *self.soc_target.get_or_insert(state.soc);
-        let count = HORIZON_SEGMENTS.min(self.targets.remaining(segment)).max(1);
+        let remaining = self.targets.remaining(segment);
+        let count = HORIZON_SEGMENTS.min(remaining).max(1);
         self.recon
             .segments_ahead(self.segment_length_m, count, &mut self.horizon);
         let (max_mps, coast) =
@@ -435,6 +436,7 @@ impl Supervisor {
             max_speed_mps: max_mps,
             coast,
             soc_target,
+            trip_ends_in_horizon: remaining <= HORIZON_SEGMENTS,
         };
         let known = self.recon.known_ahead_m();
         let stalled = known < self.segment_length_m - 1e-6;
