@@ -288,6 +288,11 @@ impl<'a> HevProblem<'a> {
         (value + self.terminal_offset_g()).max(0.0) + SOC_HARD_PENALTY_G * beyond * beyond
     }
 
+    /// Whether the charge-sustaining objective values the SoC left as the trip going on.
+    fn continues(&self) -> bool {
+        self.horizon_end == HorizonEnd::Continuing && self.objective == Objective::ChargeSustaining
+    }
+
     /// The constant part of [`Self::terminal_penalty_g`], g: subtract it to get the plan's fuel
     /// corrected to the target SoC.
     pub fn terminal_offset_g(&self) -> f64 {
@@ -301,13 +306,6 @@ impl<'a> HevProblem<'a> {
             _ => SOC_SURPLUS_CREDITED,
         };
         -fuel_value_g(self.vehicle, credited, self.soc_target)
-    }
-}
-
-impl HevProblem<'_> {
-    /// Whether the charge-sustaining objective values the SoC left as the trip going on.
-    fn continues(&self) -> bool {
-        self.horizon_end == HorizonEnd::Continuing && self.objective == Objective::ChargeSustaining
     }
 }
 
