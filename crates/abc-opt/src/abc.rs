@@ -243,6 +243,20 @@ impl<S: Copy + Send + Sync> Abc<S> {
         warm_start: Option<&[u16]>,
         out: &mut Solution,
     ) {
+        self.solve_seeded_into(p, warm_start, None, out);
+    }
+
+    /// [`Self::solve_into`] with a plan from another solver in the first colony: `seed` (padded
+    /// or cut as a warm start is) replaces the third constant and what a third of the bees start
+    /// from (perturbed), so the colony explores around it as well as around its own seeding,
+    /// and (with three bees or more) the answer is never worse than the seed.
+    pub fn solve_seeded_into<P: Problem<State = S>>(
+        &mut self,
+        p: &P,
+        warm_start: Option<&[u16]>,
+        seed: Option<&[u16]>,
+        out: &mut Solution,
+    ) {
         let t0 = Instant::now();
         let n = p.stages();
         let lat = *p.lattice();
@@ -311,6 +325,7 @@ impl<S: Copy + Send + Sync> Abc<S> {
         // Seeding 2: the reference path is the warm start (or the best constant), improved by the
         // Lagrangian surrogate where the problem has a resource.
         let warm_start = warm_start.filter(|w| !w.is_empty());
+        let seed = seed.filter(|s| !s.is_empty());
         let reference = self.reference.as_mut().expect("buffers");
         reference.states[0] = p.initial_state();
         match warm_start {
@@ -327,13 +342,15 @@ impl<S: Copy + Send + Sync> Abc<S> {
         }
         let reference = &*reference;
         // Seeding 3: bee 0 = the reference; the others, for diversity, what seeded it: the warm
-        // start (or best constant) and the next best constants, perturbed from bee 3 on.
+        // start (or best constant) and the next best constants, perturbed from bee 3 on; a
+        // given seed takes bee 2 and the warm start's place.
         for (b, bee) in self.bees.iter_mut().enumerate() {
             let levels = &mut bee.path.levels;
-            match (b, b % 3, warm_start) {
-                (0, _, _) => levels.copy_from_slice(&reference.levels),
-                (_, 0, Some(w)) => fill_from_warm_start(levels, w, &lat),
-                (_, k, _) => levels.fill(seeds[k].1 as u16),
+            match (b, b % 3, warm_start, seed) {
+                (0, ..) => levels.copy_from_slice(&reference.levels),
+                (_, 0, _, Some(s)) | (2, _, _, Some(s)) => fill_from_warm_start(levels, s, &lat),
+                (_, 0, Some(w), _) => fill_from_warm_start(levels, w, &lat),
+                (_, k, ..) => levels.fill(seeds[k].1 as u16),
             }
             lat.clamp_forward(levels, 0);
         }

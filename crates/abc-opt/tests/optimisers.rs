@@ -319,3 +319,46 @@ fn dp_with_modes_not_in_use_agrees_with_exhaustive_search() {
         }
     }
 }
+
+/// A plan from another solver seeds the first colony: a colony too small to find the optimum on
+/// its own returns it when seeded with it (the answer is never worse than its seed), and a
+/// shorter seed is padded like a warm start.
+#[test]
+fn a_seeded_colony_is_never_worse_than_its_seed() {
+    for seed in 1..=3 {
+        let p = ChargeBudget::random(30, 11, Some(1), seed);
+        let dp = DynamicProgramming::default().solve(&p).unwrap();
+        let mut abc = Abc::new(AbcConfig {
+            population: 6,
+            max_iterations: 1,
+            line_search_evaluations: 2,
+            lagrangian: abc_opt::lagrangian::LagrangianConfig {
+                band: 0,
+                ..Default::default()
+            },
+            seed,
+            ..Default::default()
+        });
+        let alone = abc.solve(&p, None);
+        assert!(
+            alone.cost > dp.cost + 1e-6,
+            "seed {seed}: the tiny colony alone must miss the optimum for this test to say anything ({} vs {})",
+            alone.cost,
+            dp.cost
+        );
+        let mut seeded = abc_opt::Solution::empty();
+        abc.solve_seeded_into(&p, None, Some(&dp.levels), &mut seeded);
+        assert!(
+            seeded.cost <= dp.cost + 1e-9,
+            "seed {seed}: seeded {} dp {}",
+            seeded.cost,
+            dp.cost
+        );
+        assert!(p.lattice().admissible(&seeded.levels));
+        // A shorter seed is padded with its last level, as a warm start is.
+        let mut short = abc_opt::Solution::empty();
+        abc.solve_seeded_into(&p, None, Some(&dp.levels[..20]), &mut short);
+        assert_eq!(short.levels.len(), 30);
+        assert!((evaluate(&p, &short.levels).0 - short.cost).abs() < 1e-9);
+    }
+}
