@@ -14,7 +14,8 @@ use abc_opt::{Abc, AbcConfig};
 use hev_model::{Vehicle, VehicleState};
 
 use crate::controller::{Controller, Decision, Observation};
-use crate::hev_problem::{known_horizon, DemandLattice, HevProblem, HorizonEnd};
+use crate::gear_modes::DpGear;
+use crate::hev_problem::{known_horizon, DemandLattice, DpGrid, HevProblem, HorizonEnd};
 
 /// Default transition budget of a warm-started replan (≈ 120 simulations of a 160-segment plan).
 pub const WARM_MAX_EVALUATIONS: u64 = 24_000;
@@ -38,6 +39,9 @@ pub struct RecedingAbcConfig {
     /// The colony of a cold start (None: `abc`'s). A cold start has the whole plan to find
     /// and happens once a trip, so it may search far longer than a warm replan.
     pub cold_colony: Option<ColonySize>,
+    /// A coarse DP over the cold start's horizon whose plan a third of the cold colony starts
+    /// from (None: the colony's own seeding only). The DP's time counts against the cold share.
+    pub cold_dp_seed: Option<DpGrid>,
 }
 
 /// Share of the segment's deadline a cold start's colony may search: it stops in time, so its
@@ -101,6 +105,18 @@ impl Default for RecedingAbcConfig {
                 population: 128,
                 max_iterations: 400,
                 stall_iterations: 60,
+            }),
+            // Warm replans never move charge far from where the first plan put it, and on the
+            // real car's descent a cold colony put it in the wrong place for two seeds of six
+            // (+0.64 / +0.86 % above DP, seeds 1 and 3). A coarse DP (41 SoC points, the gear
+            // nominal: ≈ 0.15 s on 2 cores over 160 segments) finds where; its own plan is poor
+            // (57.4 g against the colony's 54.8 g there: the coarse grid), so it seeds a third
+            // of the colony rather than replacing the colony's seeding. With it seeds 1–6 end
+            // 0.05–0.17 % below DP (1601 points) on the descent; the hill, valley and ascent
+            // move by +0.05 / −0.02 / +0.01 % on the mean of their seeds (docs/results.md).
+            cold_dp_seed: Some(DpGrid {
+                soc_points: 41,
+                gear: DpGear::Nominal,
             }),
         }
     }
@@ -180,13 +196,21 @@ impl Controller for RecedingAbc {
                 .with_prepared(std::mem::take(&mut self.prepared));
         self.warm.clear();
         self.warm.extend(self.plan.iter().skip(1));
-        let warm = if self.warm.is_empty() {
-            None
-        } else {
-            Some(&self.warm[..])
+        let cold = self.warm.is_empty();
+        // The cold colony's time is what the seed's DP leaves of its share.
+        let dp_seed = match (cold, self.cfg.cold_dp_seed) {
+            (true, Some(grid)) => abc_opt::DynamicProgramming::default()
+                .solve(&problem.clone().with_dp(grid))
+                .ok()
+                .map(|s| s.levels),
+            _ => None,
         };
-        let (size, colony_deadline) = match (warm, self.cfg.cold_colony) {
-            (None, Some(c)) => (c, COLD_DEADLINE_SHARE * deadline),
+        let warm = (!cold).then_some(&self.warm[..]);
+        let (size, colony_deadline) = match (cold, self.cfg.cold_colony) {
+            (true, Some(c)) => (
+                c,
+                (COLD_DEADLINE_SHARE * deadline - t0.elapsed().as_secs_f64()).max(0.0),
+            ),
             _ => (ColonySize::of(&self.cfg.abc), deadline),
         };
         self.abc.config = AbcConfig {
@@ -207,7 +231,8 @@ impl Controller for RecedingAbc {
             },
             ..self.cfg.abc
         };
-        self.abc.solve_into(&problem, warm, &mut self.solution);
+        self.abc
+            .solve_seeded_into(&problem, warm, dp_seed.as_deref(), &mut self.solution);
         let sol = &self.solution;
         self.prepared = problem.take_prepared();
         self.segments = std::mem::take(&mut problem.segments);

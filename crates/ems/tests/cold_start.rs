@@ -1,0 +1,64 @@
+//! The trip's first plan: warm replans only polish it, so where it puts the charge decides the
+//! trip. On the real car's descent (8 km, inside one horizon) the cold colony alone put it in
+//! the wrong place for seeds 1 and 3 (+0.64 / +0.86 % above DP); the coarse DP that seeds the
+//! cold colony is what keeps every seed at DP.
+
+use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
+use ems::dp_controller::DpController;
+use ems::hev_problem::{route_segments, DemandLattice, DpGrid};
+use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
+use ems::{run_closed_loop, LoopConfig};
+use hev_model::{Vehicle, VehicleState};
+
+#[test]
+fn every_seed_plans_the_descent_as_dp_does() {
+    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.6, 0.8).unwrap();
+    let route = Scenario::Descent.route(&ScenarioParams::default()).unwrap();
+    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
+    let cfg = LoopConfig {
+        soc_init: 0.6,
+        ..Default::default()
+    };
+    let init = VehicleState::new(speed.target_mps[0], 0.6, 5);
+    let mut dp = DpController::plan(
+        &vehicle,
+        route_segments(&route, &speed),
+        init,
+        0.6,
+        DemandLattice::default(),
+        DpGrid::soc(401),
+    )
+    .unwrap();
+    let dp = run_closed_loop(&vehicle, &route, &speed, &mut dp, &cfg)
+        .unwrap()
+        .summary
+        .fuel_corrected_g;
+    for seed in [1, 3] {
+        let mut c = RecedingAbcConfig {
+            // The evaluation budget stops the colonies, not the machine's speed.
+            deadline_s: Some(60.0),
+            ..Default::default()
+        };
+        c.abc.seed = seed;
+        let abc = run_closed_loop(
+            &vehicle,
+            &route,
+            &speed,
+            &mut RecedingAbc::new(vehicle.clone(), c),
+            &cfg,
+        )
+        .unwrap()
+        .summary;
+        assert!(
+            (abc.soc_end - 0.6).abs() < 0.005,
+            "seed {seed}: ends at SoC {}",
+            abc.soc_end
+        );
+        // Without the DP seed: +0.77 / +0.99 % above this DP (401 points); with it −0.04 / +0.08 %.
+        assert!(
+            abc.fuel_corrected_g <= dp * 1.002,
+            "seed {seed}: abc {} g, dp {dp} g",
+            abc.fuel_corrected_g
+        );
+    }
+}
