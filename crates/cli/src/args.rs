@@ -61,6 +61,10 @@ pub struct AbcArgs {
     /// default: ems::receding_abc::WARM_MAX_EVALUATIONS = 24000; docs/performance.md).
     #[arg(long)]
     pub replan_budget: Option<u64>,
+    /// SoC points of the coarse DP whose plan seeds a trip's first ABC plan (0: no seed, the
+    /// colony alone; default: 41; docs/results.md, the cold start's DP seed).
+    #[arg(long)]
+    pub cold_dp_seed: Option<usize>,
 }
 
 /// Where and how urgently the replan loop runs (`run`, `bench`; docs/deploy.md).

@@ -5,6 +5,8 @@
 use std::path::Path;
 
 use anyhow::{bail, Context};
+use ems::gear_modes::DpGear;
+use ems::hev_problem::DpGrid;
 use ems::receding_abc::RecedingAbcConfig;
 use ems::rule_based::RuleBasedParams;
 use ems::LoopConfig;
@@ -38,15 +40,30 @@ pub fn replan_budget(flag: Option<u64>) -> Option<u64> {
     }
 }
 
-/// The receding-horizon ABC configured by `--seed` and `--replan-budget`.
-pub fn abc_config(a: &AbcArgs, deadline_s: Option<f64>) -> RecedingAbcConfig {
+/// `--cold-dp-seed`: absent = the default seed, 0 = none, else that many SoC points (the gear
+/// nominal, as the default's).
+pub fn cold_dp_seed(flag: Option<usize>) -> anyhow::Result<Option<DpGrid>> {
+    Ok(match flag {
+        None => RecedingAbcConfig::default().cold_dp_seed,
+        Some(0) => None,
+        Some(n) if (2..=100_000).contains(&n) => Some(DpGrid {
+            soc_points: n,
+            gear: DpGear::Nominal,
+        }),
+        Some(n) => bail!("--cold-dp-seed {n}: must be 0 (no seed) or 2 to 100000 points"),
+    })
+}
+
+/// The receding-horizon ABC configured by `--seed`, `--replan-budget` and `--cold-dp-seed`.
+pub fn abc_config(a: &AbcArgs, deadline_s: Option<f64>) -> anyhow::Result<RecedingAbcConfig> {
     let mut c = RecedingAbcConfig {
         deadline_s,
         warm_max_evaluations: replan_budget(a.replan_budget),
+        cold_dp_seed: cold_dp_seed(a.cold_dp_seed)?,
         ..Default::default()
     };
     c.abc.seed = a.seed;
-    c
+    Ok(c)
 }
 
 /// `--threads N`: checked (1..=MAX_THREADS) and applied to the global pool.
@@ -130,7 +147,7 @@ impl Setup {
         Ok(Setup {
             vehicle,
             rule_based,
-            abc: abc_config(&a.abc, deadline_s),
+            abc: abc_config(&a.abc, deadline_s)?,
             seed: a.abc.seed,
             dp: ems::hev_problem::DpGrid {
                 soc_points: a.dp_grid,

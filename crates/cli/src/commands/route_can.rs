@@ -77,9 +77,10 @@ pub fn run(a: &RouteArgs, log: &Path) -> anyhow::Result<()> {
         &AbcArgs {
             seed: 1,
             replan_budget: Some(CONVERSION_REPLAN_BUDGET),
+            cold_dp_seed: None,
         },
         None,
-    );
+    )?;
     let source = format!("{LIVE_SOURCE_PREFIX}, CAN log {}", log.display());
     let recorder = LiveRecorder::create(&a.output, l, max_mps, false, source)?;
     let rb = ems::rule_based::RuleBasedParams::shipped()?;

@@ -55,7 +55,7 @@ pub fn run(a: &LiveArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let abc = settings::abc_config(&a.abc, None);
+    let abc = settings::abc_config(&a.abc, None)?;
     let mut live = Live::new(Supervisor::new(&vehicle, rb, targets, l, abc, soc_target));
     if let Some(r) = recorder {
         live = live.with_recorder(r);

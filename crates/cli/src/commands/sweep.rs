@@ -65,6 +65,7 @@ fn run_routes(a: &SweepArgs, shard: (usize, usize)) -> anyhow::Result<(usize, us
         abc: AbcArgs {
             seed: a.seed,
             replan_budget: a.replan_budget,
+            cold_dp_seed: None,
         },
         threads: a.threads,
         recover: a.recover,
