@@ -40,17 +40,24 @@ pub fn replan_budget(flag: Option<u64>) -> Option<u64> {
     }
 }
 
+/// SoC grid points a DP may be given (`--dp-grid`, `--cold-dp-seed`).
+const DP_GRID_POINTS: std::ops::RangeInclusive<usize> = 2..=100_000;
+
 /// `--cold-dp-seed`: absent = the default seed, 0 = none, else that many SoC points (the gear
 /// nominal, as the default's).
 pub fn cold_dp_seed(flag: Option<usize>) -> anyhow::Result<Option<DpGrid>> {
     Ok(match flag {
         None => RecedingAbcConfig::default().cold_dp_seed,
         Some(0) => None,
-        Some(n) if (2..=100_000).contains(&n) => Some(DpGrid {
+        Some(n) if DP_GRID_POINTS.contains(&n) => Some(DpGrid {
             soc_points: n,
             gear: DpGear::Nominal,
         }),
-        Some(n) => bail!("--cold-dp-seed {n}: must be 0 (no seed) or 2 to 100000 points"),
+        Some(n) => bail!(
+            "--cold-dp-seed {n}: must be 0 (no seed) or {} to {} points",
+            DP_GRID_POINTS.start(),
+            DP_GRID_POINTS.end()
+        ),
     })
 }
 
@@ -136,8 +143,13 @@ impl Setup {
                 soc_max * 100.0
             );
         }
-        if !(2..=100_000).contains(&a.dp_grid) {
-            bail!("--dp-grid {}: must be 2 to 100000 points", a.dp_grid);
+        if !DP_GRID_POINTS.contains(&a.dp_grid) {
+            bail!(
+                "--dp-grid {}: must be {} to {} points",
+                a.dp_grid,
+                DP_GRID_POINTS.start(),
+                DP_GRID_POINTS.end()
+            );
         }
         let deadline_s = match a.deadline_ms {
             Some(d) if d.is_finite() && d > 0.0 => Some(d / 1000.0),

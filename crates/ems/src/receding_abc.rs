@@ -113,7 +113,7 @@ impl Default for RecedingAbcConfig {
             // (57.4 g against the colony's 54.8 g there: the coarse grid), so it seeds a third
             // of the colony rather than replacing the colony's seeding. With it seeds 1–6 end
             // 0.05–0.17 % below DP (1601 points) on the descent; the hill, valley and ascent
-            // move by +0.05 / −0.02 / +0.01 % on the mean of their seeds (docs/results.md).
+            // move by +0.05 / −0.01 / +0.00 %-points on the mean of their seeds (docs/results.md).
             cold_dp_seed: Some(DpGrid {
                 soc_points: 41,
                 gear: DpGear::Nominal,
