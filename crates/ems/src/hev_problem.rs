@@ -16,6 +16,7 @@
 //!   thesis' ramp rate (0.01 per 25 m: full boost builds up over 2.5 km) at twice its segment
 //!   length. DP and ABC always take the lattice from here.
 
+use abc_opt::problem::INFEASIBLE_PENALTY;
 use abc_opt::{DpProblem, GridStep, Lattice, Problem, Transition};
 use hev_model::battery::SocPoint;
 use hev_model::{PreparedSegment, Segment, SplitAcrossSoc, StepOutput, Vehicle, VehicleState};
@@ -145,6 +146,9 @@ pub struct HevProblem<'a> {
     dp_grid: usize,
     /// DP's grid SoCs with the battery at each (looked up once, not per step).
     dp_cells: Vec<SocPoint>,
+    /// Per stage, the SoC range DP's grid spans instead of the whole window (empty: none; see
+    /// [`Self::with_dp_tube`]).
+    dp_tube: Vec<(f64, f64)>,
     /// Per segment, the step prepared for the entry speed the plan reaches when nothing limits
     /// it (empty: not prepared). Candidates entering at that speed skip the demand-independent
     /// work; others are stepped afresh, with the same result.
@@ -173,6 +177,7 @@ impl<'a> HevProblem<'a> {
             dp_modes: 1,
             dp_grid: 0,
             dp_cells: Vec::new(),
+            dp_tube: Vec::new(),
             prepared: Vec::new(),
         }
     }
@@ -262,6 +267,47 @@ impl<'a> HevProblem<'a> {
         self
     }
 
+    /// DP's grid spans `tube[stage]` (SoC, fraction; cut to the grid's window) at each stage
+    /// instead of the whole window, with [`Self::with_dp`]'s number of points: a finer grid
+    /// around an earlier plan ([`crate::dp_tube`]). A step that leaves the next stage's tube is
+    /// infeasible, so neither pass values a state the tube does not hold by its edge's value.
+    /// Stages past the tube's end use the whole window.
+    pub fn with_dp_tube(mut self, tube: &[(f64, f64)]) -> Self {
+        let (lo, hi) = self.dp_soc_range();
+        self.dp_tube.clear();
+        self.dp_tube.extend(
+            tube.iter()
+                .map(|&(a, b)| (a.max(lo), b.min(hi).max(a.max(lo)))),
+        );
+        self
+    }
+
+    /// Whether `soc` lies in DP's tube at `stage` (always, where there is no tube).
+    #[inline]
+    fn in_tube(&self, stage: usize, soc: f64) -> bool {
+        self.dp_tube
+            .get(stage)
+            .is_none_or(|&(lo, hi)| (lo..=hi).contains(&soc))
+    }
+
+    /// The SoC range DP's grid spans at `stage`.
+    #[inline]
+    fn dp_range_at(&self, stage: usize) -> (f64, f64) {
+        self.dp_tube
+            .get(stage)
+            .copied()
+            .unwrap_or_else(|| self.dp_soc_range())
+    }
+
+    /// The SoC of DP grid point `j` at `stage`.
+    #[inline]
+    fn grid_soc(&self, stage: usize, j: usize) -> f64 {
+        match self.dp_tube.get(stage) {
+            Some(&(lo, hi)) => lo + (hi - lo) * j as f64 / (self.dp_grid - 1) as f64,
+            None => self.dp_cells[j].cell.soc,
+        }
+    }
+
     /// Terminal cost of [`Objective::CorrectedInBand`], g (≥ 0; includes the constant offset).
     fn yardstick_terminal_g(&self, soc: f64) -> f64 {
         let d = soc - self.soc_target;
@@ -326,7 +372,9 @@ impl Problem for HevProblem<'_> {
             Some(p) => self.vehicle.step_prepared(p, state, u),
             None => self.vehicle.step(state, u, &self.segments[stage]),
         };
-        self.transition_of(&o)
+        let mut t = self.transition_of(&o);
+        t.feasible = self.in_tube(stage + 1, t.next.soc);
+        t
     }
     fn terminal_cost(&self, state: &VehicleState) -> f64 {
         match self.objective {
@@ -439,7 +487,7 @@ impl DpProblem for HevProblem<'_> {
         let (engine_on, engine_state_s) = self.engine_modes.state(stage, engine_mode);
         let nominal = self.nominal[stage.min(self.nominal.len() - 1)];
         VehicleState {
-            soc: self.dp_cells[j].cell.soc,
+            soc: self.grid_soc(stage, j),
             gear: self
                 .gear_modes
                 .gear(stage, gear_mode)
@@ -449,8 +497,8 @@ impl DpProblem for HevProblem<'_> {
             ..nominal
         }
     }
-    fn grid_position(&self, _stage: usize, s: &VehicleState) -> f64 {
-        let (lo, hi) = self.dp_soc_range();
+    fn grid_position(&self, stage: usize, s: &VehicleState) -> f64 {
+        let (lo, hi) = self.dp_range_at(stage);
         (s.soc - lo) / (hi - lo) * (self.dp_grid - 1) as f64
     }
     fn mode_of(&self, stage: usize, s: &VehicleState) -> usize {
@@ -502,7 +550,18 @@ impl DpProblem for HevProblem<'_> {
             .collect();
         // Per mode, the last next state's gear and engine (on, clock bits) and its mode.
         let mut next_modes: Vec<Option<(EngagedKey, usize)>> = vec![None; slots];
-        for (j, cell) in self.dp_cells.iter().enumerate() {
+        // A tube's grid moves with the stage: its battery points are looked up here.
+        let tube_cells: Vec<SocPoint>;
+        let cells = if stage < self.dp_tube.len() {
+            let b = self.vehicle.battery();
+            tube_cells = (0..g)
+                .map(|j| b.soc_point(self.grid_soc(stage, j)))
+                .collect();
+            &tube_cells[..]
+        } else {
+            &self.dp_cells[..]
+        };
+        for (j, cell) in cells.iter().enumerate() {
             for &(mode, first, engine) in &modes {
                 let s = VehicleState {
                     soc: cell.cell.soc,
@@ -556,8 +615,14 @@ impl DpProblem for HevProblem<'_> {
                         m
                     }
                 };
+                // Leaving the tube is infeasible, as in [`Problem::transition`].
+                let outside = if self.in_tube(stage + 1, next.soc) {
+                    0.0
+                } else {
+                    INFEASIBLE_PENALTY
+                };
                 out[mode * g + j] = GridStep {
-                    cost,
+                    cost: cost + outside,
                     position: self.grid_position(stage + 1, &next),
                     mode: next_mode,
                 };

@@ -36,8 +36,12 @@ fn check(vehicle: &Vehicle) -> usize {
 }
 
 fn check_with(vehicle: &Vehicle, gear: DpGear) -> usize {
+    check_problem(problem(vehicle, gear)).0
+}
+
+fn problem(vehicle: &Vehicle, gear: DpGear) -> HevProblem<'_> {
     let init = VehicleState::new(80.0 / 3.6, 0.6, 5);
-    let p = HevProblem::new(
+    HevProblem::new(
         vehicle,
         segments(),
         init,
@@ -48,12 +52,18 @@ fn check_with(vehicle: &Vehicle, gear: DpGear) -> usize {
         soc_points: 61,
         gear,
     })
-    .with_prepared(Vec::new());
+    .with_prepared(Vec::new())
+}
+
+/// Checks every stage, mode and level of `p`; returns the most modes a stage uses, how many
+/// grid steps left a tube (an infeasible step's cost) and how many were checked.
+fn check_problem(p: HevProblem<'_>) -> (usize, usize, usize) {
     let lat = *p.lattice();
     let g = p.grid_len();
     let mut shared = vec![GridStep::default(); p.modes() * g];
     let mut alone = shared.clone();
     let mut recent_modes = 0;
+    let (mut outside, mut checked) = (0, 0);
     for stage in 0..p.stages() {
         let in_use: Vec<usize> = (0..p.modes())
             .filter(|&m| p.mode_in_use(stage, m))
@@ -69,10 +79,32 @@ fn check_with(vehicle: &Vehicle, gear: DpGear) -> usize {
                     rows(&alone),
                     "stage {stage} mode {mode} level {k}"
                 );
+                outside += rows(&shared)
+                    .iter()
+                    .filter(|s| s.cost >= abc_opt::problem::INFEASIBLE_PENALTY)
+                    .count();
+                checked += g;
             }
         }
     }
-    recent_modes
+    (recent_modes, outside, checked)
+}
+
+#[test]
+fn tube_grid_steps_are_the_one_by_one_steps() {
+    // A tube of ±1 %-point around the SoC at zero demand (`dp_tube`'s refinement): the grid
+    // moves with the stage and a step that leaves the next stage's tube is infeasible, in the
+    // shared split's steps as in the plain transition.
+    let v = Vehicle::ioniq().unwrap().with_soc_window(0.4, 0.8).unwrap();
+    let p = problem(&v, DpGear::Carried);
+    let socs = ems::dp_tube::soc_trajectory(&p, &vec![0.0; p.stages()]);
+    let tube: Vec<(f64, f64)> = socs.iter().map(|&s| (s - 0.01, s + 0.01)).collect();
+    let (modes, outside, checked) = check_problem(p.with_dp_tube(&tube));
+    assert!(modes >= 4, "the route exercises recent engine modes");
+    assert!(
+        outside > 0 && outside < checked / 2,
+        "some steps leave the tube, most do not: {outside} of {checked}"
+    );
 }
 
 #[test]
