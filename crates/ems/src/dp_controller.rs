@@ -1,10 +1,13 @@
 //! Dynamic programming over the whole route (known in advance): the global optimum on the same
-//! model and lattice, within SoC-grid resolution — the yardstick for every other controller.
+//! model and lattice, within SoC-grid resolution — the yardstick for every other controller. The
+//! whole-window solve is refined by tube passes on a finer grid around its plan
+//! ([`crate::dp_tube`]), which find what the coarse grid's interpolation smears.
 
 use abc_opt::{DynamicProgramming, Solution};
 use hev_model::{Segment, Vehicle, VehicleState};
 
 use crate::controller::{Controller, Decision, Observation};
+use crate::dp_tube::TubeRefinement;
 use crate::hev_problem::{DemandLattice, DpGrid, HevProblem};
 
 /// SoC grid points DP uses by default (0.15 %-point spacing over a 20–80 % window; converged
@@ -47,11 +50,52 @@ impl DpController {
         grid: DpGrid,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self, abc_opt::dp::DpError> {
+        Self::plan_refined(
+            vehicle,
+            segments,
+            initial,
+            soc_target,
+            lattice,
+            grid,
+            TubeRefinement::default(),
+            progress,
+        )
+    }
+
+    /// [`Self::plan_with_progress`], the whole-window solve refined in a tube around its plan
+    /// as `refine` says ([`crate::dp_tube`]). `progress` counts every pass, the whole-window
+    /// solve's stages weighted by its grid size against a tube pass'.
+    #[allow(clippy::too_many_arguments)]
+    pub fn plan_refined(
+        vehicle: &Vehicle,
+        segments: Vec<Segment>,
+        initial: VehicleState,
+        soc_target: f64,
+        lattice: DemandLattice,
+        grid: DpGrid,
+        refine: TubeRefinement,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Self, abc_opt::dp::DpError> {
         let problem = HevProblem::new(vehicle, segments, initial, soc_target, lattice.lattice())
             .with_objective(crate::hev_problem::Objective::CorrectedInBand)
             .with_dp(grid)
             .with_prepared(Vec::new());
-        let solution = DynamicProgramming::default().solve_with_progress(&problem, progress)?;
+        // Work in grid points × stages: a pass' work is its points against the coarse grid's.
+        let (coarse_w, pass_w) = (grid.soc_points.max(2), refine.points.max(2));
+        let all = coarse_w + refine.passes * pass_w;
+        let scaled = |w: usize, offset: usize, done: usize, total: usize| {
+            let total = total.max(1);
+            ((offset * total + w * done) / all, total)
+        };
+        let coarse = DynamicProgramming::default().solve_with_progress(&problem, &mut |d, t| {
+            let (d, t) = scaled(coarse_w, 0, d, t);
+            progress(d, t)
+        })?;
+        let solution =
+            crate::dp_tube::refine(&problem, grid, coarse, refine, &mut |pass, _, d, t| {
+                let (d, t) = scaled(pass_w, coarse_w + pass * pass_w, d, t);
+                progress(d, t)
+            })?;
         Ok(DpController {
             plan: solution.controls.clone(),
             solution,

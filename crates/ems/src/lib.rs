@@ -7,6 +7,7 @@
 pub mod closed_loop;
 pub mod controller;
 pub mod dp_controller;
+pub mod dp_tube;
 pub mod ecms;
 pub mod engine_clock;
 pub mod equivalence;

@@ -1,7 +1,9 @@
 //! The trip's first plan: warm replans only polish it, so where it puts the charge decides the
 //! trip. On the real car's descent (8 km, inside one horizon) the cold colony alone put it in
 //! the wrong place for seeds 1 and 3 (+0.64 / +0.86 % above DP); the coarse DP that seeds the
-//! cold colony is what keeps every seed at DP.
+//! cold colony is what keeps every seed at DP. DP, refined in a tube around its plan
+//! (`ems::dp_tube`), must stay the bound: the whole-window grid alone ended 0.04 % above the
+//! colony's best plan here.
 
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::DpController;
@@ -54,10 +56,17 @@ fn every_seed_plans_the_descent_as_dp_does() {
             "seed {seed}: ends at SoC {}",
             abc.soc_end
         );
-        // Without the DP seed: +0.77 / +0.99 % above this DP (401 points); with it −0.04 / +0.08 %.
+        // Without the DP seed: +0.77 / +0.99 % above the whole-window DP (401 points, 54.233 g);
+        // with it +0.00 / +0.11 % above this one (its tube passes: 54.211 g).
         assert!(
             abc.fuel_corrected_g <= dp * 1.002,
             "seed {seed}: abc {} g, dp {dp} g",
+            abc.fuel_corrected_g
+        );
+        // Without the tube passes DP is 54.233 g, 0.04 % above seed 1's 54.211 g.
+        assert!(
+            dp <= abc.fuel_corrected_g * 1.0001,
+            "seed {seed}: dp {dp} g is not a bound on abc {} g",
             abc.fuel_corrected_g
         );
     }
