@@ -378,6 +378,17 @@ fn bad_flags_are_refused_clearly() {
         err.contains("--cold-dp-seed 1") && err.contains("0 (no seed)"),
         "{err}"
     );
+    let err =
+        fails(
+            bin()
+                .arg("replay")
+                .arg(&route)
+                .args(["--controller", "dp", "--dp-refine", "9"]),
+        );
+    assert!(
+        err.contains("--dp-refine 9") && err.contains("0 (none) to 8 passes"),
+        "{err}"
+    );
     // The live loop's scheduling flags, refused before anything runs.
     for (flag, value, says) in [
         ("--cpus", "3-1", "runs backwards"),

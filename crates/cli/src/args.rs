@@ -228,6 +228,9 @@ pub struct SweepArgs {
     /// Whether DP carries the engaged gear in its state (--routes; as `replay --dp-gear`).
     #[arg(long, value_enum, default_value_t = DpGearArg::Carried)]
     pub dp_gear: DpGearArg,
+    /// Tube passes that refine the whole-route DP (--routes; as `replay --dp-refine`).
+    #[arg(long, default_value_t = ems::dp_tube::TubeRefinement::default().passes)]
+    pub dp_refine: usize,
     /// Segment length of imported routes, m (--routes).
     #[arg(long, default_value_t = 50.0)]
     pub segment_length: f64,
@@ -344,6 +347,13 @@ pub struct RunArgs {
     /// fits only so), but DP is then not a strict bound (docs/results.md).
     #[arg(long, value_enum, default_value_t = DpGearArg::Carried)]
     pub dp_gear: DpGearArg,
+    /// Passes that solve the whole-route DP (`dp`) again on a finer SoC grid in a tube around
+    /// its plan, each kept only if it lowers the plan's fuel (0: none). Linear interpolation
+    /// between grid points smears a jump in the cost-to-go (an engine start a slightly lower
+    /// SoC cannot avoid) and makes DP keep a costly margin from it; a pass costs about an
+    /// eighth of a 401-point whole-window solve (docs/results.md: tube passes).
+    #[arg(long, default_value_t = ems::dp_tube::TubeRefinement::default().passes)]
+    pub dp_refine: usize,
 }
 
 /// `--dp-gear`.

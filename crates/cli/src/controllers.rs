@@ -81,8 +81,9 @@ pub fn build(
     seed: u64,
     rule_based: &RuleBasedParams,
     abc: &RecedingAbcConfig,
-    dp_grid: ems::hev_problem::DpGrid,
+    dp: crate::settings::DpSettings,
 ) -> anyhow::Result<Built> {
+    let dp_grid = dp.grid;
     let lattice = DemandLattice::default();
     Ok(match kind {
         ControllerKind::Abc => {
@@ -152,13 +153,14 @@ pub fn build(
                     .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
                 );
             }
-            let dp = DpController::plan_with_progress(
+            let planned = DpController::plan_refined(
                 vehicle,
                 segs,
                 s0,
                 target,
                 lattice,
                 dp_grid,
+                dp.refine,
                 &mut |done, total| {
                     bar.set_length(total as u64);
                     bar.set_position(done as u64);
@@ -173,12 +175,24 @@ pub fn build(
                 e => anyhow::anyhow!("dp: {e}"),
             })?;
             bar.finish_and_clear();
+            // The plan's cost after the whole-window solve and after each tube pass.
+            let costs: Vec<String> = planned
+                .solution
+                .convergence
+                .iter()
+                .map(|c| format!("{:.3}", c.best_cost))
+                .collect();
             Built {
-                controller: Box::new(dp),
                 parameters: format!(
-                    "SoC grid {}, gear {:?}, lattice {lattice:?}",
-                    dp_grid.soc_points, dp_grid.gear
+                    "SoC grid {}, gear {:?}, tube passes {} × {} points (plan cost {} g), \
+                     lattice {lattice:?}",
+                    dp_grid.soc_points,
+                    dp_grid.gear,
+                    dp.refine.passes,
+                    dp.refine.points,
+                    costs.join(" → ")
                 ),
+                controller: Box::new(planned),
             }
         }
         ControllerKind::RhDp => {

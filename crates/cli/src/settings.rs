@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use anyhow::{bail, Context};
+use ems::dp_tube::TubeRefinement;
 use ems::gear_modes::DpGear;
 use ems::hev_problem::DpGrid;
 use ems::receding_abc::RecedingAbcConfig;
@@ -37,6 +38,26 @@ pub fn replan_budget(flag: Option<u64>) -> Option<u64> {
         None => RecedingAbcConfig::default().warm_max_evaluations,
         Some(0) => None,
         b => b,
+    }
+}
+
+/// Tube passes `--dp-refine` may ask for (each halves the tube: more than a few find nothing).
+const DP_REFINE_PASSES: std::ops::RangeInclusive<usize> = 0..=8;
+
+/// How the whole-route DP is solved: its grid (rh-dp takes the gear from it) and the tube
+/// passes that refine its plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DpSettings {
+    pub grid: DpGrid,
+    pub refine: TubeRefinement,
+}
+
+impl Default for DpSettings {
+    fn default() -> Self {
+        DpSettings {
+            grid: DpGrid::soc(ems::dp_controller::DEFAULT_DP_GRID),
+            refine: TubeRefinement::default(),
+        }
     }
 }
 
@@ -112,8 +133,8 @@ pub struct Setup {
     /// Receding-horizon ABC settings from the flags (the seed is set per run).
     pub abc: RecedingAbcConfig,
     pub seed: u64,
-    /// How the whole-route DP (and rh-dp, but for its SoC grid) discretises the state.
-    pub dp: ems::hev_problem::DpGrid,
+    /// How the whole-route DP is solved (rh-dp takes its gear setting).
+    pub dp: DpSettings,
 }
 
 impl Setup {
@@ -151,6 +172,14 @@ impl Setup {
                 DP_GRID_POINTS.end()
             );
         }
+        if !DP_REFINE_PASSES.contains(&a.dp_refine) {
+            bail!(
+                "--dp-refine {}: must be {} (none) to {} passes",
+                a.dp_refine,
+                DP_REFINE_PASSES.start(),
+                DP_REFINE_PASSES.end()
+            );
+        }
         let deadline_s = match a.deadline_ms {
             Some(d) if d.is_finite() && d > 0.0 => Some(d / 1000.0),
             Some(d) => bail!("--deadline-ms {d}: must be a positive number of milliseconds"),
@@ -161,9 +190,15 @@ impl Setup {
             rule_based,
             abc: abc_config(&a.abc, deadline_s)?,
             seed: a.abc.seed,
-            dp: ems::hev_problem::DpGrid {
-                soc_points: a.dp_grid,
-                gear: a.dp_gear.into(),
+            dp: DpSettings {
+                grid: DpGrid {
+                    soc_points: a.dp_grid,
+                    gear: a.dp_gear.into(),
+                },
+                refine: TubeRefinement {
+                    passes: a.dp_refine,
+                    ..Default::default()
+                },
             },
             cfg: LoopConfig {
                 soc_init: soc,

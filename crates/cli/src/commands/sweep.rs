@@ -73,6 +73,7 @@ fn run_routes(a: &SweepArgs, shard: (usize, usize)) -> anyhow::Result<(usize, us
         substeps: 1,
         dp_grid: a.dp_grid,
         dp_gear: a.dp_gear,
+        dp_refine: a.dp_refine,
     })?;
     let import = Import {
         segment_length_m: a.segment_length,

@@ -185,7 +185,7 @@ fn run_cell(
             deadline_s: Some(crate::settings::BATCH_DEADLINE_MS / 1000.0),
             ..Default::default()
         },
-        ems::hev_problem::DpGrid::soc(ems::dp_controller::DEFAULT_DP_GRID),
+        crate::settings::DpSettings::default(),
     )?;
     let s = run_closed_loop(&v, &route, &speed, built.controller.as_mut(), &cfg)?.summary;
     Ok(CellResult {
