@@ -246,6 +246,15 @@ impl Controller for RecedingAbc {
         if !missed {
             self.plan.clear();
             self.plan.extend_from_slice(&sol.levels);
+        } else if cold && sol.levels.len() > 1 {
+            // A cold plan that overran is still the only plan there is: keep it, from the level
+            // applied instead of its first, so that the next replan starts warm (the DP seed
+            // and the colony's seeding are not bounded by the deadline) and a replan that misses
+            // again falls back to it, not to a constant demand for the rest of the trip.
+            self.plan.clear();
+            self.plan.push(level);
+            self.plan.extend_from_slice(&sol.levels[1..]);
+            lattice.clamp_forward(&mut self.plan, 1);
         } else {
             drop_first(&mut self.plan);
         }

@@ -71,3 +71,46 @@ fn every_seed_plans_the_descent_as_dp_does() {
         );
     }
 }
+
+#[test]
+fn a_cold_plan_that_overruns_its_deadline_is_still_driven() {
+    // A board too slow for any replan: every one misses its deadline, and the loop applies what
+    // the plan it has says. The trip's first plan is kept although it overran, so the car drives
+    // it (one lattice step per segment at most) instead of holding the demand at zero.
+    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.6, 0.8).unwrap();
+    let route = Scenario::Descent.route(&ScenarioParams::default()).unwrap();
+    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
+    let cfg = LoopConfig {
+        soc_init: 0.6,
+        ..Default::default()
+    };
+    let c = RecedingAbcConfig {
+        deadline_s: Some(1e-9),
+        ..Default::default()
+    };
+    let run = run_closed_loop(
+        &vehicle,
+        &route,
+        &speed,
+        &mut RecedingAbc::new(vehicle.clone(), c),
+        &cfg,
+    )
+    .unwrap();
+    assert!(run.trace.iter().all(|r| r.deadline_missed));
+    let step = DemandLattice::default().step;
+    let moving = run.trace.iter().filter(|r| r.demand.abs() > 1e-9).count();
+    assert!(
+        moving > run.trace.len() / 4,
+        "{moving} of {} segments with a demand",
+        run.trace.len()
+    );
+    for w in run.trace.windows(2) {
+        assert!(
+            (w[1].demand - w[0].demand).abs() <= step + 1e-9,
+            "segment {}: {} after {}",
+            w[1].segment,
+            w[1].demand,
+            w[0].demand
+        );
+    }
+}
