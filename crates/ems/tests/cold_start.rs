@@ -5,15 +5,16 @@
 //! (`ems::dp_tube`), must stay the bound: the whole-window grid alone ended 0.04 % above the
 //! colony's best plan here.
 
-use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
+use ehorizon::{CruiseParams, Route, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::DpController;
 use ems::hev_problem::{route_segments, DemandLattice, DpGrid};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::{run_closed_loop, LoopConfig};
 use hev_model::{Vehicle, VehicleState};
 
-#[test]
-fn every_seed_plans_the_descent_as_dp_does() {
+/// The real car on the descent, SoC 60 % and SoC_min 60 %: a trip that must end where it starts,
+/// at the bottom of its window.
+fn descent_from_soc_min() -> (Vehicle, Route, SpeedPlan, LoopConfig) {
     let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.6, 0.8).unwrap();
     let route = Scenario::Descent.route(&ScenarioParams::default()).unwrap();
     let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
@@ -21,6 +22,12 @@ fn every_seed_plans_the_descent_as_dp_does() {
         soc_init: 0.6,
         ..Default::default()
     };
+    (vehicle, route, speed, cfg)
+}
+
+#[test]
+fn every_seed_plans_the_descent_as_dp_does() {
+    let (vehicle, route, speed, cfg) = descent_from_soc_min();
     let init = VehicleState::new(speed.target_mps[0], 0.6, 5);
     let mut dp = DpController::plan(
         &vehicle,
@@ -77,13 +84,7 @@ fn a_cold_plan_that_overruns_its_deadline_is_still_driven() {
     // A board too slow for any replan: every one misses its deadline, and the loop applies what
     // the plan it has says. The trip's first plan is kept although it overran, so the car drives
     // it (one lattice step per segment at most) instead of holding the demand at zero.
-    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.6, 0.8).unwrap();
-    let route = Scenario::Descent.route(&ScenarioParams::default()).unwrap();
-    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
-    let cfg = LoopConfig {
-        soc_init: 0.6,
-        ..Default::default()
-    };
+    let (vehicle, route, speed, cfg) = descent_from_soc_min();
     let c = RecedingAbcConfig {
         deadline_s: Some(1e-9),
         ..Default::default()
