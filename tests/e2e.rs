@@ -1176,12 +1176,9 @@ fn docs_results_are_what_compare_prints() {
 #[test]
 fn dp_is_the_lowest_fuel_in_every_results_table() {
     // (table heading start, controller): where DP is not a bound (docs/results.md says why: ECMS
-    // is not slew-limited; on the real car's descent DP's figure does not converge to the ABC's
-    // plan as its SoC grid is refined, 0.1–0.2 % above it, cause not yet found).
-    const KNOWN: [(&str, &str); 2] = [
-        ("thesis profile — hill", "ecms"),
-        ("real car — descent", "abc"),
-    ];
+    // is not slew-limited, DP plans under the slew limit). The real car's descent, where DP kept
+    // a margin from an interpolated jump in its cost-to-go, left the list with the tube passes.
+    const KNOWN: [(&str, &str); 1] = [("thesis profile — hill", "ecms")];
     let doc = std::fs::read_to_string(workspace().join("docs/results.md")).unwrap();
     let generated = doc
         .split("<!-- results:begin -->")
