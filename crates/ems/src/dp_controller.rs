@@ -29,27 +29,6 @@ impl DpController {
         lattice: DemandLattice,
         grid: DpGrid,
     ) -> Result<Self, abc_opt::dp::DpError> {
-        Self::plan_with_progress(
-            vehicle,
-            segments,
-            initial,
-            soc_target,
-            lattice,
-            grid,
-            &mut |_, _| {},
-        )
-    }
-
-    /// [`Self::plan`], telling `progress(done, total)` as the solve goes (long routes).
-    pub fn plan_with_progress(
-        vehicle: &Vehicle,
-        segments: Vec<Segment>,
-        initial: VehicleState,
-        soc_target: f64,
-        lattice: DemandLattice,
-        grid: DpGrid,
-        progress: &mut dyn FnMut(usize, usize),
-    ) -> Result<Self, abc_opt::dp::DpError> {
         Self::plan_refined(
             vehicle,
             segments,
@@ -58,13 +37,14 @@ impl DpController {
             lattice,
             grid,
             TubeRefinement::default(),
-            progress,
+            &mut |_, _| {},
         )
     }
 
-    /// [`Self::plan_with_progress`], the whole-window solve refined in a tube around its plan
-    /// as `refine` says ([`crate::dp_tube`]). `progress` counts every pass, the whole-window
-    /// solve's stages weighted by its grid size against a tube pass'.
+    /// [`Self::plan`], the whole-window solve refined in a tube around its plan as `refine`
+    /// says ([`crate::dp_tube`]; `plan` takes the default), telling `progress(done, total)` as
+    /// the solves go (long routes): every pass counts, the whole-window solve's stages weighted
+    /// by its grid size against a tube pass'.
     #[allow(clippy::too_many_arguments)]
     pub fn plan_refined(
         vehicle: &Vehicle,

@@ -90,9 +90,9 @@ pub fn refine(
             .with_dp_tube(&tube);
         let mut pass_progress = |done, total| progress(pass, refine.passes, done, total);
         let mut s = DynamicProgramming::default().solve_with_progress(&fine, &mut pass_progress)?;
-        s.evaluations += best.evaluations;
-        s.wall_time_s += best.wall_time_s;
-        let (evaluations, wall_time_s) = (s.evaluations, s.wall_time_s);
+        // Whichever plan is kept, it took every solve so far.
+        let evaluations = best.evaluations + s.evaluations;
+        let wall_time_s = best.wall_time_s + s.wall_time_s;
         if s.feasible && s.cost < best.cost {
             s.convergence = std::mem::take(&mut best.convergence);
             best = s;
