@@ -13,11 +13,14 @@
 //!
 //! Memory: one value layer is modes × L_prev × G values of 8 bytes (L_prev: the number of levels
 //! when a slew limit applies, else 1; G: the grid size; a stage's layer stops at its last mode in
-//! use). When all N + 1 layers fit in
-//! `full_table_bytes` they are kept; otherwise only every K-th layer (K ≈ √N) is kept by the
-//! backward pass, and the forward pass recomputes the K layers of each block from its checkpoint
-//! just before driving through it — the same values, so the same plan, for ≈ 2√N layers of memory
-//! and one more backward pass of time. `memory_limit_bytes` bounds what is allocated either way.
+//! use). When all N + 1 layers fit in `full_table_bytes` they are kept. Otherwise the backward
+//! pass keeps only every K-th layer (K ≈ √N), and the forward pass recomputes the K layers of each
+//! block from its checkpoint just before driving through it — the same values, so the same plan,
+//! for ≈ 2√N layers of memory and one more backward pass of time. Where even that exceeds
+//! `memory_limit_bytes` (an 805 km route with many modes), the checkpoints nest: with L levels
+//! the strides are N^((L−1)/L), …, N^(1/L), 1, each level sweeps one block of the level above at
+//! a time, memory is ≈ L·N^(1/L) layers and time L − 1 extra backward passes. The fewest levels
+//! that fit are used, up to [`MAX_CHECKPOINT_LEVELS`]; beyond that DP refuses.
 
 use std::time::Instant;
 
@@ -126,8 +129,12 @@ impl Default for DynamicProgramming {
 /// Why DP refused to run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DpError {
-    #[error("value layers need {need} bytes, limit is {limit} (checkpointed: about 2√stages × modes × levels × grid × 8)")]
-    TooLarge { need: usize, limit: usize },
+    #[error("value layers need {need} bytes with {levels} checkpoint levels, limit is {limit}")]
+    TooLarge {
+        need: usize,
+        limit: usize,
+        levels: usize,
+    },
     #[error("grid needs at least 2 points, has {0}")]
     Grid(usize),
 }
@@ -189,44 +196,103 @@ impl Layout {
     }
 }
 
-/// How the backward pass keeps its layers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How the backward pass keeps its layers: checkpoint levels, each with a stride.
+///
+/// Level 0 keeps every `strides[0]`-th layer of the route (and the last); level l keeps, within
+/// one block of level l − 1 at a time, every `strides[l]`-th layer from the block's start. The
+/// last stride is 1: its block is kept whole. `[1]` is the full table.
+#[derive(Debug, Clone, PartialEq, Eq)]
 struct Plan {
-    /// Layers kept between checkpoints (N: all of them).
-    block: usize,
+    strides: Vec<usize>,
     /// Bytes the layers take at most.
     bytes: usize,
+    /// Stages the forward pass recomputes (every level's sweeps of its blocks).
+    recomputed: usize,
 }
 
-/// The plan for layers of `layer_bytes[i]` bytes at stages 0..=N: all of them when they fit in
-/// `full_table_bytes`, else checkpoints every K ≈ √N stages and one block's layers at a time.
-fn storage_plan(layer_bytes: &[usize], full_table_bytes: usize) -> Plan {
-    let stages = layer_bytes.len().saturating_sub(1);
-    let all = layer_bytes.iter().fold(0usize, |a, &b| a.saturating_add(b));
-    if all <= full_table_bytes {
-        return Plan {
-            block: stages.max(1),
-            bytes: all,
-        };
+/// Most checkpoint levels DP uses before it refuses (each level costs one more backward pass of
+/// time and divides memory by about stages^(1/levels)).
+pub const MAX_CHECKPOINT_LEVELS: usize = 8;
+
+/// The smallest integer s with s^levels ≥ n^k, i.e. ⌈n^(k/levels)⌉ without rounding error.
+fn root_ceil(n: usize, k: u32, levels: u32) -> usize {
+    let pow = |b: u128, e: u32| b.checked_pow(e).unwrap_or(u128::MAX);
+    let target = pow(n as u128, k);
+    let mut s = ((n as f64).powf(k as f64 / levels as f64).ceil() as usize).max(1);
+    while s > 1 && pow(s as u128 - 1, levels) >= target {
+        s -= 1;
     }
-    let block = ((stages as f64).sqrt().ceil() as usize).max(1);
-    // Checkpoints at 0, K, 2K, … and N; between two of them, the block's layers the forward
-    // pass recomputes; and the layer in flight (the backward pass' next one).
-    let checkpoints: usize = layer_bytes
+    while pow(s as u128, levels) < target {
+        s += 1;
+    }
+    s
+}
+
+/// The blocks `(start, end]` of stages 0..=n at each level of `strides` (level 0: the route's).
+fn for_each_block(n: usize, strides: &[usize], f: &mut dyn FnMut(usize, usize, usize)) {
+    // (level, start, end): level l's block, whose layers level l + 1 sweeps.
+    let mut stack: Vec<(usize, usize, usize)> = (0..n.div_ceil(strides[0]))
+        .map(|k| (0, k * strides[0], ((k + 1) * strides[0]).min(n)))
+        .rev()
+        .collect();
+    while let Some((l, a, e)) = stack.pop() {
+        f(l, a, e);
+        if let Some(&s) = strides.get(l + 1) {
+            let blocks = (e - a).div_ceil(s);
+            stack.extend(
+                (0..blocks)
+                    .rev()
+                    .map(|k| (l + 1, a + k * s, (a + (k + 1) * s).min(e))),
+            );
+        }
+    }
+}
+
+/// The plan for layers of `layer_bytes[i]` bytes at stages 0..=N with `levels` checkpoint
+/// levels: strides ⌈N^((levels − 1 − l)/levels)⌉ (√N and 1 for two).
+fn storage_plan(layer_bytes: &[usize], levels: usize) -> Plan {
+    let n = layer_bytes.len().saturating_sub(1);
+    let levels = levels.max(1);
+    let mut strides: Vec<usize> = (0..levels)
+        .map(|l| root_ceil(n.max(1), (levels - 1 - l) as u32, levels as u32))
+        .collect();
+    strides.dedup();
+    let sum = |it: &mut dyn Iterator<Item = usize>| it.fold(0usize, |a, b| a.saturating_add(b));
+    // Level 0: the layers the backward pass keeps.
+    let level0 = sum(&mut layer_bytes
         .iter()
         .enumerate()
-        .filter(|&(i, _)| i.is_multiple_of(block) || i == stages)
-        .map(|(_, &b)| b)
-        .sum();
-    let widest_block = layer_bytes
-        .chunks(block)
-        .map(|c| c.iter().skip(1).sum::<usize>())
-        .max()
-        .unwrap_or(0);
+        .filter(|&(i, _)| i.is_multiple_of(strides[0]) || i == n)
+        .map(|(_, &b)| b));
+    // Deeper levels: the widest block's kept layers, one block per level at a time.
+    let mut widest_kept = vec![0usize; strides.len()];
+    let mut recomputed = 0usize;
+    if strides.len() > 1 {
+        for_each_block(n, &strides[..strides.len() - 1], &mut |l, a, e| {
+            let s = strides[l + 1];
+            let kept = sum(&mut ((a + 1)..e)
+                .filter(|i| (i - a).is_multiple_of(s))
+                .map(|i| layer_bytes[i]));
+            widest_kept[l + 1] = widest_kept[l + 1].max(kept);
+            recomputed += (e - a).saturating_sub(1);
+        });
+    }
     let widest = layer_bytes.iter().copied().max().unwrap_or(0);
+    // In flight beyond what is kept: the layer being computed, and at an intermediate level of
+    // three or more the one before it, which that level does not keep.
+    let in_flight = match strides.len() {
+        1 => 0,
+        2 => widest,
+        _ => widest.saturating_mul(2),
+    };
+    let bytes = widest_kept
+        .iter()
+        .fold(level0, |a, &b| a.saturating_add(b))
+        .saturating_add(in_flight);
     Plan {
-        block,
-        bytes: checkpoints + widest_block + widest,
+        strides,
+        bytes,
+        recomputed,
     }
 }
 
@@ -236,12 +302,31 @@ impl DynamicProgramming {
         self.plan(p).bytes
     }
 
+    /// Checkpoint levels the backward pass uses for `p` (1: the full table; 2: checkpoints
+    /// every ≈ √N stages; more where two levels would not fit in `memory_limit_bytes`).
+    pub fn checkpoint_levels<P: DpProblem>(&self, p: &P) -> usize {
+        self.plan(p).strides.len()
+    }
+
+    /// The full table if it fits in `full_table_bytes`, else the fewest checkpoint levels (from
+    /// two) that fit in `memory_limit_bytes`, else the deepest.
     fn plan<P: DpProblem>(&self, p: &P) -> Plan {
         let shape = Layout::of(p);
         let bytes: Vec<usize> = (0..=p.stages())
             .map(|i| shape.stage_layer_len(p, i) * 8)
             .collect();
-        storage_plan(&bytes, self.full_table_bytes)
+        let full = storage_plan(&bytes, 1);
+        if full.bytes <= self.full_table_bytes {
+            return full;
+        }
+        let mut plan = storage_plan(&bytes, 2);
+        for levels in 3..=MAX_CHECKPOINT_LEVELS {
+            if plan.bytes <= self.memory_limit_bytes {
+                break;
+            }
+            plan = storage_plan(&bytes, levels);
+        }
+        plan
     }
 
     pub fn solve<P: DpProblem>(&self, p: &P) -> Result<Solution, DpError> {
@@ -267,13 +352,13 @@ impl DynamicProgramming {
             return Err(DpError::TooLarge {
                 need: plan.bytes,
                 limit: self.memory_limit_bytes,
+                levels: plan.strides.len(),
             });
         }
-        let recompute = plan.block < n;
-        let total = n + n + if recompute { n } else { 0 };
+        let total = n + plan.recomputed + n;
         let mut done = 0;
         let mut evals: u64 = 0;
-        // Backward pass: keep the layers at multiples of the block and the last one.
+        // Backward pass: keep level 0's layers (multiples of its stride, and the last one).
         let mut terminal = vec![0.0f64; shape.layer_len()];
         for m in 0..shape.modes {
             for x in 0..shape.grid {
@@ -289,7 +374,7 @@ impl DynamicProgramming {
         }
         terminal.truncate(shape.stage_layer_len(p, n));
         terminal.shrink_to_fit();
-        let keep = |i: usize| !recompute || i.is_multiple_of(plan.block) || i == n;
+        let keep = |i: usize| i.is_multiple_of(plan.strides[0]) || i == n;
         let mut kept: std::collections::BTreeMap<usize, Vec<f64>> = Default::default();
         let mut next = terminal;
         let mut q = Vec::new();
@@ -308,36 +393,23 @@ impl DynamicProgramming {
             progress(done, total);
         }
         kept.insert(0, next);
-        // Forward pass on the true state, block by block.
+        // Forward pass on the true state; a layer not kept is recomputed with its blocks.
+        let mut sweeps = Sweeps {
+            levels: vec![Sweep::default(); plan.strides.len()],
+            spare,
+        };
         let mut s = p.initial_state();
         let mut prev = lat.initial_level;
         let mut levels = Vec::with_capacity(n);
         let mut cost = 0.0;
         let mut feasible = true;
-        let mut block_layers: Vec<Vec<f64>> = Vec::new();
-        let mut block_start = 0;
         for i in 0..n {
-            // J_{i+1}: kept, or recomputed with its block from the block's end checkpoint.
-            let next: &[f64] = if let Some(l) = kept.get(&(i + 1)) {
-                l
-            } else {
-                if !(block_start..block_start + block_layers.len()).contains(&(i + 1)) {
-                    let end = ((i + 1) / plan.block + 1) * plan.block;
-                    let end = end.min(n);
-                    block_start = (i + 1) / plan.block * plan.block + 1;
-                    spare.append(&mut block_layers);
-                    for k in (block_start..end).rev() {
-                        let later = block_layers.last().unwrap_or(&kept[&end]);
-                        let mut layer = spare.pop().unwrap_or_default();
-                        backward_stage(p, &lat, shape, k, later, &mut evals, &mut q, &mut layer);
-                        block_layers.push(layer);
-                        done += 1;
-                        progress(done, total);
-                    }
-                    block_layers.reverse();
-                }
-                &block_layers[i + 1 - block_start]
+            let mut recompute = |k: usize, later: &[f64], layer: &mut Vec<f64>| {
+                backward_stage(p, &lat, shape, k, later, &mut evals, &mut q, layer);
+                done += 1;
+                progress(done, total);
             };
+            let next = sweeps.layer(i + 1, n, &plan.strides, &kept, &mut recompute);
             let (lo, hi) = lat.window(prev);
             let mut best = (f64::INFINITY, lo, None);
             for u in lo..=hi {
@@ -376,6 +448,113 @@ impl DynamicProgramming {
                 best_cost: cost,
             }],
         })
+    }
+}
+
+/// The layers one checkpoint level holds: those it kept while sweeping `block`.
+#[derive(Debug, Clone, Default)]
+struct Sweep {
+    /// The block `(start, end]` of the level above that was swept.
+    block: Option<(usize, usize)>,
+    /// (stage, layer), stages descending.
+    layers: Vec<(usize, Vec<f64>)>,
+}
+
+impl Sweep {
+    fn get(&self, stage: usize) -> Option<&[f64]> {
+        self.layers
+            .iter()
+            .find(|(k, _)| *k == stage)
+            .map(|(_, l)| &l[..])
+    }
+}
+
+/// Computes J_k into its third argument from J_{k+1} (the second): one backward stage.
+type Recompute<'a> = dyn FnMut(usize, &[f64], &mut Vec<f64>) + 'a;
+
+/// The forward pass' recomputed layers: one swept block per checkpoint level below level 0.
+struct Sweeps {
+    levels: Vec<Sweep>,
+    spare: Vec<Vec<f64>>,
+}
+
+impl Sweeps {
+    /// J_t: kept at level 0, or found in (or recomputed into) the deeper levels' blocks that
+    /// hold stage t; `recompute(k, J_{k+1}, J_k)` computes one layer.
+    fn layer<'a>(
+        &'a mut self,
+        t: usize,
+        n: usize,
+        strides: &[usize],
+        kept: &'a std::collections::BTreeMap<usize, Vec<f64>>,
+        recompute: &mut Recompute<'_>,
+    ) -> &'a [f64] {
+        if let Some(l) = kept.get(&t) {
+            return l;
+        }
+        // Level 0's block holding t.
+        let mut a = (t - 1) / strides[0] * strides[0];
+        let mut e = (a + strides[0]).min(n);
+        let mut found = None;
+        for (l, &stride) in strides.iter().enumerate().skip(1) {
+            if self.levels[l].block != Some((a, e)) {
+                self.sweep(l, a, e, stride, kept, recompute);
+            }
+            if self.levels[l].get(t).is_some() {
+                found = Some(l);
+                break;
+            }
+            a += (t - 1 - a) / stride * stride;
+            e = (a + stride).min(e);
+        }
+        let l = found.expect("the last level keeps its whole block");
+        self.levels[l].get(t).expect("found above")
+    }
+
+    /// Level `l` sweeps block (a, e] backwards from J_e (kept by a level above), keeping every
+    /// `stride`-th layer from a; the deeper levels' blocks lie in the old one and are dropped.
+    fn sweep(
+        &mut self,
+        l: usize,
+        a: usize,
+        e: usize,
+        stride: usize,
+        kept: &std::collections::BTreeMap<usize, Vec<f64>>,
+        recompute: &mut Recompute<'_>,
+    ) {
+        for level in &mut self.levels[l..] {
+            level.block = None;
+            self.spare
+                .extend(level.layers.drain(..).map(|(_, layer)| layer));
+        }
+        let (upper, lower) = self.levels.split_at_mut(l);
+        let end = kept
+            .get(&e)
+            .map(|v| &v[..])
+            .or_else(|| upper.iter().find_map(|u| u.get(e)))
+            .expect("a block's end is kept by a level above");
+        let here = &mut lower[0];
+        let mut later: Option<Vec<f64>> = None;
+        for k in (a + 1..e).rev() {
+            let mut layer = self.spare.pop().unwrap_or_default();
+            recompute(k, later.as_deref().unwrap_or(end), &mut layer);
+            if let Some(v) = later.replace(layer) {
+                if (k + 1 - a).is_multiple_of(stride) {
+                    here.layers.push((k + 1, v));
+                } else {
+                    self.spare.push(v);
+                }
+            }
+        }
+        // J_{a+1}: kept only where every layer is (stride 1).
+        if let Some(v) = later {
+            if stride == 1 {
+                here.layers.push((a + 1, v));
+            } else {
+                self.spare.push(v);
+            }
+        }
+        here.block = Some((a, e));
     }
 }
 
@@ -435,4 +614,24 @@ fn backward_stage<P: DpProblem>(
     });
     let used = in_use.iter().filter(|&&b| b).count();
     *evals += (used * g * shape.levels) as u64;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strides_are_exact_integer_roots() {
+        // 127² = 16 129 ≥ 16 092 > 126².
+        assert_eq!(root_ceil(16_092, 1, 2), 127);
+        assert_eq!(root_ceil(10_000, 1, 2), 100);
+        assert_eq!(root_ceil(1_000, 2, 3), 100);
+        assert_eq!(root_ceil(1_000, 1, 3), 10);
+        assert_eq!(root_ceil(7, 0, 3), 1);
+        let plan = storage_plan(&vec![8; 16_093], 3);
+        assert_eq!(plan.strides, vec![638, 26, 1]);
+        // Every stage but the checkpoints of level 0 is recomputed once per deeper level, less
+        // each level's block boundaries.
+        assert!(plan.recomputed < 2 * 16_092 && plan.recomputed > 16_092);
+    }
 }

@@ -225,6 +225,61 @@ fn checkpointed_dp_gives_the_plan_of_the_full_table_in_less_memory() {
     }
 }
 
+/// Where two checkpoint levels do not fit in the memory limit, DP checkpoints deeper (three,
+/// four, … levels: one more backward pass of time each) and still gives the full table's plan;
+/// it refuses only below what its deepest plan needs.
+#[test]
+fn deeper_checkpoints_fit_a_tighter_memory_limit_with_the_same_plan() {
+    for (stages, slew, seed) in [(300, Some(1), 3), (131, None, 4), (64, Some(2), 5)] {
+        let p = ChargeBudget::random(stages, 7, slew, seed);
+        let full = DynamicProgramming::default().solve(&p).unwrap();
+        let two = DynamicProgramming {
+            full_table_bytes: 0,
+            ..Default::default()
+        };
+        assert_eq!(two.checkpoint_levels(&p), 2);
+        let mut limit = two.table_bytes(&p);
+        let mut seen = vec![];
+        loop {
+            limit = limit * 15 / 16;
+            let dp = DynamicProgramming {
+                full_table_bytes: 0,
+                memory_limit_bytes: limit,
+            };
+            let mut calls = (0, 0);
+            let Ok(s) = dp.solve_with_progress(&p, &mut |d, t| calls = (d, t)) else {
+                break;
+            };
+            let levels = dp.checkpoint_levels(&p);
+            assert!(
+                dp.table_bytes(&p) <= limit,
+                "{stages} stages, {levels} levels"
+            );
+            assert_eq!(s.levels, full.levels, "{stages} stages, {levels} levels");
+            assert_eq!(s.cost, full.cost);
+            assert_eq!(calls.0, calls.1, "progress ends at its total");
+            // Each level recomputes at most one backward pass more.
+            assert!(
+                s.evaluations <= full.evaluations * levels as u64,
+                "{stages} stages, {levels} levels: {} vs {}",
+                s.evaluations,
+                full.evaluations
+            );
+            if let Some(&(l, e)) = seen.last() {
+                assert!(l < levels || e == s.evaluations, "{seen:?}");
+                assert!(l == levels || e < s.evaluations, "{seen:?}");
+            }
+            seen.push((levels, s.evaluations));
+        }
+        assert!(seen.windows(2).all(|w| w[0].0 <= w[1].0), "{seen:?}");
+        let levels: Vec<usize> = seen.iter().map(|&(l, _)| l).collect();
+        assert!(
+            levels.contains(&3) && levels.contains(&4),
+            "{stages} stages: {seen:?}"
+        );
+    }
+}
+
 /// [`ChargeBudget`] with a discrete mode: how many of the last controls were high (0, 1, 2 or
 /// more), which makes a high control cheaper. Mode 2 cannot occur before stage 2 and mode 1
 /// not at stage 0: those modes are not in use there, so the first layers are shorter.
