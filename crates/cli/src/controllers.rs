@@ -184,10 +184,12 @@ pub fn build(
                 .collect();
             Built {
                 parameters: format!(
-                    "SoC grid {}, gear {:?}, tube passes {} × {} points (plan cost {} g), \
-                     lattice {lattice:?}",
+                    "SoC grid {}, gear {:?}, value layers {:.0} MB in {} checkpoint level(s), \
+                     tube passes {} × {} points (plan cost {} g), lattice {lattice:?}",
                     dp_grid.soc_points,
                     dp_grid.gear,
+                    planned.table_bytes as f64 / 1e6,
+                    planned.checkpoint_levels,
                     dp.refine.passes,
                     dp.refine.points,
                     costs.join(" → ")

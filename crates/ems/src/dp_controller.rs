@@ -17,6 +17,11 @@ pub const DEFAULT_DP_GRID: usize = 401;
 pub struct DpController {
     plan: Vec<f64>,
     pub solution: Solution,
+    /// The whole-window solve's value layers: bytes at most, and the checkpoint levels that
+    /// kept them in the memory limit (1: the full table; each level more costs one more
+    /// backward pass of time).
+    pub table_bytes: usize,
+    pub checkpoint_levels: usize,
 }
 
 impl DpController {
@@ -67,7 +72,10 @@ impl DpController {
             let total = total.max(1);
             ((offset * total + w * done) / all, total)
         };
-        let coarse = DynamicProgramming::default().solve_with_progress(&problem, &mut |d, t| {
+        let dp = DynamicProgramming::default();
+        let (table_bytes, checkpoint_levels) =
+            (dp.table_bytes(&problem), dp.checkpoint_levels(&problem));
+        let coarse = dp.solve_with_progress(&problem, &mut |d, t| {
             let (d, t) = scaled(coarse_w, 0, d, t);
             progress(d, t)
         })?;
@@ -79,6 +87,8 @@ impl DpController {
         Ok(DpController {
             plan: solution.controls.clone(),
             solution,
+            table_bytes,
+            checkpoint_levels,
         })
     }
 }
