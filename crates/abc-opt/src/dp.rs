@@ -210,6 +210,15 @@ struct Plan {
     recomputed: usize,
 }
 
+/// How DP keeps its value layers for a problem ([`DynamicProgramming::storage`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TableStorage {
+    /// Bytes the layers take at most.
+    pub bytes: usize,
+    /// Checkpoint levels (1: the full table); each beyond it costs one more backward pass.
+    pub checkpoint_levels: usize,
+}
+
 /// Most checkpoint levels DP uses before it refuses (each level costs one more backward pass of
 /// time and divides memory by about stages^(1/levels)).
 pub const MAX_CHECKPOINT_LEVELS: usize = 8;
@@ -297,15 +306,25 @@ fn storage_plan(layer_bytes: &[usize], levels: usize) -> Plan {
 }
 
 impl DynamicProgramming {
-    /// Bytes the value layers of `p` take with these settings (at most).
-    pub fn table_bytes<P: DpProblem>(&self, p: &P) -> usize {
-        self.plan(p).bytes
+    /// How the value layers of `p` are kept with these settings: bytes at most, and the
+    /// checkpoint levels (1: the full table; 2: checkpoints every ≈ √N stages; more where two
+    /// levels would not fit in `memory_limit_bytes`).
+    pub fn storage<P: DpProblem>(&self, p: &P) -> TableStorage {
+        let plan = self.plan(p);
+        TableStorage {
+            bytes: plan.bytes,
+            checkpoint_levels: plan.strides.len(),
+        }
     }
 
-    /// Checkpoint levels the backward pass uses for `p` (1: the full table; 2: checkpoints
-    /// every ≈ √N stages; more where two levels would not fit in `memory_limit_bytes`).
+    /// Bytes the value layers of `p` take with these settings (at most).
+    pub fn table_bytes<P: DpProblem>(&self, p: &P) -> usize {
+        self.storage(p).bytes
+    }
+
+    /// Checkpoint levels the backward pass uses for `p` ([`Self::storage`]).
     pub fn checkpoint_levels<P: DpProblem>(&self, p: &P) -> usize {
-        self.plan(p).strides.len()
+        self.storage(p).checkpoint_levels
     }
 
     /// The full table if it fits in `full_table_bytes`, else the fewest checkpoint levels (from
@@ -534,21 +553,22 @@ impl Sweeps {
             .or_else(|| upper.iter().find_map(|u| u.get(e)))
             .expect("a block's end is kept by a level above");
         let here = &mut lower[0];
+        let keeps = |k: usize| (k - a).is_multiple_of(stride);
         let mut later: Option<Vec<f64>> = None;
         for k in (a + 1..e).rev() {
             let mut layer = self.spare.pop().unwrap_or_default();
             recompute(k, later.as_deref().unwrap_or(end), &mut layer);
+            // J_{k+1} is done with: kept by this level, or spare.
             if let Some(v) = later.replace(layer) {
-                if (k + 1 - a).is_multiple_of(stride) {
+                if keeps(k + 1) {
                     here.layers.push((k + 1, v));
                 } else {
                     self.spare.push(v);
                 }
             }
         }
-        // J_{a+1}: kept only where every layer is (stride 1).
         if let Some(v) = later {
-            if stride == 1 {
+            if keeps(a + 1) {
                 here.layers.push((a + 1, v));
             } else {
                 self.spare.push(v);

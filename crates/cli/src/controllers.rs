@@ -188,8 +188,8 @@ pub fn build(
                      tube passes {} × {} points (plan cost {} g), lattice {lattice:?}",
                     dp_grid.soc_points,
                     dp_grid.gear,
-                    planned.table_bytes as f64 / 1e6,
-                    planned.checkpoint_levels,
+                    planned.storage.bytes as f64 / 1e6,
+                    planned.storage.checkpoint_levels,
                     dp.refine.passes,
                     dp.refine.points,
                     costs.join(" → ")

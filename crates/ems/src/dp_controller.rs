@@ -17,11 +17,8 @@ pub const DEFAULT_DP_GRID: usize = 401;
 pub struct DpController {
     plan: Vec<f64>,
     pub solution: Solution,
-    /// The whole-window solve's value layers: bytes at most, and the checkpoint levels that
-    /// kept them in the memory limit (1: the full table; each level more costs one more
-    /// backward pass of time).
-    pub table_bytes: usize,
-    pub checkpoint_levels: usize,
+    /// How the whole-window solve kept its value layers in the memory limit.
+    pub storage: abc_opt::dp::TableStorage,
 }
 
 impl DpController {
@@ -73,8 +70,7 @@ impl DpController {
             ((offset * total + w * done) / all, total)
         };
         let dp = DynamicProgramming::default();
-        let (table_bytes, checkpoint_levels) =
-            (dp.table_bytes(&problem), dp.checkpoint_levels(&problem));
+        let storage = dp.storage(&problem);
         let coarse = dp.solve_with_progress(&problem, &mut |d, t| {
             let (d, t) = scaled(coarse_w, 0, d, t);
             progress(d, t)
@@ -87,8 +83,7 @@ impl DpController {
         Ok(DpController {
             plan: solution.controls.clone(),
             solution,
-            table_bytes,
-            checkpoint_levels,
+            storage,
         })
     }
 }
