@@ -19,7 +19,7 @@
 use abc_opt::problem::INFEASIBLE_PENALTY;
 use abc_opt::{DpProblem, GridStep, Lattice, Problem, Transition};
 use hev_model::battery::SocPoint;
-use hev_model::{PreparedSegment, Segment, SplitAcrossSoc, StepOutput, Vehicle, VehicleState};
+use hev_model::{PreparedSegment, Segment, SplitAcrossSoc, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
 use crate::engine_clock::EngineModes;
@@ -372,9 +372,12 @@ impl Problem for HevProblem<'_> {
             Some(p) => self.vehicle.step_prepared(p, state, u),
             None => self.vehicle.step(state, u, &self.segments[stage]),
         };
-        let mut t = self.transition_of(&o);
-        t.feasible = self.in_tube(stage + 1, t.next.soc);
-        t
+        let (next, fuel_g) = (o.next, o.fuel_g);
+        Transition {
+            next,
+            cost: self.cost_of(fuel_g),
+            feasible: self.in_tube(stage + 1, next.soc),
+        }
     }
     fn terminal_cost(&self, state: &VehicleState) -> f64 {
         match self.objective {
@@ -417,16 +420,12 @@ impl Problem for HevProblem<'_> {
 pub const DP_GRID_BELOW_SOC_MIN: f64 = 0.02;
 
 impl HevProblem<'_> {
-    /// A step as this problem's transition.
+    /// The stage cost of a step that burns `fuel_g`.
     #[inline(always)]
-    fn transition_of(&self, o: &StepOutput) -> Transition<VehicleState> {
-        Transition {
-            next: o.next,
-            cost: match self.objective {
-                Objective::SocTarget(_) => 0.0,
-                _ => o.fuel_g,
-            },
-            feasible: true,
+    fn cost_of(&self, fuel_g: f64) -> f64 {
+        match self.objective {
+            Objective::SocTarget(_) => 0.0,
+            _ => fuel_g,
         }
     }
 
@@ -567,41 +566,57 @@ impl DpProblem for HevProblem<'_> {
                     soc: cell.cell.soc,
                     ..templates[mode]
                 };
-                // The same engine mode in an earlier gear mode whose choice this gear shares,
-                // else an earlier engine mode of this gear but for the clock.
-                let same_gear_choice = (engine..first).step_by(engines);
-                let shared = same_gear_choice
-                    .filter_map(|b| {
-                        let (bs, bnext, bcost) = stepped[b].as_ref()?;
-                        self.vehicle
-                            .same_step_in_gear(prep, &splits[b], bs, &s)
-                            .then_some((*bnext, *bcost))
-                    })
-                    .next()
-                    .or_else(|| {
-                        (first..mode).find_map(|b| {
-                            let (bs, bnext, bcost) = stepped[b].as_ref()?;
-                            let next = self
-                                .vehicle
-                                .restep_for_clock(prep, &splits[b], bs, bnext, &s)?;
-                            Some((next, *bcost))
-                        })
-                    });
-                let (next, cost) = match shared {
-                    Some(t) => {
+                // The same engine mode in an earlier gear mode whose choice this gear shares:
+                // the same step, so the same grid step.
+                let mut base = engine;
+                while base < first {
+                    if let Some((bs, _, _)) = &stepped[base] {
+                        if self.vehicle.same_step_in_gear(prep, &splits[base], bs, &s) {
+                            break;
+                        }
+                    }
+                    base += engines;
+                }
+                if base < first {
+                    stepped[mode] = None;
+                    out[mode * g + j] = out[base * g + j];
+                    continue;
+                }
+                // Else an earlier engine mode of this gear but for the clock: the same SoC, so
+                // the same cost and position, and the next state's mode to look up.
+                let restepped = (first..mode).find_map(|b| {
+                    let (bs, bnext, _) = stepped[b].as_ref()?;
+                    let next = self
+                        .vehicle
+                        .restep_for_clock(prep, &splits[b], bs, bnext, &s)?;
+                    Some((next, b))
+                });
+                let (next, step) = match restepped {
+                    Some((next, b)) => {
                         stepped[mode] = None;
-                        t
+                        (next, out[b * g + j])
                     }
                     None => {
-                        let o = self.vehicle.step_with_split_at(
+                        let (next, fuel_g) = self.vehicle.step_with_split_next(
                             prep,
                             &mut splits[mode],
                             &s,
                             Some(cell),
                         );
-                        let t = self.transition_of(&o);
-                        stepped[mode] = Some((s, t.next, t.cost));
-                        (t.next, t.cost)
+                        let cost = self.cost_of(fuel_g);
+                        stepped[mode] = Some((s, next, cost));
+                        // Leaving the tube is infeasible, as in [`Problem::transition`].
+                        let outside = if self.in_tube(stage + 1, next.soc) {
+                            0.0
+                        } else {
+                            INFEASIBLE_PENALTY
+                        };
+                        let step = GridStep {
+                            cost: cost + outside,
+                            position: self.grid_position(stage + 1, &next),
+                            mode: 0,
+                        };
+                        (next, step)
                     }
                 };
                 // The next state's mode: most grid points of a mode end in the same gear and
@@ -615,16 +630,9 @@ impl DpProblem for HevProblem<'_> {
                         m
                     }
                 };
-                // Leaving the tube is infeasible, as in [`Problem::transition`].
-                let outside = if self.in_tube(stage + 1, next.soc) {
-                    0.0
-                } else {
-                    INFEASIBLE_PENALTY
-                };
                 out[mode * g + j] = GridStep {
-                    cost: cost + outside,
-                    position: self.grid_position(stage + 1, &next),
                     mode: next_mode,
+                    ..step
                 };
             }
         }

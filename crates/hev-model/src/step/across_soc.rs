@@ -251,6 +251,37 @@ impl Vehicle {
         if prep.speed_mps.to_bits() != state.speed_mps.to_bits() {
             return self.step(state, split.demand, &prep.segment);
         }
+        self.step_with_split_prepared(prep, split, state, at)
+    }
+
+    /// [`Self::step_with_split_at`]'s next state and fuel, g: what a planner reads. Kept apart
+    /// from the full step's output so that, inlined, none of the diagnostics is computed (the
+    /// fresh step for another entry speed would otherwise keep the whole output in memory).
+    #[inline(always)]
+    pub fn step_with_split_next(
+        &self,
+        prep: &PreparedSegment,
+        split: &mut SplitAcrossSoc,
+        state: &VehicleState,
+        at: Option<&SocPoint>,
+    ) -> (VehicleState, f64) {
+        if prep.speed_mps.to_bits() != state.speed_mps.to_bits() {
+            let o = self.step(state, split.demand, &prep.segment);
+            return (o.next, o.fuel_g);
+        }
+        let o = self.step_with_split_prepared(prep, split, state, at);
+        (o.next, o.fuel_g)
+    }
+
+    /// [`Self::step_with_split_at`] where `prep` is prepared for `state`'s entry speed.
+    #[inline(always)]
+    fn step_with_split_prepared(
+        &self,
+        prep: &PreparedSegment,
+        split: &mut SplitAcrossSoc,
+        state: &VehicleState,
+        at: Option<&SocPoint>,
+    ) -> StepOutput {
         let mut inputs = split.inputs_but_soc(self, prep, state);
         inputs.soc = self.sanitised_soc(state.soc, &mut inputs.flags);
         let own;
