@@ -604,9 +604,19 @@ fn backward_stage<P: DpProblem>(
                 if !in_use[m] {
                     continue;
                 }
+                // Most grid points of a mode go to one next mode: its row is looked up once.
+                let mut to: Option<(usize, Option<&[f64]>)> = None;
                 for (qx, st) in row.iter_mut().zip(st) {
                     let mode = st.mode.min(shape.modes - 1);
-                    *qx = st.cost + shape.value(next, mode, u, st.position);
+                    let next_row = match to {
+                        Some((m, r)) if m == mode => r,
+                        _ => {
+                            let r = shape.row(next, mode, u);
+                            to = Some((mode, r));
+                            r
+                        }
+                    };
+                    *qx = st.cost + next_row.map_or(f64::INFINITY, |r| interp(r, st.position));
                 }
             }
         },
@@ -617,15 +627,21 @@ fn backward_stage<P: DpProblem>(
     if cur.capacity() != len {
         *cur = Vec::with_capacity(len);
     }
-    cur.resize(len, 0.0);
+    // Every value is written below: a reused layer keeps its old values until then.
+    cur.resize(len, f64::INFINITY);
     cur.par_chunks_mut(g).enumerate().for_each(|(mp, out)| {
         let (m, prev) = (mp / shape.prev, mp % shape.prev);
         let (lo, hi) = lat.window(if shape.prev > 1 { Some(prev) } else { None });
-        out.fill(f64::INFINITY);
         if !in_use[m] {
+            out.fill(f64::INFINITY);
             return;
         }
-        for u in lo..=hi {
+        // The least of ∞ and the first row (as a min over all rows from ∞: a NaN stays out).
+        let first = &q[(lo * shape.modes + m) * g..][..g];
+        for (o, v) in out.iter_mut().zip(first) {
+            *o = f64::INFINITY.min(*v);
+        }
+        for u in lo + 1..=hi {
             let row = &q[(u * shape.modes + m) * g..][..g];
             for (o, v) in out.iter_mut().zip(row) {
                 *o = o.min(*v);
