@@ -335,7 +335,9 @@ impl DynamicProgramming {
             .map(|i| shape.stage_layer_len(p, i) * 8)
             .collect();
         let full = storage_plan(&bytes, 1);
-        if full.bytes <= self.full_table_bytes {
+        // A full table is kept only within the memory limit too (a limit below
+        // `full_table_bytes` asks for checkpoints, not for a refusal).
+        if full.bytes <= self.full_table_bytes.min(self.memory_limit_bytes) {
             return full;
         }
         let mut plan = storage_plan(&bytes, 2);

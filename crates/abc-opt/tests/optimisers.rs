@@ -51,6 +51,26 @@ fn dp_refuses_a_table_beyond_its_memory_bound() {
     );
 }
 
+/// A memory limit below the whole table (and below `full_table_bytes`) makes DP keep
+/// checkpoints within it, with the whole table's plan, rather than refuse.
+#[test]
+fn a_memory_limit_below_the_whole_table_takes_checkpoints() {
+    let p = ChargeBudget::random(300, 7, Some(1), 3);
+    let whole = DynamicProgramming::default();
+    assert_eq!(whole.checkpoint_levels(&p), 1);
+    let limit = whole.table_bytes(&p) / 2;
+    let capped = DynamicProgramming {
+        memory_limit_bytes: limit,
+        ..Default::default()
+    };
+    assert!(limit < capped.full_table_bytes);
+    assert!(capped.checkpoint_levels(&p) >= 2);
+    assert!(capped.table_bytes(&p) <= limit);
+    let (a, b) = (whole.solve(&p).unwrap(), capped.solve(&p).unwrap());
+    assert_eq!(a.levels, b.levels);
+    assert_eq!(a.cost, b.cost);
+}
+
 /// On the hybrid-shaped climb (smooth, budget-constrained) the colony matches DP.
 #[test]
 fn abc_matches_dp_on_the_boost_climb() {
