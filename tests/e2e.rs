@@ -213,6 +213,59 @@ fn compare_runs_every_controller() {
     assert!(corrected.iter().all(|&c| c >= dp * 0.995), "{corrected:?}");
 }
 
+/// A memory cap on DP's value layers changes its storage, not its plan: under a cap the whole
+/// table would exceed, the drive is the uncapped one to the bit and DP says how it fit; a cap
+/// no checkpointing can meet is refused, naming the flag.
+#[test]
+fn dp_under_a_memory_cap_drives_the_same_plan() {
+    let d = dir("dp-memory");
+    let route = short_route(&d, "valley");
+    let replay = |mb: &str, json: &str| {
+        let mut c = bin();
+        c.arg("replay")
+            .arg(&route)
+            .args([
+                "--controller",
+                "dp",
+                "--dp-refine",
+                "1",
+                "--dp-memory-mb",
+                mb,
+            ])
+            .arg("--json")
+            .arg(d.join(json));
+        c
+    };
+    let out = run(&mut replay("1024", "full.json"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("checkpoint"));
+    let out = run(&mut replay("40", "capped.json"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("checkpoint levels") && err.contains("--dp-memory-mb 40"),
+        "{err}"
+    );
+    let summary = |f: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(f)).unwrap()).unwrap()
+    };
+    let (full, capped) = (summary("full.json"), summary("capped.json"));
+    for key in ["fuel_g", "soc_end_pct", "duration_s"] {
+        assert_eq!(full[key], capped[key], "{key}");
+    }
+    let err = fails(&mut replay("1", "none.json"));
+    assert!(
+        err.contains("--dp-memory-mb 1") && err.contains("limit is 1048576"),
+        "{err}"
+    );
+    let err = fails(&mut replay("0", "none.json"));
+    assert!(err.contains("--dp-memory-mb 0: must be 1 to"), "{err}");
+}
+
 #[test]
 fn a_file_that_is_not_mcap_is_refused_without_output() {
     let d = dir("notmcap");

@@ -231,6 +231,10 @@ pub struct SweepArgs {
     /// Tube passes that refine the whole-route DP (--routes; as `replay --dp-refine`).
     #[arg(long, default_value_t = ems::dp_tube::TubeRefinement::default().passes)]
     pub dp_refine: usize,
+    /// Most memory the whole-route DP's value layers may take, MB (--routes; as `replay
+    /// --dp-memory-mb`).
+    #[arg(long, default_value_t = crate::settings::default_dp_memory_mb())]
+    pub dp_memory_mb: usize,
     /// Segment length of imported routes, m (--routes).
     #[arg(long, default_value_t = 50.0)]
     pub segment_length: f64,
@@ -343,8 +347,8 @@ pub struct RunArgs {
     #[arg(long, default_value_t = ems::dp_controller::DEFAULT_DP_GRID)]
     pub dp_grid: usize,
     /// Whether DP (`dp`, `rh-dp`) carries the engaged gear in its state. `nominal` takes the
-    /// gear of a run at zero demand: about a third of the time and memory (the 805 km cycle
-    /// fits only so), but DP is then not a strict bound (docs/results.md).
+    /// gear of a run at zero demand: about a third of the time and memory, but DP is then not
+    /// a strict bound (docs/results.md).
     #[arg(long, value_enum, default_value_t = DpGearArg::Carried)]
     pub dp_gear: DpGearArg,
     /// Passes that solve the whole-route DP (`dp`) again on a finer SoC grid in a tube around
@@ -354,6 +358,11 @@ pub struct RunArgs {
     /// eighth of a 401-point whole-window solve (docs/results.md: tube passes).
     #[arg(long, default_value_t = ems::dp_tube::TubeRefinement::default().passes)]
     pub dp_refine: usize,
+    /// Most memory the whole-route DP's (`dp`) value layers may take, MB. Beyond it DP keeps
+    /// only checkpoint layers and recomputes the rest as it drives: the same plan, one more
+    /// backward pass of time per checkpoint level (docs/performance.md).
+    #[arg(long, default_value_t = crate::settings::default_dp_memory_mb())]
+    pub dp_memory_mb: usize,
 }
 
 /// `--dp-gear`.

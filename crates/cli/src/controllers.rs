@@ -161,6 +161,7 @@ pub fn build(
                 lattice,
                 dp_grid,
                 dp.refine,
+                dp.solver(),
                 &mut |done, total| {
                     bar.set_length(total as u64);
                     bar.set_position(done as u64);
@@ -168,13 +169,25 @@ pub fn build(
             )
             .map_err(|e| match e {
                 abc_opt::dp::DpError::TooLarge { .. } => anyhow::anyhow!(
-                    "dp: {e}; fewer SoC points (--dp-grid {}) or --dp-gear nominal (about a third \
-                     of the memory and time, but then not a strict bound) make it fit",
+                    "dp: {e} (--dp-memory-mb {}); more memory, fewer SoC points (--dp-grid {}) \
+                     or --dp-gear nominal (about a third of the memory and time, but then not a \
+                     strict bound) make it fit",
+                    dp.memory_limit_bytes >> 20,
                     dp_grid.soc_points
                 ),
                 e => anyhow::anyhow!("dp: {e}"),
             })?;
             bar.finish_and_clear();
+            let levels = planned.storage.checkpoint_levels;
+            if levels > 1 {
+                eprintln!(
+                    "dp: value layers {:.0} MB in {levels} checkpoint levels ({} more backward \
+                     pass(es)) to fit --dp-memory-mb {}",
+                    planned.storage.bytes as f64 / 1e6,
+                    levels - 1,
+                    dp.memory_limit_bytes >> 20
+                );
+            }
             // The plan's cost after the whole-window solve and after each tube pass.
             let costs: Vec<String> = planned
                 .solution

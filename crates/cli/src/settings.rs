@@ -44,12 +44,15 @@ pub fn replan_budget(flag: Option<u64>) -> Option<u64> {
 /// Tube passes `--dp-refine` may ask for (each halves the tube: more than a few find nothing).
 const DP_REFINE_PASSES: std::ops::RangeInclusive<usize> = 0..=8;
 
-/// How the whole-route DP is solved: its grid (rh-dp takes the gear from it) and the tube
-/// passes that refine its plan.
+/// How the whole-route DP is solved: its grid (rh-dp takes the gear from it), the tube
+/// passes that refine its plan, and the memory its value layers may take.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DpSettings {
     pub grid: DpGrid,
     pub refine: TubeRefinement,
+    /// Most bytes the value layers may take (`--dp-memory-mb`): beyond it DP keeps checkpoints
+    /// and recomputes, the same plan for more time.
+    pub memory_limit_bytes: usize,
 }
 
 impl Default for DpSettings {
@@ -57,8 +60,32 @@ impl Default for DpSettings {
         DpSettings {
             grid: DpGrid::soc(ems::dp_controller::DEFAULT_DP_GRID),
             refine: TubeRefinement::default(),
+            memory_limit_bytes: abc_opt::DynamicProgramming::default().memory_limit_bytes,
         }
     }
+}
+
+impl DpSettings {
+    /// The DP solver these settings ask for.
+    pub fn solver(&self) -> abc_opt::DynamicProgramming {
+        abc_opt::DynamicProgramming {
+            memory_limit_bytes: self.memory_limit_bytes,
+            ..Default::default()
+        }
+    }
+}
+
+/// `--dp-memory-mb` values: from 1 MB (a short route's checkpoints) to 1 TiB, or what the
+/// target's address space can count in bytes (4 GiB − 1 MB on a 32-bit board).
+const DP_MEMORY_MB: std::ops::RangeInclusive<usize> = 1..=if usize::BITS > 40 {
+    1 << 20
+} else {
+    usize::MAX >> 20
+};
+
+/// The default of `--dp-memory-mb`, MB (the solver's default limit).
+pub fn default_dp_memory_mb() -> usize {
+    abc_opt::DynamicProgramming::default().memory_limit_bytes >> 20
 }
 
 /// SoC grid points a DP may be given (`--dp-grid`, `--cold-dp-seed`).
@@ -180,6 +207,14 @@ impl Setup {
                 DP_REFINE_PASSES.end()
             );
         }
+        if !DP_MEMORY_MB.contains(&a.dp_memory_mb) {
+            bail!(
+                "--dp-memory-mb {}: must be {} to {} MB",
+                a.dp_memory_mb,
+                DP_MEMORY_MB.start(),
+                DP_MEMORY_MB.end()
+            );
+        }
         let deadline_s = match a.deadline_ms {
             Some(d) if d.is_finite() && d > 0.0 => Some(d / 1000.0),
             Some(d) => bail!("--deadline-ms {d}: must be a positive number of milliseconds"),
@@ -199,6 +234,7 @@ impl Setup {
                     passes: a.dp_refine,
                     ..Default::default()
                 },
+                memory_limit_bytes: a.dp_memory_mb << 20,
             },
             cfg: LoopConfig {
                 soc_init: soc,

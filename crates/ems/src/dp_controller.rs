@@ -39,14 +39,15 @@ impl DpController {
             lattice,
             grid,
             TubeRefinement::default(),
+            DynamicProgramming::default(),
             &mut |_, _| {},
         )
     }
 
     /// [`Self::plan`], the whole-window solve refined in a tube around its plan as `refine`
-    /// says ([`crate::dp_tube`]; `plan` takes the default), telling `progress(done, total)` as
-    /// the solves go (long routes): every pass counts, the whole-window solve's stages weighted
-    /// by its grid size against a tube pass'.
+    /// says ([`crate::dp_tube`]; `plan` takes the default), every solve with `solver`'s memory
+    /// settings, telling `progress(done, total)` as the solves go (long routes): every pass
+    /// counts, the whole-window solve's stages weighted by its grid size against a tube pass'.
     #[allow(clippy::too_many_arguments)]
     pub fn plan_refined(
         vehicle: &Vehicle,
@@ -56,6 +57,7 @@ impl DpController {
         lattice: DemandLattice,
         grid: DpGrid,
         refine: TubeRefinement,
+        solver: DynamicProgramming,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self, abc_opt::dp::DpError> {
         let problem = HevProblem::new(vehicle, segments, initial, soc_target, lattice.lattice())
@@ -69,17 +71,22 @@ impl DpController {
             let total = total.max(1);
             ((offset * total + w * done) / all, total)
         };
-        let dp = DynamicProgramming::default();
-        let storage = dp.storage(&problem);
-        let coarse = dp.solve_with_progress(&problem, &mut |d, t| {
+        let storage = solver.storage(&problem);
+        let coarse = solver.solve_with_progress(&problem, &mut |d, t| {
             let (d, t) = scaled(coarse_w, 0, d, t);
             progress(d, t)
         })?;
-        let solution =
-            crate::dp_tube::refine(&problem, grid, coarse, refine, &mut |pass, _, d, t| {
+        let solution = crate::dp_tube::refine(
+            &problem,
+            grid,
+            coarse,
+            refine,
+            solver,
+            &mut |pass, _, d, t| {
                 let (d, t) = scaled(pass_w, coarse_w + pass * pass_w, d, t);
                 progress(d, t)
-            })?;
+            },
+        )?;
         Ok(DpController {
             plan: solution.controls.clone(),
             solution,

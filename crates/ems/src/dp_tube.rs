@@ -66,12 +66,14 @@ pub fn soc_trajectory(problem: &HevProblem<'_>, controls: &[f64]) -> Vec<f64> {
 }
 
 /// `coarse` (a DP solution of `problem`, whose gear is carried as `grid` says) refined by
-/// `refine`'s passes; `progress(pass, passes, done, total)` tells each pass' DP progress.
+/// `refine`'s passes, each solved by `solver`; `progress(pass, passes, done, total)` tells each
+/// pass' DP progress.
 pub fn refine(
     problem: &HevProblem<'_>,
     grid: DpGrid,
     coarse: Solution,
     refine: TubeRefinement,
+    solver: DynamicProgramming,
     progress: &mut dyn FnMut(usize, usize, usize, usize),
 ) -> Result<Solution, DpError> {
     let mut best = coarse;
@@ -89,7 +91,7 @@ pub fn refine(
             })
             .with_dp_tube(&tube);
         let mut pass_progress = |done, total| progress(pass, refine.passes, done, total);
-        let mut s = DynamicProgramming::default().solve_with_progress(&fine, &mut pass_progress)?;
+        let mut s = solver.solve_with_progress(&fine, &mut pass_progress)?;
         // Whichever plan is kept, it took every solve so far.
         let evaluations = best.evaluations + s.evaluations;
         let wall_time_s = best.wall_time_s + s.wall_time_s;

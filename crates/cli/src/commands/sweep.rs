@@ -74,6 +74,7 @@ fn run_routes(a: &SweepArgs, shard: (usize, usize)) -> anyhow::Result<(usize, us
         dp_grid: a.dp_grid,
         dp_gear: a.dp_gear,
         dp_refine: a.dp_refine,
+        dp_memory_mb: a.dp_memory_mb,
     })?;
     let import = Import {
         segment_length_m: a.segment_length,

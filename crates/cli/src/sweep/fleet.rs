@@ -120,7 +120,13 @@ pub fn fingerprint(s: &Setup, import: &Import) -> String {
         format!("{:?}", s.rule_based).as_bytes(),
         format!("{:?}", s.cfg).as_bytes(),
         format!("{:?}", s.abc).as_bytes(),
-        format!("seed {} dp {:?}", s.seed, s.dp).as_bytes(),
+        // DP's grid and passes, not its memory limit (the same plan whatever the limit), in the
+        // form fingerprints took before the limit was a setting: finished fleets stay finished.
+        format!(
+            "seed {} dp DpSettings {{ grid: {:?}, refine: {:?} }}",
+            s.seed, s.dp.grid, s.dp.refine
+        )
+        .as_bytes(),
         format!(
             "segment {} columns {:?} cruise {} {} {} {:?} {} recover {}",
             import.segment_length_m,
