@@ -113,7 +113,9 @@ impl GridStep {
 pub struct DynamicProgramming {
     /// Most bytes the value layers may take.
     pub memory_limit_bytes: usize,
-    /// Up to this size all layers are kept (no recomputation); beyond it, checkpoints.
+    /// Up to this size all layers are kept (no recomputation); beyond it, checkpoints. By
+    /// default the memory limit: DP spends the memory it may have on not recomputing (a
+    /// two-level plan costs one more backward pass, ≈ 1.5× the time of a whole table).
     pub full_table_bytes: usize,
 }
 
@@ -121,7 +123,7 @@ impl Default for DynamicProgramming {
     fn default() -> Self {
         DynamicProgramming {
             memory_limit_bytes: 1 << 30,
-            full_table_bytes: 256 << 20,
+            full_table_bytes: 1 << 30,
         }
     }
 }

@@ -358,9 +358,9 @@ pub struct RunArgs {
     /// eighth of a 401-point whole-window solve (docs/results.md: tube passes).
     #[arg(long, default_value_t = ems::dp_tube::TubeRefinement::default().passes)]
     pub dp_refine: usize,
-    /// Most memory the whole-route DP's (`dp`) value layers may take, MB. Beyond it DP keeps
-    /// only checkpoint layers and recomputes the rest as it drives: the same plan, one more
-    /// backward pass of time per checkpoint level (docs/performance.md).
+    /// Most memory the whole-route DP's (`dp`) value layers may take, MB. Within it DP keeps
+    /// every layer; beyond it only checkpoint layers, recomputing the rest as it drives: the
+    /// same plan, one more backward pass of time per checkpoint level (docs/performance.md).
     #[arg(long, default_value_t = crate::settings::default_dp_memory_mb())]
     pub dp_memory_mb: usize,
 }

@@ -50,8 +50,8 @@ const DP_REFINE_PASSES: std::ops::RangeInclusive<usize> = 0..=8;
 pub struct DpSettings {
     pub grid: DpGrid,
     pub refine: TubeRefinement,
-    /// Most bytes the value layers may take (`--dp-memory-mb`): beyond it DP keeps checkpoints
-    /// and recomputes, the same plan for more time.
+    /// Most bytes the value layers may take (`--dp-memory-mb`): within it DP keeps every layer,
+    /// beyond it checkpoints and recomputes, the same plan for more time.
     pub memory_limit_bytes: usize,
 }
 
@@ -66,11 +66,12 @@ impl Default for DpSettings {
 }
 
 impl DpSettings {
-    /// The DP solver these settings ask for.
+    /// The DP solver these settings ask for: every layer kept when they fit the limit, else
+    /// the fewest checkpoint levels that do.
     pub fn solver(&self) -> abc_opt::DynamicProgramming {
         abc_opt::DynamicProgramming {
             memory_limit_bytes: self.memory_limit_bytes,
-            ..Default::default()
+            full_table_bytes: self.memory_limit_bytes,
         }
     }
 }
