@@ -15,12 +15,10 @@ use serde::Serialize;
 
 use recording::RouteRecording;
 
-/// The gap probe's DP: checkpoints above 256 MB (the same plan as a whole table), so that the
-/// bench's peak memory stays near the loop's rather than the ≈ 600 MB of an 8 km whole table.
-const PROBE_DP: DynamicProgramming = DynamicProgramming {
-    memory_limit_bytes: 1 << 30,
-    full_table_bytes: 256 << 20,
-};
+/// The gap probe's DP keeps a whole table only up to this size, checkpoints above (the same
+/// plan), so that the bench's peak memory stays near the loop's rather than the ≈ 600 MB of an
+/// 8 km whole table.
+const PROBE_FULL_TABLE_BYTES: usize = 256 << 20;
 
 /// Delegates to the ABC and, every `every` replans, solves the same horizon with DP.
 struct Probe<'a> {
@@ -71,7 +69,11 @@ impl Controller for Probe<'_> {
                 .with_horizon_end(HorizonEnd::of(obs, n))
                 .with_dp_grid(DEFAULT_DP_GRID)
                 .with_prepared(Vec::new());
-            if let Ok(dp) = PROBE_DP.solve(&p) {
+            let probe = DynamicProgramming {
+                full_table_bytes: PROBE_FULL_TABLE_BYTES,
+                ..Default::default()
+            };
+            if let Ok(dp) = probe.solve(&p) {
                 let offset = p.terminal_offset_g();
                 let (a, b) = (d.plan_cost_g - offset, dp.cost - offset);
                 // A horizon that burns no fuel (the real car coasting down with its engine

@@ -233,30 +233,18 @@ impl Vehicle {
         split: &mut SplitAcrossSoc,
         state: &VehicleState,
     ) -> StepOutput {
-        self.step_with_split_at(prep, split, state, None)
-    }
-
-    /// [`Self::step_with_split`] with the battery at `state`'s SoC looked up beforehand (`at`:
-    /// [`crate::vehicle::BatteryModel::soc_point`] of that SoC; a point of another SoC, or
-    /// None, is looked up afresh). Same result; a planner stepping the same SoCs
-    /// over and over (DP's grid) saves the lookup.
-    #[inline]
-    pub fn step_with_split_at(
-        &self,
-        prep: &PreparedSegment,
-        split: &mut SplitAcrossSoc,
-        state: &VehicleState,
-        at: Option<&SocPoint>,
-    ) -> StepOutput {
         if prep.speed_mps.to_bits() != state.speed_mps.to_bits() {
             return self.step(state, split.demand, &prep.segment);
         }
-        self.step_with_split_prepared(prep, split, state, at)
+        self.step_with_split_prepared(prep, split, state, None)
     }
 
-    /// [`Self::step_with_split_at`]'s next state and fuel, g: what a planner reads. Kept apart
-    /// from the full step's output so that, inlined, none of the diagnostics is computed (the
-    /// fresh step for another entry speed would otherwise keep the whole output in memory).
+    /// [`Self::step_with_split`]'s next state and fuel, g, with the battery at `state`'s SoC
+    /// looked up beforehand (`at`: [`crate::vehicle::BatteryModel::soc_point`] of that SoC; a
+    /// point of another SoC, or None, is looked up afresh): what a planner stepping the same SoCs
+    /// over and over (DP's grid) reads. Only these two outputs, so that, inlined, none of the
+    /// diagnostics is computed (the fresh step for another entry speed would otherwise keep the
+    /// whole output in memory).
     #[inline(always)]
     pub fn step_with_split_next(
         &self,
@@ -273,7 +261,7 @@ impl Vehicle {
         (o.next, o.fuel_g)
     }
 
-    /// [`Self::step_with_split_at`] where `prep` is prepared for `state`'s entry speed.
+    /// [`Self::step_with_split`] where `prep` is prepared for `state`'s entry speed.
     #[inline(always)]
     fn step_with_split_prepared(
         &self,
