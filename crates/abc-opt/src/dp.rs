@@ -10,6 +10,10 @@
 //! from the true initial state, choosing at each stage the control that minimises stage cost plus
 //! interpolated cost-to-go, so the returned path is feasible under the real model and its cost is
 //! the real cost. Optimal within grid resolution (and exact when states fall on grid points).
+//! With an initial level and a slew limit (a receding horizon continuing from the control it
+//! applied), stage i can only apply levels within i + 1 slews of it: the backward pass computes
+//! those alone (the first stages of a 160-segment horizon a few of 101 levels), and the rows of
+//! the others, which no path reads, are +∞.
 //!
 //! Memory: one value layer is modes × L_prev × G values of 8 bytes (L_prev: the number of levels
 //! when a slew limit applies, else 1; G: the grid size; a stage's layer stops at its last mode in
@@ -599,32 +603,41 @@ fn backward_stage<P: DpProblem>(
 ) {
     let g = shape.grid;
     let in_use: Vec<bool> = (0..shape.modes).map(|m| p.mode_in_use(i, m)).collect();
+    // Only the controls a path can apply at stage i, and only the previous controls it can
+    // have come with: the other rows are never read (∞).
+    let (u_lo, u_hi) = reachable_levels(lat, i);
+    let prev_range = (i > 0).then(|| reachable_levels(lat, i - 1));
     q.resize(shape.levels * shape.modes * g, 0.0);
-    q.par_chunks_mut(shape.modes * g).enumerate().for_each_init(
-        || vec![GridStep::default(); shape.modes * g],
-        |steps, (u, rows)| {
-            p.grid_steps(i, lat.value(u), steps);
-            for (m, (row, st)) in rows.chunks_mut(g).zip(steps.chunks(g)).enumerate() {
-                if !in_use[m] {
-                    continue;
+    let rows_per_level = shape.modes * g;
+    q[u_lo * rows_per_level..(u_hi + 1) * rows_per_level]
+        .par_chunks_mut(rows_per_level)
+        .enumerate()
+        .for_each_init(
+            || vec![GridStep::default(); shape.modes * g],
+            |steps, (k, rows)| {
+                let u = u_lo + k;
+                p.grid_steps(i, lat.value(u), steps);
+                for (m, (row, st)) in rows.chunks_mut(g).zip(steps.chunks(g)).enumerate() {
+                    if !in_use[m] {
+                        continue;
+                    }
+                    // Most grid points of a mode go to one next mode: its row is looked up once.
+                    let mut to: Option<(usize, Option<&[f64]>)> = None;
+                    for (qx, st) in row.iter_mut().zip(st) {
+                        let mode = st.mode.min(shape.modes - 1);
+                        let next_row = match to {
+                            Some((m, r)) if m == mode => r,
+                            _ => {
+                                let r = shape.row(next, mode, u);
+                                to = Some((mode, r));
+                                r
+                            }
+                        };
+                        *qx = st.cost + next_row.map_or(f64::INFINITY, |r| interp(r, st.position));
+                    }
                 }
-                // Most grid points of a mode go to one next mode: its row is looked up once.
-                let mut to: Option<(usize, Option<&[f64]>)> = None;
-                for (qx, st) in row.iter_mut().zip(st) {
-                    let mode = st.mode.min(shape.modes - 1);
-                    let next_row = match to {
-                        Some((m, r)) if m == mode => r,
-                        _ => {
-                            let r = shape.row(next, mode, u);
-                            to = Some((mode, r));
-                            r
-                        }
-                    };
-                    *qx = st.cost + next_row.map_or(f64::INFINITY, |r| interp(r, st.position));
-                }
-            }
-        },
-    );
+            },
+        );
     let q = &q[..];
     // Exactly the stage's size: a layer kept holds only its stage's modes.
     let len = shape.stage_layer_len(p, i);
@@ -635,7 +648,19 @@ fn backward_stage<P: DpProblem>(
     cur.resize(len, f64::INFINITY);
     cur.par_chunks_mut(g).enumerate().for_each(|(mp, out)| {
         let (m, prev) = (mp / shape.prev, mp % shape.prev);
-        let (lo, hi) = lat.window(if shape.prev > 1 { Some(prev) } else { None });
+        let (lo, hi) = if shape.prev > 1 {
+            let reached = match prev_range {
+                Some((a, b)) => (a..=b).contains(&prev),
+                None => lat.initial_level.is_none_or(|l| l == prev),
+            };
+            if !reached {
+                out.fill(f64::INFINITY);
+                return;
+            }
+            lat.window(Some(prev))
+        } else {
+            (u_lo, u_hi)
+        };
         if !in_use[m] {
             out.fill(f64::INFINITY);
             return;
@@ -653,7 +678,22 @@ fn backward_stage<P: DpProblem>(
         }
     });
     let used = in_use.iter().filter(|&&b| b).count();
-    *evals += (used * g * shape.levels) as u64;
+    *evals += (used * g * (u_hi + 1 - u_lo)) as u64;
+}
+
+/// The levels a path can apply at `stage`: within the slew of the initial level, widening by
+/// the slew each stage (every level without an initial level or a slew limit), inclusive.
+fn reachable_levels(lat: &crate::lattice::Lattice, stage: usize) -> (usize, usize) {
+    match (lat.initial_level, lat.slew) {
+        (Some(l), Some(k)) => {
+            let reach = k.saturating_mul(stage + 1);
+            (
+                l.saturating_sub(reach),
+                l.saturating_add(reach).min(lat.top()),
+            )
+        }
+        _ => (0, lat.top()),
+    }
 }
 
 #[cfg(test)]

@@ -26,6 +26,34 @@ fn exhaustive_and_dp_agree_on_grid_exact_problems() {
     }
 }
 
+/// With an initial level and a slew limit, DP computes only the controls a path can reach
+/// (the first stages' few) and still finds the optimum.
+#[test]
+fn dp_from_an_initial_level_finds_the_optimum_computing_only_reachable_controls() {
+    for (seed, slew, initial) in [(5, 1, 0), (6, 1, 3), (7, 2, 6), (8, 1, 6)] {
+        let mut p = ChargeBudget::random(8, 7, Some(slew), seed);
+        let free = DynamicProgramming::default().solve(&p).unwrap();
+        p.lattice.initial_level = Some(initial);
+        let ex = exhaustive_search(&p, 1 << 24).unwrap();
+        let dp = DynamicProgramming::default().solve(&p).unwrap();
+        assert!(
+            (ex.cost - dp.cost).abs() < 1e-9,
+            "seed {seed}: exhaustive {} dp {}",
+            ex.cost,
+            dp.cost
+        );
+        assert!(p.lattice().admissible(&dp.levels));
+        assert!((evaluate(&p, &dp.levels).0 - dp.cost).abs() < 1e-9);
+        // Stage i reaches initial ± slew·(i + 1): 8 stages of 7 levels, the first ones fewer.
+        assert!(
+            dp.evaluations < free.evaluations,
+            "seed {seed}: {} evaluations from level {initial}, {} free",
+            dp.evaluations,
+            free.evaluations
+        );
+    }
+}
+
 #[test]
 fn exhaustive_counts_every_tree_node_and_refuses_huge_spaces() {
     let p = ChargeBudget::random(6, 4, None, 9);
