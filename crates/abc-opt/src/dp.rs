@@ -62,11 +62,17 @@ pub trait DpProblem: Problem {
     }
     /// The transitions under control `u` from every grid point of every mode in use at `stage`,
     /// into `out` (mode `m`'s grid points at `out[m * grid_len..][..grid_len]`; modes not in use
-    /// are left as they are). Default: [`Problem::transition`] from each
-    /// [`Self::grid_state_in_mode`]. A problem whose transitions share work across grid points
-    /// or modes overrides it; it must give what the default gives.
-    fn grid_steps(&self, stage: usize, u: f64, out: &mut [GridStep]) {
+    /// are left as they are), and per mode in `same_as` (one entry per mode) an earlier mode
+    /// whose every transition mode `m`'s repeat, point for point, or `m` itself: the backward
+    /// pass copies that mode's values instead of interpolating them again. Default:
+    /// [`Problem::transition`] from each [`Self::grid_state_in_mode`], no mode shared. A problem
+    /// whose transitions share work across grid points or modes overrides it; it must give what
+    /// the default gives in `out`, and name a mode in `same_as` only where its rows are equal.
+    fn grid_steps(&self, stage: usize, u: f64, out: &mut [GridStep], same_as: &mut [usize]) {
         grid_steps_one_by_one(self, stage, u, out);
+        for (m, s) in same_as.iter_mut().enumerate() {
+            *s = m;
+        }
     }
 }
 
@@ -613,14 +619,27 @@ fn backward_stage<P: DpProblem>(
         .par_chunks_mut(rows_per_level)
         .enumerate()
         .for_each_init(
-            || vec![GridStep::default(); shape.modes * g],
-            |steps, (k, rows)| {
+            || {
+                (
+                    vec![GridStep::default(); shape.modes * g],
+                    vec![0usize; shape.modes],
+                )
+            },
+            |(steps, same_as), (k, rows)| {
                 let u = u_lo + k;
-                p.grid_steps(i, lat.value(u), steps);
-                for (m, (row, st)) in rows.chunks_mut(g).zip(steps.chunks(g)).enumerate() {
+                p.grid_steps(i, lat.value(u), steps, same_as);
+                for (m, st) in steps.chunks(g).enumerate() {
                     if !in_use[m] {
                         continue;
                     }
+                    // A mode whose transitions repeat an earlier one's has its values.
+                    let b = same_as[m];
+                    if b < m && in_use[b] {
+                        let (done, rest) = rows.split_at_mut(m * g);
+                        rest[..g].copy_from_slice(&done[b * g..][..g]);
+                        continue;
+                    }
+                    let row = &mut rows[m * g..][..g];
                     // Most grid points of a mode go to one next mode: its row is looked up once.
                     let mut to: Option<(usize, Option<&[f64]>)> = None;
                     for (qx, st) in row.iter_mut().zip(st) {

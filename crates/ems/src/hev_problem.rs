@@ -512,8 +512,9 @@ impl DpProblem for HevProblem<'_> {
     /// gear choice is the same from both gears ([`Vehicle::same_step_in_gear`]); a recent engine
     /// mode as the settled one (or an earlier recent one) of its kind and gear but for the clock
     /// wherever the split did not consult the stop/start rule ([`Vehicle::restep_for_clock`]).
-    /// Exactly the plain step's results.
-    fn grid_steps(&self, stage: usize, u: f64, out: &mut [GridStep]) {
+    /// Exactly the plain step's results. A mode whose every grid point copied one earlier mode's
+    /// step is named in `same_as` (the backward pass copies that mode's values).
+    fn grid_steps(&self, stage: usize, u: f64, out: &mut [GridStep], same_as: &mut [usize]) {
         let g = self.dp_grid;
         // The grid states' speed is the nominal run's; where that run was slowed (a climb at the
         // traction limit) it is not the speed the segment was prepared for: prepare for it here.
@@ -560,6 +561,10 @@ impl DpProblem for HevProblem<'_> {
         } else {
             &self.dp_cells[..]
         };
+        // Per mode, how many grid points copied an earlier mode's step, and from which modes
+        // (bit b: mode b; all bits: a mode past 63).
+        let mut copies = vec![0usize; slots];
+        let mut copied_from = vec![0u64; slots];
         for (j, cell) in cells.iter().enumerate() {
             for &(mode, first, engine) in &modes {
                 let s = VehicleState {
@@ -580,6 +585,8 @@ impl DpProblem for HevProblem<'_> {
                 if base < first {
                     stepped[mode] = None;
                     out[mode * g + j] = out[base * g + j];
+                    copies[mode] += 1;
+                    copied_from[mode] |= 1u64.checked_shl(base as u32).unwrap_or(u64::MAX);
                     continue;
                 }
                 // Else an earlier engine mode of this gear but for the clock: the same SoC, so
@@ -635,6 +642,15 @@ impl DpProblem for HevProblem<'_> {
                     ..step
                 };
             }
+        }
+        for (m, s) in same_as.iter_mut().enumerate() {
+            // Every grid point copied, all from one mode.
+            let whole = copies.get(m) == Some(&g) && copied_from[m].count_ones() == 1;
+            *s = if whole {
+                copied_from[m].trailing_zeros() as usize
+            } else {
+                m
+            };
         }
     }
 }

@@ -36,7 +36,7 @@ fn check(vehicle: &Vehicle) -> usize {
 }
 
 fn check_with(vehicle: &Vehicle, gear: DpGear) -> usize {
-    check_problem(problem(vehicle, gear)).0
+    check_problem(problem(vehicle, gear)).modes
 }
 
 fn problem(vehicle: &Vehicle, gear: DpGear) -> HevProblem<'_> {
@@ -55,22 +55,35 @@ fn problem(vehicle: &Vehicle, gear: DpGear) -> HevProblem<'_> {
     .with_prepared(Vec::new())
 }
 
-/// Checks every stage, mode and level of `p`; returns the most modes a stage uses, how many
-/// grid steps left a tube (an infeasible step's cost) and how many were checked.
-fn check_problem(p: HevProblem<'_>) -> (usize, usize, usize) {
+/// What [`check_problem`] saw.
+struct Checked {
+    /// The most modes a stage uses.
+    modes: usize,
+    /// Grid steps that left a tube (an infeasible step's cost).
+    outside: usize,
+    /// Grid steps checked.
+    steps: usize,
+    /// Rows (stage, level, mode) named as repeating an earlier mode's.
+    shared_rows: usize,
+}
+
+/// Checks every stage, mode and level of `p`, and that a row named as repeating an earlier
+/// mode's does.
+fn check_problem(p: HevProblem<'_>) -> Checked {
     let lat = *p.lattice();
     let g = p.grid_len();
     let mut shared = vec![GridStep::default(); p.modes() * g];
     let mut alone = shared.clone();
+    let mut same_as = vec![0usize; p.modes()];
     let mut recent_modes = 0;
-    let (mut outside, mut checked) = (0, 0);
+    let (mut outside, mut checked, mut shared_rows) = (0, 0, 0);
     for stage in 0..p.stages() {
         let in_use: Vec<usize> = (0..p.modes())
             .filter(|&m| p.mode_in_use(stage, m))
             .collect();
         recent_modes = recent_modes.max(in_use.len());
         for k in 0..lat.levels {
-            p.grid_steps(stage, lat.value(k), &mut shared);
+            p.grid_steps(stage, lat.value(k), &mut shared, &mut same_as);
             grid_steps_one_by_one(&p, stage, lat.value(k), &mut alone);
             for &mode in &in_use {
                 let rows = |v: &[GridStep]| v[mode * g..][..g].to_vec();
@@ -84,10 +97,29 @@ fn check_problem(p: HevProblem<'_>) -> (usize, usize, usize) {
                     .filter(|s| s.cost >= abc_opt::problem::INFEASIBLE_PENALTY)
                     .count();
                 checked += g;
+                let b = same_as[mode];
+                if b != mode {
+                    assert!(
+                        b < mode && in_use.contains(&b),
+                        "stage {stage} mode {mode}: {b}"
+                    );
+                    let row_of = |m: usize| alone[m * g..][..g].to_vec();
+                    assert_eq!(
+                        row_of(mode),
+                        row_of(b),
+                        "stage {stage} level {k}: mode {mode} named as mode {b}'s"
+                    );
+                    shared_rows += 1;
+                }
             }
         }
     }
-    (recent_modes, outside, checked)
+    Checked {
+        modes: recent_modes,
+        outside,
+        steps: checked,
+        shared_rows,
+    }
 }
 
 #[test]
@@ -99,7 +131,12 @@ fn tube_grid_steps_are_the_one_by_one_steps() {
     let p = problem(&v, DpGear::Carried);
     let socs = ems::dp_tube::soc_trajectory(&p, &vec![0.0; p.stages()]);
     let tube: Vec<(f64, f64)> = socs.iter().map(|&s| (s - 0.01, s + 0.01)).collect();
-    let (modes, outside, checked) = check_problem(p.with_dp_tube(&tube));
+    let Checked {
+        modes,
+        outside,
+        steps: checked,
+        ..
+    } = check_problem(p.with_dp_tube(&tube));
     assert!(modes >= 4, "the route exercises recent engine modes");
     assert!(
         outside > 0 && outside < checked / 2,
@@ -123,4 +160,15 @@ fn shared_split_grid_steps_are_the_one_by_one_steps_on_the_thesis_car() {
     // tells apart (at 80 km/h more than one gear is in the speed window).
     assert!(check(&v) >= 2, "the route exercises gear modes");
     assert_eq!(check_with(&v, DpGear::Nominal), 1);
+}
+
+#[test]
+fn gear_modes_whose_every_step_agrees_are_named_shared() {
+    // The thesis car's gear modes: wherever the choice is the same from every entering gear at
+    // every SoC (cruise in the middle of the window), a mode's whole row repeats an earlier one.
+    let v = Vehicle::ioniq_thesis().unwrap();
+    let c = check_problem(problem(&v, DpGear::Carried));
+    assert!(c.shared_rows > 0, "no row named shared");
+    let v = Vehicle::ioniq().unwrap().with_soc_window(0.4, 0.8).unwrap();
+    assert!(check_problem(problem(&v, DpGear::Carried)).shared_rows > 0);
 }
