@@ -6,23 +6,28 @@ use abc_opt::{
     ThesisAbcConfig,
 };
 
+/// DP's solution of `p`, checked against exhaustive search: the same cost, admissible paths
+/// whose reported costs are their real costs, both feasible.
+fn dp_agreeing_with_exhaustive_search(p: &ChargeBudget, seed: u64) -> abc_opt::Solution {
+    let ex = exhaustive_search(p, 1 << 24).unwrap();
+    let dp = DynamicProgramming::default().solve(p).unwrap();
+    assert!(
+        (ex.cost - dp.cost).abs() < 1e-9,
+        "seed {seed}: exhaustive {} dp {}",
+        ex.cost,
+        dp.cost
+    );
+    assert!(p.lattice().admissible(&dp.levels) && p.lattice().admissible(&ex.levels));
+    assert!((evaluate(p, &dp.levels).0 - dp.cost).abs() < 1e-9);
+    assert!((evaluate(p, &ex.levels).0 - ex.cost).abs() < 1e-9);
+    assert!(ex.feasible && dp.feasible);
+    dp
+}
+
 #[test]
 fn exhaustive_and_dp_agree_on_grid_exact_problems() {
     for (seed, slew) in [(1, None), (2, Some(1)), (3, Some(2)), (4, None)] {
-        let p = ChargeBudget::random(8, 5, slew, seed);
-        let ex = exhaustive_search(&p, 1 << 24).unwrap();
-        let dp = DynamicProgramming::default().solve(&p).unwrap();
-        assert!(
-            (ex.cost - dp.cost).abs() < 1e-9,
-            "seed {seed}: exhaustive {} dp {}",
-            ex.cost,
-            dp.cost
-        );
-        assert!(p.lattice().admissible(&dp.levels) && p.lattice().admissible(&ex.levels));
-        // The reported costs are the real costs of the reported paths.
-        assert!((evaluate(&p, &dp.levels).0 - dp.cost).abs() < 1e-9);
-        assert!((evaluate(&p, &ex.levels).0 - ex.cost).abs() < 1e-9);
-        assert!(ex.feasible && dp.feasible);
+        dp_agreeing_with_exhaustive_search(&ChargeBudget::random(8, 5, slew, seed), seed);
     }
 }
 
@@ -34,16 +39,7 @@ fn dp_from_an_initial_level_finds_the_optimum_computing_only_reachable_controls(
         let mut p = ChargeBudget::random(8, 7, Some(slew), seed);
         let free = DynamicProgramming::default().solve(&p).unwrap();
         p.lattice.initial_level = Some(initial);
-        let ex = exhaustive_search(&p, 1 << 24).unwrap();
-        let dp = DynamicProgramming::default().solve(&p).unwrap();
-        assert!(
-            (ex.cost - dp.cost).abs() < 1e-9,
-            "seed {seed}: exhaustive {} dp {}",
-            ex.cost,
-            dp.cost
-        );
-        assert!(p.lattice().admissible(&dp.levels));
-        assert!((evaluate(&p, &dp.levels).0 - dp.cost).abs() < 1e-9);
+        let dp = dp_agreeing_with_exhaustive_search(&p, seed);
         // Stage i reaches initial ± slew·(i + 1): 8 stages of 7 levels, the first ones fewer.
         assert!(
             dp.evaluations < free.evaluations,
