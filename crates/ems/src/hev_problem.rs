@@ -153,6 +153,8 @@ pub struct HevProblem<'a> {
     /// it (empty: not prepared). Candidates entering at that speed skip the demand-independent
     /// work; others are stepped afresh, with the same result.
     prepared: Vec<PreparedSegment>,
+    /// The identity of `prepared` in this thread's split memo ([`crate::split_memo`]).
+    preparation: u64,
 }
 
 impl<'a> HevProblem<'a> {
@@ -179,6 +181,7 @@ impl<'a> HevProblem<'a> {
             dp_cells: Vec::new(),
             dp_tube: Vec::new(),
             prepared: Vec::new(),
+            preparation: 0,
         }
     }
 
@@ -192,6 +195,7 @@ impl<'a> HevProblem<'a> {
             buffer.push(p);
         }
         self.prepared = buffer;
+        self.preparation = crate::split_memo::next_preparation();
         self
     }
 
@@ -369,7 +373,16 @@ impl Problem for HevProblem<'_> {
     #[inline]
     fn transition(&self, stage: usize, state: &VehicleState, u: f64) -> Transition<VehicleState> {
         let o = match self.prepared.get(stage) {
-            Some(p) => self.vehicle.step_prepared(p, state, u),
+            Some(p) => crate::split_memo::step(
+                self.vehicle,
+                p,
+                self.preparation,
+                stage,
+                self.lattice.level_of(u),
+                self.lattice.levels,
+                state,
+                u,
+            ),
             None => self.vehicle.step(state, u, &self.segments[stage]),
         };
         let (next, fuel_g) = (o.next, o.fuel_g);

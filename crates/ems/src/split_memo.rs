@@ -1,0 +1,82 @@
+//! This thread's last torque splits, per prepared segment and demand, so that a planner that
+//! re-simulates paths over the same segments (the colony's candidates, DP's forward pass) splits
+//! a (segment, demand) once and reuses the split at every SoC and state it serves
+//! ([`hev_model::SplitAcrossSoc`]: exactly the plain step's result either way).
+//!
+//! A colony's candidate differs from its parent in a short window of demands; after it, the same
+//! demands meet slightly different SoCs, which a split recorded for the parent serves as long as
+//! the battery's gate answers alike. On the hill that saves 27 % of a replay's instructions.
+//!
+//! Direct-mapped and fixed in size ([`SLOTS`] per thread, ≈ 2.5 MB, allocated at a thread's
+//! first step): a slot holds the split of the last (preparation, stage, demand) mapped to it,
+//! and another key replaces it. A preparation is one call of
+//! [`crate::hev_problem::HevProblem::with_prepared`], so a split never outlives the segments it
+//! was made on.
+
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use hev_model::{PreparedSegment, SplitAcrossSoc, StepOutput, Vehicle, VehicleState};
+
+/// Slots per thread: a 160-segment horizon's 101 demand levels map to distinct slots up to
+/// 81 segments apart.
+pub const SLOTS: usize = 1 << 13;
+
+/// A new identity for a set of prepared segments (never 0).
+pub fn next_preparation() -> u64 {
+    static NEXT: AtomicU64 = AtomicU64::new(1);
+    NEXT.fetch_add(1, Ordering::Relaxed)
+}
+
+/// What a slot's split was made for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Key {
+    /// 0: empty.
+    preparation: u64,
+    stage: usize,
+    demand_bits: u64,
+}
+
+type Slot = (Key, SplitAcrossSoc);
+
+thread_local! {
+    static MEMO: RefCell<Vec<Slot>> = const { RefCell::new(Vec::new()) };
+}
+
+/// `vehicle.step_prepared(prep, state, demand)`, exactly, with the split of this thread's slot
+/// for (`preparation`, `stage`, `demand`) when it holds one (`prep`: stage `stage` of
+/// preparation `preparation`; `level`: the demand's level of `levels`, which picks the slot).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn step(
+    vehicle: &Vehicle,
+    prep: &PreparedSegment,
+    preparation: u64,
+    stage: usize,
+    level: usize,
+    levels: usize,
+    state: &VehicleState,
+    demand: f64,
+) -> StepOutput {
+    MEMO.with(|memo| {
+        let mut memo = memo.borrow_mut();
+        if memo.is_empty() {
+            let empty = Key {
+                preparation: 0,
+                stage: 0,
+                demand_bits: 0,
+            };
+            memo.resize(SLOTS, (empty, SplitAcrossSoc::new(0.0)));
+        }
+        let key = Key {
+            preparation,
+            stage,
+            demand_bits: demand.to_bits(),
+        };
+        let slot = &mut memo[(stage.wrapping_mul(levels).wrapping_add(level)) % SLOTS];
+        if slot.0 != key {
+            *slot = (key, SplitAcrossSoc::new(demand));
+        }
+        vehicle.step_with_split(prep, &mut slot.1, state)
+    })
+}
