@@ -122,17 +122,23 @@ pub fn abc_config(a: &AbcArgs, deadline_s: Option<f64>) -> anyhow::Result<Recedi
     Ok(c)
 }
 
-/// `--threads N`: checked (1..=MAX_THREADS) and applied to the global pool.
+/// `--threads N`: checked (1..=MAX_THREADS) and applied to the global pool, whose workers size
+/// their split memo as they start (`ems::split_memo::reserve`: no replan allocates it).
 pub fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    let pool = || rayon::ThreadPoolBuilder::new().start_handler(|_| ems::split_memo::reserve());
     match threads {
         Some(t) if t == 0 || t > MAX_THREADS => {
             bail!("--threads {t}: must be 1 to {MAX_THREADS}")
         }
-        Some(t) => rayon::ThreadPoolBuilder::new()
+        Some(t) => pool()
             .num_threads(t)
             .build_global()
             .context("cannot set --threads"),
-        None => Ok(()),
+        // The default size; a pool already built (a caller's own) is kept as it is.
+        None => {
+            let _ = pool().build_global();
+            Ok(())
+        }
     }
 }
 

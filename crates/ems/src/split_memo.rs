@@ -8,7 +8,7 @@
 //! the battery's gate answers alike. On the hill that saves 27 % of a replay's instructions.
 //!
 //! Direct-mapped and fixed in size ([`SLOTS`] per thread, ≈ 2.5 MB, allocated at a thread's
-//! first step): a slot holds the split of the last (preparation, stage, demand) mapped to it,
+//! first step or by [`reserve`]): a slot holds the split of the last (preparation, stage, demand) mapped to it,
 //! and another key replaces it. A preparation is one call of
 //! [`crate::hev_problem::HevProblem::with_prepared`], so a split never outlives the segments it
 //! was made on.
@@ -43,6 +43,24 @@ thread_local! {
     static MEMO: RefCell<Vec<Slot>> = const { RefCell::new(Vec::new()) };
 }
 
+/// Sizes this thread's memo now (a worker pool's start handler calls it, so that no replan
+/// allocates it later; the first step otherwise does).
+pub fn reserve() {
+    MEMO.with(|memo| fill(&mut memo.borrow_mut()));
+}
+
+/// An empty memo sized to [`SLOTS`].
+fn fill(memo: &mut Vec<Slot>) {
+    if memo.is_empty() {
+        let empty = Key {
+            preparation: 0,
+            stage: 0,
+            demand_bits: 0,
+        };
+        memo.resize(SLOTS, (empty, SplitAcrossSoc::new(0.0)));
+    }
+}
+
 /// `vehicle.step_prepared(prep, state, demand)`, exactly, with the split of this thread's slot
 /// for (`preparation`, `stage`, `demand`) when it holds one (`prep`: stage `stage` of
 /// preparation `preparation`; `level`: the demand's level of `levels`, which picks the slot).
@@ -60,14 +78,7 @@ pub fn step(
 ) -> StepOutput {
     MEMO.with(|memo| {
         let mut memo = memo.borrow_mut();
-        if memo.is_empty() {
-            let empty = Key {
-                preparation: 0,
-                stage: 0,
-                demand_bits: 0,
-            };
-            memo.resize(SLOTS, (empty, SplitAcrossSoc::new(0.0)));
-        }
+        fill(&mut memo);
         let key = Key {
             preparation,
             stage,
