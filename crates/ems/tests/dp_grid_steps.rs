@@ -4,6 +4,8 @@
 //! stepping each grid state alone gives, so that the yardstick's values do not depend on the
 //! shortcut.
 
+mod common;
+
 use abc_opt::dp::{grid_steps_one_by_one, DpProblem, GridStep};
 use abc_opt::Problem;
 use ems::gear_modes::DpGear;
@@ -13,14 +15,7 @@ use hev_model::{Segment, Vehicle, VehicleState};
 /// Cruise, a steep climb that exhausts boost and traction, a descent into regeneration, a
 /// stop, and a launch from standstill.
 fn segments() -> Vec<Segment> {
-    let seg = |grade: f64, kmh: f64, dwell_s: f64| Segment {
-        length_m: 50.0,
-        grade,
-        target_speed_mps: kmh / 3.6,
-        max_speed_mps: kmh / 3.6 + 3.0,
-        coast: true,
-        dwell_s,
-    };
+    let seg = common::segment;
     let mut v = Vec::new();
     v.extend((0..6).map(|_| seg(0.0, 80.0, 0.0)));
     v.extend((0..6).map(|k| seg(0.12, 80.0 + 5.0 * k as f64, 0.0)));

@@ -2,19 +2,11 @@
 //! holds: states that a recorded split serves and states it does not, other demands, other
 //! preparations and other stages in the same slot.
 
-use ems::split_memo;
-use hev_model::{Segment, Vehicle, VehicleState};
+mod common;
 
-fn segment(grade: f64, kmh: f64, dwell_s: f64) -> Segment {
-    Segment {
-        length_m: 50.0,
-        grade,
-        target_speed_mps: kmh / 3.6,
-        max_speed_mps: kmh / 3.6 + 3.0,
-        coast: true,
-        dwell_s,
-    }
-}
+use common::segment;
+use ems::split_memo;
+use hev_model::{Vehicle, VehicleState};
 
 /// States at `speed` across the SoC window (and below SoC_min), in every gear, engine off and
 /// on, settled and just switched.
