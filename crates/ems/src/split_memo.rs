@@ -5,11 +5,12 @@
 //!
 //! A colony's candidate differs from its parent in a short window of demands; after it, the same
 //! demands meet slightly different SoCs, which a split recorded for the parent serves as long as
-//! the battery's gate answers alike. On the hill that saves 27 % of a replay's instructions.
+//! the battery's gate answers alike. On the hill that saves 37 % of an ABC replay's
+//! instructions (docs/performance.md).
 //!
 //! Direct-mapped and fixed in size ([`SLOTS`] per thread, ≈ 2.5 MB, allocated at a thread's
-//! first step or by [`reserve`]): a slot holds the split of the last (preparation, stage, demand) mapped to it,
-//! and another key replaces it. A preparation is one call of
+//! first step or by [`reserve`]): a slot holds the split of the last (preparation, stage,
+//! demand) mapped to it, and another key replaces it. A preparation is one call of
 //! [`crate::hev_problem::HevProblem::with_prepared`], so a split never outlives the segments it
 //! was made on.
 
