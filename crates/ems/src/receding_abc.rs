@@ -48,6 +48,12 @@ pub struct RecedingAbcConfig {
 /// plan is applied rather than dropped as a miss (which would make the next replan cold again).
 pub const COLD_DEADLINE_SHARE: f64 = 0.5;
 
+/// Up to this size the cold start's seed DP keeps its whole value table; beyond it the DP
+/// checkpoints (the same plan for one more backward pass). Over a 160-segment horizon that
+/// starts at a stop, with the stop/start modes, the whole table is ≈ 19 MB — the largest
+/// allocation of a trip, which a replay's peak memory would otherwise be.
+pub const COLD_DP_SEED_FULL_TABLE_BYTES: usize = 4 << 20;
+
 /// How large a colony is and how long it searches: the part of [`AbcConfig`] a cold start sets
 /// apart from the warm replans (seed, moves and seeding stay `abc`'s).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -199,10 +205,13 @@ impl Controller for RecedingAbc {
         let cold = self.warm.is_empty();
         // The cold colony's time is what the seed's DP leaves of its share.
         let dp_seed = match (cold, self.cfg.cold_dp_seed) {
-            (true, Some(grid)) => abc_opt::DynamicProgramming::default()
-                .solve(&problem.clone().with_dp(grid))
-                .ok()
-                .map(|s| s.levels),
+            (true, Some(grid)) => abc_opt::DynamicProgramming {
+                full_table_bytes: COLD_DP_SEED_FULL_TABLE_BYTES,
+                ..Default::default()
+            }
+            .solve(&problem.clone().with_dp(grid))
+            .ok()
+            .map(|s| s.levels),
             _ => None,
         };
         let warm = (!cold).then_some(&self.warm[..]);
