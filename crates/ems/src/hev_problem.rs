@@ -372,7 +372,7 @@ impl Problem for HevProblem<'_> {
     }
     #[inline]
     fn transition(&self, stage: usize, state: &VehicleState, u: f64) -> Transition<VehicleState> {
-        let o = match self.prepared.get(stage) {
+        let (next, fuel_g) = match self.prepared.get(stage) {
             Some(p) => crate::split_memo::step(
                 self.vehicle,
                 p,
@@ -383,9 +383,11 @@ impl Problem for HevProblem<'_> {
                 state,
                 u,
             ),
-            None => self.vehicle.step(state, u, &self.segments[stage]),
+            None => {
+                let o = self.vehicle.step(state, u, &self.segments[stage]);
+                (o.next, o.fuel_g)
+            }
         };
-        let (next, fuel_g) = (o.next, o.fuel_g);
         Transition {
             next,
             cost: self.cost_of(fuel_g),

@@ -17,7 +17,7 @@
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use hev_model::{PreparedSegment, SplitAcrossSoc, StepOutput, Vehicle, VehicleState};
+use hev_model::{PreparedSegment, SplitAcrossSoc, Vehicle, VehicleState};
 
 /// Slots per thread: a 160-segment horizon's 101 demand levels map to distinct slots up to
 /// 81 segments apart.
@@ -62,9 +62,11 @@ fn fill(memo: &mut Vec<Slot>) {
     }
 }
 
-/// `vehicle.step_prepared(prep, state, demand)`, exactly, with the split of this thread's slot
-/// for (`preparation`, `stage`, `demand`) when it holds one (`prep`: stage `stage` of
-/// preparation `preparation`; `level`: the demand's level of `levels`, which picks the slot).
+/// The next state and the fuel, g, of `vehicle.step_prepared(prep, state, demand)`, exactly,
+/// with the split of this thread's slot for (`preparation`, `stage`, `demand`) when it holds
+/// one (`prep`: stage `stage` of preparation `preparation`; `level`: the demand's level of
+/// `levels`, which picks the slot). Only what a planner reads, so that none of the step's
+/// diagnostics is computed.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub fn step(
@@ -76,7 +78,7 @@ pub fn step(
     levels: usize,
     state: &VehicleState,
     demand: f64,
-) -> StepOutput {
+) -> (VehicleState, f64) {
     MEMO.with(|memo| {
         let mut memo = memo.borrow_mut();
         fill(&mut memo);
@@ -89,6 +91,6 @@ pub fn step(
         if slot.0 != key {
             *slot = (key, SplitAcrossSoc::new(demand));
         }
-        vehicle.step_with_split(prep, &mut slot.1, state)
+        vehicle.step_with_split_next(prep, &mut slot.1, state, None)
     })
 }

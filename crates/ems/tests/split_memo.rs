@@ -54,13 +54,15 @@ fn the_memo_steps_as_the_plain_step_whatever_its_slots_hold() {
         for interleaved in [false, true] {
             for s in states(speed) {
                 for (k, &u) in demands.iter().enumerate() {
-                    let plain = v.step_prepared(&prep, &s, u);
+                    let o = v.step_prepared(&prep, &s, u);
+                    let plain = (o.next, o.fuel_g);
                     for level in [k, 0] {
                         let memo = split_memo::step(&v, &prep, a, stage, level, levels, &s, u);
                         assert_eq!(memo, plain, "stage {stage} demand {u} level {level} {s:?}");
                         checked += 1;
                         if interleaved {
-                            let want = v.step_prepared(&other, &s, u);
+                            let o = v.step_prepared(&other, &s, u);
+                            let want = (o.next, o.fuel_g);
                             let o = split_memo::step(&v, &other, b, stage, level, levels, &s, u);
                             assert_eq!(o, want, "other preparation, stage {stage}");
                             // A later stage of the same preparation in the same slot.
