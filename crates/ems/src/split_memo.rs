@@ -8,7 +8,7 @@
 //! the battery's gate answers alike. On the hill that saves 37 % of an ABC replay's
 //! instructions (docs/performance.md).
 //!
-//! Direct-mapped and fixed in size ([`SLOTS`] per thread, ≈ 2.5 MB, allocated at a thread's
+//! Direct-mapped and fixed in size ([`SLOTS`] per thread, ≈ 4.6 MB, allocated at a thread's
 //! first step or by [`reserve`]): a slot holds the split of the last (preparation, stage,
 //! demand) mapped to it, and another key replaces it. A preparation is one call of
 //! [`crate::hev_problem::HevProblem::with_prepared`], so a split never outlives the segments it
@@ -19,9 +19,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use hev_model::{PreparedSegment, SplitAcrossSoc, Vehicle, VehicleState};
 
-/// Slots per thread: a 160-segment horizon's 101 demand levels map to distinct slots up to
-/// 81 segments apart.
-pub const SLOTS: usize = 1 << 13;
+/// Slots per thread: every stage and demand level of a 160-segment horizon with 101 levels
+/// (16 160) maps to a slot of its own. Half as many (stages 81 apart sharing slots) cost the
+/// hill's ABC replay 16 % more instructions for 2.3 MB less per thread.
+pub const SLOTS: usize = 1 << 14;
 
 /// A new identity for a set of prepared segments (never 0).
 pub fn next_preparation() -> u64 {
