@@ -182,39 +182,20 @@ impl LagrangianSeeder {
         }
         for i in 1..n {
             let (done, rest) = self.value.split_at_mut(i * w);
-            let prev = &done[(i - 1) * w..];
-            let cur = &mut rest[..w];
-            // Cell j of stage i is level centre_i − band + j, cell jp of stage i−1 is
-            // centre_{i−1} − band + jp: within the slew limit k when |j + shift − jp| ≤ k, a
-            // contiguous range. Cells outside the lattice hold +∞ and never win.
-            let shift = self.centre[i] as i64 - self.centre[i - 1] as i64;
-            for (j, value) in cur.iter_mut().enumerate() {
-                let c = i * w + j;
-                *value = f64::INFINITY;
-                if self.level[c] == u16::MAX {
-                    continue;
-                }
-                let (jlo, jhi) = match lat.slew {
-                    Some(k) => (
-                        (j as i64 + shift - k as i64).max(0),
-                        (j as i64 + shift + k as i64).min(w as i64 - 1),
-                    ),
-                    None => (0, w as i64 - 1),
-                };
-                let mut best = f64::INFINITY;
-                let mut arg = 0u16;
-                for jp in jlo..=jhi {
-                    let v = prev[jp as usize];
-                    if v < best {
-                        best = v;
-                        arg = jp as u16;
-                    }
-                }
-                if best.is_finite() {
-                    *value = best + (self.cost[c] + lambda * self.used[c]);
-                    self.back[c] = arg;
-                }
-            }
+            let row = i * w..(i + 1) * w;
+            surrogate_stage(
+                &done[(i - 1) * w..],
+                SurrogateRow {
+                    level: &self.level[row.clone()],
+                    cost: &self.cost[row.clone()],
+                    used: &self.used[row.clone()],
+                    shift: self.centre[i] as i64 - self.centre[i - 1] as i64,
+                },
+                lat.slew,
+                lambda,
+                &mut rest[..w],
+                &mut self.back[row],
+            );
         }
         let last = (n - 1) * w;
         let mut j = (0..w)
@@ -403,10 +384,187 @@ impl LagrangianSeeder {
     }
 }
 
+/// One stage's cells of the surrogate: their levels (u16::MAX outside the lattice), costs and
+/// resource uses, and the band centre's shift from the previous stage's.
+struct SurrogateRow<'a> {
+    level: &'a [u16],
+    cost: &'a [f64],
+    used: &'a [f64],
+    shift: i64,
+}
+
+/// The first of the smallest values below +∞ in `window` (NaN never wins), and its index.
+#[inline(always)]
+fn first_min(window: &[f64]) -> (f64, usize) {
+    let mut best = f64::INFINITY;
+    let mut arg = 0;
+    for (d, &v) in window.iter().enumerate() {
+        if v < best {
+            best = v;
+            arg = d;
+        }
+    }
+    (best, arg)
+}
+
+/// One stage of the surrogate's DP: each cell's best predecessor in `prev` within the slew
+/// limit (the first of equals), into `value` (+∞ where there is none) and `back` (left as it
+/// was there). Cell j of the stage is level centre_i − band + j, cell jp of the previous stage
+/// is centre_{i−1} − band + jp: within the slew limit k when |j + shift − jp| ≤ k, a
+/// contiguous range. Cells outside the lattice hold +∞ and never win. Where the range lies
+/// inside the row (most cells) it is a fixed-width window, read without clamping.
+#[inline]
+fn surrogate_stage(
+    prev: &[f64],
+    row: SurrogateRow<'_>,
+    slew: Option<usize>,
+    lambda: f64,
+    value: &mut [f64],
+    back: &mut [u16],
+) {
+    let w = value.len() as i64;
+    let shift = row.shift;
+    // Cells whose whole window lies inside the previous row, and the slew.
+    let inner = slew.map(|k| {
+        let k = k as i64;
+        ((k - shift).max(0), (w - 1 - k - shift).min(w - 1), k)
+    });
+    for j in 0..value.len() {
+        value[j] = f64::INFINITY;
+        if row.level[j] == u16::MAX {
+            continue;
+        }
+        let ji = j as i64;
+        let (lo, hi) = match inner {
+            Some((first, last, k)) if first <= ji && ji <= last => {
+                let lo = (ji + shift - k) as usize;
+                (lo, lo + 2 * k as usize)
+            }
+            _ => {
+                let (lo, hi) = match slew {
+                    Some(k) => (
+                        (ji + shift - k as i64).max(0),
+                        (ji + shift + k as i64).min(w - 1),
+                    ),
+                    None => (0, w - 1),
+                };
+                if lo > hi {
+                    continue;
+                }
+                (lo as usize, hi as usize)
+            }
+        };
+        let (best, d) = match &prev[lo..=hi] {
+            // The usual slew of one level: three cells, unrolled.
+            &[a, b, c] => first_min(&[a, b, c]),
+            window => first_min(window),
+        };
+        if best.is_finite() {
+            value[j] = best + (row.cost[j] + lambda * row.used[j]);
+            back[j] = (lo + d) as u16;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::synthetic::{BoostClimb, ChargeBudget};
+
+    /// The surrogate stage as first written: every cell's window clamped and scanned.
+    fn surrogate_stage_by_scan(
+        prev: &[f64],
+        row: &SurrogateRow<'_>,
+        slew: Option<usize>,
+        lambda: f64,
+        value: &mut [f64],
+        back: &mut [u16],
+    ) {
+        let w = value.len() as i64;
+        for (j, v) in value.iter_mut().enumerate() {
+            *v = f64::INFINITY;
+            if row.level[j] == u16::MAX {
+                continue;
+            }
+            let (lo, hi) = match slew {
+                Some(k) => (
+                    (j as i64 + row.shift - k as i64).max(0),
+                    (j as i64 + row.shift + k as i64).min(w - 1),
+                ),
+                None => (0, w - 1),
+            };
+            let mut best = f64::INFINITY;
+            let mut arg = 0u16;
+            for jp in lo..=hi {
+                if prev[jp as usize] < best {
+                    best = prev[jp as usize];
+                    arg = jp as u16;
+                }
+            }
+            if best.is_finite() {
+                *v = best + (row.cost[j] + lambda * row.used[j]);
+                back[j] = arg;
+            }
+        }
+    }
+
+    /// The windowed stage gives the scan's values and predecessors, bit for bit, with ties,
+    /// +∞ and NaN among the previous values, cells outside the lattice, every slew and shifts
+    /// that put windows partly or wholly outside the row.
+    #[test]
+    fn surrogate_stage_is_the_plain_scan() {
+        use rand::Rng;
+        let mut rng = crate::rng::stream(7, 0, 0, 0);
+        let mut checked = 0;
+        for _ in 0..20_000 {
+            let w = rng.random_range(1..16usize);
+            let prev: Vec<f64> = (0..w)
+                .map(|_| match rng.random_range(0..10) {
+                    0 => f64::INFINITY,
+                    1 => f64::NAN,
+                    // Small integers: ties are common.
+                    _ => rng.random_range(0..4) as f64,
+                })
+                .collect();
+            let level: Vec<u16> = (0..w)
+                .map(|j| {
+                    if rng.random_range(0..8) == 0 {
+                        u16::MAX
+                    } else {
+                        j as u16
+                    }
+                })
+                .collect();
+            let cost: Vec<f64> = (0..w).map(|_| rng.random_range(0.0..3.0)).collect();
+            let used: Vec<f64> = (0..w).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let row = SurrogateRow {
+                level: &level,
+                cost: &cost,
+                used: &used,
+                shift: rng.random_range(-(w as i64) - 4..=w as i64 + 4),
+            };
+            let slew = match rng.random_range(0..6) {
+                0 => None,
+                k => Some(k - 1),
+            };
+            let lambda = rng.random_range(0.0..5.0);
+            let (mut value, mut back) = (vec![0.0; w], vec![u16::MAX - 1; w]);
+            let (mut want, mut want_back) = (vec![0.0; w], vec![u16::MAX - 1; w]);
+            let again = SurrogateRow { ..row };
+            surrogate_stage(&prev, row, slew, lambda, &mut value, &mut back);
+            surrogate_stage_by_scan(&prev, &again, slew, lambda, &mut want, &mut want_back);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(&value),
+                bits(&want),
+                "{prev:?} {slew:?} shift {}",
+                again.shift
+            );
+            assert_eq!(back, want_back, "{prev:?} {slew:?} shift {}", again.shift);
+            checked += value.iter().filter(|v| v.is_finite()).count();
+        }
+        assert!(checked > 50_000, "{checked}");
+    }
 
     fn seed<P: Problem>(p: &P, best: &mut Path<P::State>) -> SeedOutcome {
         let mut scratch = Path::new(p);
