@@ -49,8 +49,8 @@ pub struct RecedingAbcConfig {
 pub const COLD_DEADLINE_SHARE: f64 = 0.5;
 
 /// Up to this size the cold start's seed DP keeps its whole value table; beyond it the DP
-/// checkpoints (the same plan for one more backward pass). Over a 160-segment horizon that
-/// starts at a stop, with the stop/start modes, the whole table is ≈ 19 MB — the largest
+/// checkpoints (the same plan for one more backward pass). Over a 160-segment horizon the
+/// whole table is ≈ 15 MB (the hill; 16 MB where the horizon starts at a stop) — the largest
 /// allocation of a trip, which a replay's peak memory would otherwise be.
 pub const COLD_DP_SEED_FULL_TABLE_BYTES: usize = 4 << 20;
 
