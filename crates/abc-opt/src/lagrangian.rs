@@ -65,6 +65,13 @@ pub struct LagrangianSeeder {
     /// The surrogate path: band cell per stage and its lattice levels.
     cell: Vec<u16>,
     candidate: Vec<u16>,
+    /// The surrogate's resource use per log λ (its bits) solved since the last tabulation: the
+    /// budgets of one round bisect the same λ range, so their searches share their first steps.
+    use_at_log_lambda: Vec<(u64, f64)>,
+    /// The log λ (its bits) whose exact surrogate path `candidate` and `cell` hold, if any.
+    candidate_log_lambda: Option<u64>,
+    /// Surrogate DPs solved since the seeder was made (a profile's count, not a result).
+    surrogate_solves: u64,
 }
 
 /// Result of one seeding: transitions spent and whether `best` was improved.
@@ -88,6 +95,9 @@ impl LagrangianSeeder {
         self.centre.resize(stages, 0);
         self.candidate.resize(stages, 0);
         self.slopes.reserve(stages);
+        // One bisection's steps per budget at most (28 in log λ down to 1e-4: 19), so the memo
+        // never grows in steady state.
+        self.use_at_log_lambda.reserve(MEMO_CAPACITY);
     }
 
     /// Tabulates cost and resource use around `reference` (whose states must be simulated).
@@ -97,6 +107,8 @@ impl LagrangianSeeder {
         // Centre the band on the reference made admissible (a repair may have broken the slew
         // limit, which would disconnect the band).
         self.band = band;
+        self.use_at_log_lambda.clear();
+        self.candidate_log_lambda = None;
         self.centre.copy_from_slice(&reference.levels);
         lat.clamp_forward(&mut self.centre, 0);
         let centres = &self.centre;
@@ -169,6 +181,7 @@ impl LagrangianSeeder {
 
     /// Exact minimiser of Σ cost + λ·used over the band under the slew limit, into `candidate`.
     fn solve_surrogate(&mut self, lat: &Lattice, lambda: f64) -> f64 {
+        self.surrogate_solves += 1;
         let w = self.width;
         let n = self.level.len() / w;
         let (lo0, hi0) = lat.window(lat.initial_level);
@@ -215,12 +228,12 @@ impl LagrangianSeeder {
     /// log λ around `scale`; no transitions), into `candidate`.
     fn path_for_use(&mut self, lat: &Lattice, scale: f64, target: f64) {
         let (mut lo, mut hi) = (scale.ln() - 14.0, scale.ln() + 14.0);
-        // Use of the path in `candidate` when it is the one for `hi`.
+        // Use of the surrogate's path for `hi`, once solved.
         let mut at_hi = None;
         // To 1e-4 in log λ (0.01 %), or until less than one level's use is left to spend.
         while hi - lo > 1e-4 {
             let mid = 0.5 * (lo + hi);
-            let used = self.solve_surrogate(lat, mid.exp());
+            let used = self.use_at(lat, mid);
             // More value on the resource, less of it used.
             if used > target {
                 lo = mid;
@@ -234,10 +247,32 @@ impl LagrangianSeeder {
             }
         }
         let used = match at_hi {
-            Some(u) => u,
-            None => self.solve_surrogate(lat, hi.exp()),
+            Some(u) if self.candidate_log_lambda == Some(hi.to_bits()) => u,
+            _ => self.solve_into_candidate(lat, hi),
         };
         self.fill_to(lat, used, target);
+        self.candidate_log_lambda = None;
+    }
+
+    /// The surrogate's resource use at log λ `x`, solved (into `candidate`) only the first time
+    /// since the tables were made: the same λ on the same tables gives the same path.
+    fn use_at(&mut self, lat: &Lattice, x: f64) -> f64 {
+        let key = x.to_bits();
+        if let Some(&(_, used)) = self.use_at_log_lambda.iter().find(|(k, _)| *k == key) {
+            return used;
+        }
+        let used = self.solve_into_candidate(lat, x);
+        if self.use_at_log_lambda.len() < MEMO_CAPACITY {
+            self.use_at_log_lambda.push((key, used));
+        }
+        used
+    }
+
+    /// Solves the surrogate at log λ `x` into `candidate` and `cell`; returns its resource use.
+    fn solve_into_candidate(&mut self, lat: &Lattice, x: f64) -> f64 {
+        let used = self.solve_surrogate(lat, x.exp());
+        self.candidate_log_lambda = Some(x.to_bits());
+        used
     }
 
     /// Spends what the multiplier left of `target` (a discrete lattice cannot hit every budget)
@@ -384,8 +419,13 @@ impl LagrangianSeeder {
     }
 }
 
+/// Entries of the seeder's memo of surrogate solves (a round's budgets × one bisection each is
+/// well under this; beyond it the searches solve again rather than allocate).
+const MEMO_CAPACITY: usize = 512;
+
 /// One stage's cells of the surrogate: their levels (u16::MAX outside the lattice), costs and
 /// resource uses, and the band centre's shift from the previous stage's.
+#[derive(Clone, Copy)]
 struct SurrogateRow<'a> {
     level: &'a [u16],
     cost: &'a [f64],
@@ -550,20 +590,58 @@ mod tests {
             let lambda = rng.random_range(0.0..5.0);
             let (mut value, mut back) = (vec![0.0; w], vec![u16::MAX - 1; w]);
             let (mut want, mut want_back) = (vec![0.0; w], vec![u16::MAX - 1; w]);
-            let again = SurrogateRow { ..row };
             surrogate_stage(&prev, row, slew, lambda, &mut value, &mut back);
-            surrogate_stage_by_scan(&prev, &again, slew, lambda, &mut want, &mut want_back);
+            surrogate_stage_by_scan(&prev, &row, slew, lambda, &mut want, &mut want_back);
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(
                 bits(&value),
                 bits(&want),
                 "{prev:?} {slew:?} shift {}",
-                again.shift
+                row.shift
             );
-            assert_eq!(back, want_back, "{prev:?} {slew:?} shift {}", again.shift);
+            assert_eq!(back, want_back, "{prev:?} {slew:?} shift {}", row.shift);
             checked += value.iter().filter(|v| v.is_finite()).count();
         }
         assert!(checked > 50_000, "{checked}");
+    }
+
+    /// The budgets of a round share their bisections' first steps through the memo, and a
+    /// budget's path must be what it would be without the memo (the same λ, the same path).
+    #[test]
+    fn memo_gives_each_budget_the_path_it_would_solve_alone() {
+        for s in 0..6 {
+            let p = BoostClimb::thesis_size(60, 0.01, s);
+            let lat = *p.lattice();
+            let reference = constant_path(&p, 27);
+            let mut shared = LagrangianSeeder::default();
+            let mut alone = LagrangianSeeder::default();
+            for seeder in [&mut shared, &mut alone] {
+                seeder.ensure(p.stages(), 13);
+                assert!(seeder.tabulate(&p, &reference, 6));
+            }
+            let scale = shared.lambda_scale();
+            let span = shared.use_span();
+            let r = |st: &f64| p.resource(st).unwrap();
+            let centre = r(&reference.states[0]) - r(&reference.states[p.stages()]);
+            let (mut solves_alone, before) = (0, shared.surrogate_solves);
+            // Budgets revisited after others: their searches are all memo hits then, while the
+            // paths last solved are another budget's.
+            for k in [0, 7, 3, 0, 5, 7, 1, 3] {
+                let target = centre + (k as f64 / 7.0 - 0.5) * 0.6 * span;
+                shared.path_for_use(&lat, scale, target);
+                alone.use_at_log_lambda.clear();
+                let start = alone.surrogate_solves;
+                alone.path_for_use(&lat, scale, target);
+                solves_alone += alone.surrogate_solves - start;
+                assert_eq!(shared.candidate, alone.candidate, "seed {s} budget {k}");
+                assert_eq!(shared.cell, alone.cell, "seed {s} budget {k}");
+            }
+            let solves_shared = shared.surrogate_solves - before;
+            assert!(
+                solves_shared * 3 < solves_alone * 2,
+                "seed {s}: {solves_shared} solves shared, {solves_alone} alone"
+            );
+        }
     }
 
     fn seed<P: Problem>(p: &P, best: &mut Path<P::State>) -> SeedOutcome {
