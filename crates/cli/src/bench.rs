@@ -68,7 +68,7 @@ impl Controller for Probe<'_> {
             let p = HevProblem::new(self.vehicle, segs, obs.state, obs.soc_target, lattice)
                 .with_horizon_end(HorizonEnd::of(obs, n))
                 .with_dp_grid(DEFAULT_DP_GRID)
-                .with_prepared(Vec::new());
+                .with_prepared(Default::default());
             let probe = DynamicProgramming {
                 full_table_bytes: PROBE_FULL_TABLE_BYTES,
                 ..Default::default()

@@ -63,7 +63,7 @@ impl DpController {
         let problem = HevProblem::new(vehicle, segments, initial, soc_target, lattice.lattice())
             .with_objective(crate::hev_problem::Objective::CorrectedInBand)
             .with_dp(grid)
-            .with_prepared(Vec::new());
+            .with_prepared(Default::default());
         // Work in grid points × stages: a pass' work is its points against the coarse grid's.
         let (coarse_w, pass_w) = (grid.soc_points.max(2), refine.points.max(2));
         let all = coarse_w + refine.passes * pass_w;

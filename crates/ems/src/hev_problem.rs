@@ -152,9 +152,47 @@ pub struct HevProblem<'a> {
     /// Per segment, the step prepared for the entry speed the plan reaches when nothing limits
     /// it (empty: not prepared). Candidates entering at that speed skip the demand-independent
     /// work; others are stepped afresh, with the same result.
-    prepared: Vec<PreparedSegment>,
-    /// The identity of `prepared` in this thread's split memo ([`crate::split_memo`]).
-    preparation: u64,
+    prepared: Preparation,
+}
+
+/// A problem's prepared steps and, per step, its identity in the threads' split memos
+/// ([`crate::split_memo`]). A controller hands it from one replan's problem to the next
+/// ([`HevProblem::with_prepared`], [`HevProblem::take_prepared`]): where the new horizon's
+/// segment is the previous horizon's next one prepared alike (the same entry speed and segment,
+/// bit for bit), the step and its identity are kept, so the splits the last replan made on it
+/// serve this one too. Give it back only to problems of the vehicle it was taken from.
+#[derive(Debug, Clone, Default)]
+pub struct Preparation {
+    steps: Vec<PreparedSegment>,
+    ids: Vec<u64>,
+    /// Address of the vehicle that prepared `steps` (compared, never read through): a problem
+    /// of another vehicle prepares every step afresh.
+    vehicle: usize,
+    /// Steps the last [`HevProblem::with_prepared`] kept from the problem before.
+    kept: usize,
+}
+
+impl Preparation {
+    /// Room for `segments` steps (no allocation up to that horizon).
+    pub fn with_capacity(segments: usize) -> Self {
+        Preparation {
+            steps: Vec::with_capacity(segments),
+            ids: Vec::with_capacity(segments),
+            vehicle: 0,
+            kept: 0,
+        }
+    }
+
+    /// Steps the last preparation kept from the problem before (the rest it prepared afresh).
+    pub fn kept(&self) -> usize {
+        self.kept
+    }
+
+    /// The prepared step of stage `stage` and its identity in the split memo.
+    #[inline]
+    fn get(&self, stage: usize) -> Option<(&PreparedSegment, u64)> {
+        Some((self.steps.get(stage)?, self.ids[stage]))
+    }
 }
 
 impl<'a> HevProblem<'a> {
@@ -180,27 +218,57 @@ impl<'a> HevProblem<'a> {
             dp_grid: 0,
             dp_cells: Vec::new(),
             dp_tube: Vec::new(),
-            prepared: Vec::new(),
-            preparation: 0,
+            prepared: Preparation::default(),
         }
     }
 
-    /// Prepares every segment's step into `buffer` (reused: no allocation once large enough).
-    pub fn with_prepared(mut self, mut buffer: Vec<PreparedSegment>) -> Self {
-        buffer.clear();
+    /// Prepares every segment's step into `prep` (reused: no allocation once large enough),
+    /// keeping the steps of the problem `prep` was taken from that are this one's: its stage
+    /// i + 1 as this one's stage i (a receding horizon one segment on), prepared alike.
+    pub fn with_prepared(mut self, mut prep: Preparation) -> Self {
+        let vehicle = std::ptr::from_ref(self.vehicle) as usize;
+        let before = if prep.vehicle == vehicle {
+            prep.steps.len()
+        } else {
+            0
+        };
+        prep.vehicle = vehicle;
+        prep.kept = 0;
         let mut v = self.initial.speed_mps;
-        for seg in &self.segments {
-            let p = self.vehicle.prepare(v, seg);
-            v = p.aimed_end_speed_mps();
-            buffer.push(p);
+        for (i, seg) in self.segments.iter().enumerate() {
+            // Read before stage i is overwritten; stage i + 1 is still the old one.
+            let (step, id) = match prep.steps.get(i + 1) {
+                Some(old) if i + 1 < before && old.is_preparation_of(v, seg) => {
+                    prep.kept += 1;
+                    (*old, prep.ids[i + 1])
+                }
+                _ => (
+                    self.vehicle.prepare(v, seg),
+                    crate::split_memo::next_preparation(),
+                ),
+            };
+            v = step.aimed_end_speed_mps();
+            if i < prep.steps.len() {
+                prep.steps[i] = step;
+                prep.ids[i] = id;
+            } else {
+                prep.steps.push(step);
+                prep.ids.push(id);
+            }
         }
-        self.prepared = buffer;
-        self.preparation = crate::split_memo::next_preparation();
+        prep.steps.truncate(self.segments.len());
+        prep.ids.truncate(self.segments.len());
+        self.prepared = prep;
         self
     }
 
-    /// Gives the preparation buffer back for the next problem.
-    pub fn take_prepared(&mut self) -> Vec<PreparedSegment> {
+    /// Prepared steps this problem kept from the problem its preparation came from.
+    pub fn prepared_steps_kept(&self) -> usize {
+        self.prepared.kept
+    }
+
+    /// Gives the preparation back for the next problem.
+    pub fn take_prepared(&mut self) -> Preparation {
         std::mem::take(&mut self.prepared)
     }
 
@@ -373,11 +441,10 @@ impl Problem for HevProblem<'_> {
     #[inline]
     fn transition(&self, stage: usize, state: &VehicleState, u: f64) -> Transition<VehicleState> {
         let (next, fuel_g) = match self.prepared.get(stage) {
-            Some(p) => crate::split_memo::step(
+            Some((p, id)) => crate::split_memo::step(
                 self.vehicle,
                 p,
-                self.preparation,
-                stage,
+                id,
                 self.lattice.level_of(u),
                 self.lattice.levels,
                 state,
@@ -536,7 +603,7 @@ impl DpProblem for HevProblem<'_> {
         let speed = self.grid_state_in_mode(stage, 0, 0).speed_mps;
         let own;
         let prep = match self.prepared.get(stage) {
-            Some(p) if p.speed_mps().to_bits() == speed.to_bits() => p,
+            Some((p, _)) if p.speed_mps().to_bits() == speed.to_bits() => p,
             _ => {
                 own = self.vehicle.prepare(speed, &self.segments[stage]);
                 &own

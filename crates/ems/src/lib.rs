@@ -30,5 +30,5 @@ pub use closed_loop::{
     LoopConfig, LoopResult, MessageSource, ReplanSnapshot, SegmentSink, TraceRow,
 };
 pub use controller::{Controller, Decision, Observation};
-pub use hev_problem::{DemandLattice, HevProblem};
+pub use hev_problem::{DemandLattice, HevProblem, Preparation};
 pub use summary::Summary;

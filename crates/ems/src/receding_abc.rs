@@ -138,7 +138,7 @@ pub struct RecedingAbc {
     grades: Vec<f64>,
     /// Reused buffers of the planning problem: its segments and their preparation.
     segments: Vec<hev_model::Segment>,
-    prepared: Vec<hev_model::PreparedSegment>,
+    prepared: crate::hev_problem::Preparation,
     /// Reused colony answer, and a plan buffer handed back by [`Controller::recycle`].
     solution: abc_opt::Solution,
     spare_plan: Vec<f64>,
@@ -155,7 +155,7 @@ impl RecedingAbc {
             applied: None,
             grades: Vec::with_capacity(cfg.max_segments),
             segments: Vec::with_capacity(cfg.max_segments),
-            prepared: Vec::with_capacity(cfg.max_segments),
+            prepared: crate::hev_problem::Preparation::with_capacity(cfg.max_segments),
             solution: abc_opt::Solution::empty(),
             spare_plan: Vec::with_capacity(cfg.max_segments),
         }

@@ -11,7 +11,7 @@
 use std::time::Instant;
 
 use abc_opt::DynamicProgramming;
-use hev_model::{PreparedSegment, Vehicle};
+use hev_model::Vehicle;
 
 use crate::controller::{Controller, Decision, Observation};
 use crate::hev_problem::{known_horizon, DemandLattice, DpGrid, HevProblem, HorizonEnd};
@@ -50,7 +50,7 @@ pub struct RecedingDp {
     applied: Option<usize>,
     plan: Vec<u16>,
     grades: Vec<f64>,
-    prepared: Vec<PreparedSegment>,
+    prepared: crate::hev_problem::Preparation,
 }
 
 impl RecedingDp {
@@ -61,7 +61,7 @@ impl RecedingDp {
             applied: None,
             plan: Vec::new(),
             grades: Vec::with_capacity(cfg.max_segments),
-            prepared: Vec::with_capacity(cfg.max_segments),
+            prepared: crate::hev_problem::Preparation::with_capacity(cfg.max_segments),
         }
     }
 }

@@ -9,22 +9,24 @@
 //! instructions (docs/performance.md).
 //!
 //! Direct-mapped and fixed in size ([`SLOTS`] per thread, ≈ 4.6 MB, allocated at a thread's
-//! first step or by [`reserve`]): a slot holds the split of the last (preparation, stage,
-//! demand) mapped to it, and another key replaces it. A preparation is one call of
-//! [`crate::hev_problem::HevProblem::with_prepared`], so a split never outlives the segments it
-//! was made on.
+//! first step or by [`reserve`]): a slot holds the split of the last (prepared step, demand)
+//! mapped to it, and another key replaces it. A prepared step's identity is given once
+//! ([`next_preparation`]) and kept only with the step itself
+//! ([`crate::hev_problem::Preparation`]: a receding horizon's next replan keeps the steps of the
+//! segments it shares with the last one), so a split never serves another segment.
 
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use hev_model::{PreparedSegment, SplitAcrossSoc, Vehicle, VehicleState};
 
-/// Slots per thread: every stage and demand level of a 160-segment horizon with 101 levels
-/// (16 160) maps to a slot of its own. Half as many (stages 81 apart sharing slots) cost the
-/// hill's ABC replay 16 % more instructions for 2.3 MB less per thread.
+/// Slots per thread: every demand level of 162 prepared steps with consecutive identities (a
+/// 160-segment horizon with 101 levels: 16 160) maps to a slot of its own. Half as many (steps
+/// 81 apart sharing slots) cost the hill's ABC replay 16 % more instructions for 2.3 MB less
+/// per thread.
 pub const SLOTS: usize = 1 << 14;
 
-/// A new identity for a set of prepared segments (never 0).
+/// A new identity for a prepared step (never 0).
 pub fn next_preparation() -> u64 {
     static NEXT: AtomicU64 = AtomicU64::new(1);
     NEXT.fetch_add(1, Ordering::Relaxed)
@@ -33,9 +35,8 @@ pub fn next_preparation() -> u64 {
 /// What a slot's split was made for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Key {
-    /// 0: empty.
-    preparation: u64,
-    stage: usize,
+    /// The prepared step's identity (0: empty).
+    step: u64,
     demand_bits: u64,
 }
 
@@ -55,8 +56,7 @@ pub fn reserve() {
 fn fill(memo: &mut Vec<Slot>) {
     if memo.is_empty() {
         let empty = Key {
-            preparation: 0,
-            stage: 0,
+            step: 0,
             demand_bits: 0,
         };
         memo.resize(SLOTS, (empty, SplitAcrossSoc::new(0.0)));
@@ -64,17 +64,14 @@ fn fill(memo: &mut Vec<Slot>) {
 }
 
 /// The next state and the fuel, g, of `vehicle.step_prepared(prep, state, demand)`, exactly,
-/// with the split of this thread's slot for (`preparation`, `stage`, `demand`) when it holds
-/// one (`prep`: stage `stage` of preparation `preparation`; `level`: the demand's level of
-/// `levels`, which picks the slot). Only what a planner reads, so that none of the step's
-/// diagnostics is computed.
-#[allow(clippy::too_many_arguments)]
+/// with the split of this thread's slot for (`id`, `demand`) when it holds one (`id`: the
+/// identity of `prep` by `vehicle`; `level`: the demand's level of `levels`, which picks the
+/// slot). Only what a planner reads, so that none of the step's diagnostics is computed.
 #[inline]
 pub fn step(
     vehicle: &Vehicle,
     prep: &PreparedSegment,
-    preparation: u64,
-    stage: usize,
+    id: u64,
     level: usize,
     levels: usize,
     state: &VehicleState,
@@ -84,11 +81,10 @@ pub fn step(
         let mut memo = memo.borrow_mut();
         fill(&mut memo);
         let key = Key {
-            preparation,
-            stage,
+            step: id,
             demand_bits: demand.to_bits(),
         };
-        let slot = &mut memo[(stage.wrapping_mul(levels).wrapping_add(level)) % SLOTS];
+        let slot = &mut memo[((id as usize).wrapping_mul(levels).wrapping_add(level)) % SLOTS];
         if slot.0 != key {
             *slot = (key, SplitAcrossSoc::new(demand));
         }

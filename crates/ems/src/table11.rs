@@ -33,5 +33,5 @@ pub fn hev_problem<'a>(v: &'a Vehicle, route: &Route, speed: &SpeedPlan) -> HevP
     let lattice = abc_opt::Lattice::new(0.0, 1.0, 0.2, None).expect("valid");
     HevProblem::new(v, segs, s0, 0.8, lattice)
         .fuel_only()
-        .with_prepared(Vec::new())
+        .with_prepared(Default::default())
 }

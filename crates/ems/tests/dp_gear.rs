@@ -32,7 +32,7 @@ fn gear_mismatches(gear: DpGear) -> (usize, f64) {
         soc_points: 101,
         gear,
     })
-    .with_prepared(Vec::new());
+    .with_prepared(Default::default());
     let plan = DynamicProgramming::default().solve(&p).unwrap();
     let lat = p.lattice();
     let mut s = p.initial_state();

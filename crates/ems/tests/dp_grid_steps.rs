@@ -47,7 +47,7 @@ fn problem(vehicle: &Vehicle, gear: DpGear) -> HevProblem<'_> {
         soc_points: 61,
         gear,
     })
-    .with_prepared(Vec::new())
+    .with_prepared(Default::default())
 }
 
 /// What [`check_problem`] saw.

@@ -92,6 +92,23 @@ impl PreparedSegment {
         self.first.candidates
     }
 
+    /// Whether this is what [`Vehicle::prepare`] gives for `speed_mps` and `seg` on the vehicle
+    /// that made it: the same inputs, bit for bit. A planner that replans over the same road
+    /// keeps such a preparation, and what it learnt on it, instead of preparing it again.
+    pub fn is_preparation_of(&self, speed_mps: f64, seg: &Segment) -> bool {
+        let bits = |s: &Segment| {
+            [
+                s.length_m.to_bits(),
+                s.grade.to_bits(),
+                s.target_speed_mps.to_bits(),
+                s.max_speed_mps.to_bits(),
+                s.dwell_s.to_bits(),
+                s.coast as u64,
+            ]
+        };
+        self.speed_mps.to_bits() == speed_mps.to_bits() && bits(&self.segment) == bits(seg)
+    }
+
     /// End speed the segment aims for, m/s (the next segment's entry speed unless the powertrain
     /// or the brakes fall short).
     pub fn aimed_end_speed_mps(&self) -> f64 {
