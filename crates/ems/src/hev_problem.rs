@@ -183,11 +183,6 @@ impl Preparation {
         }
     }
 
-    /// Steps the last preparation kept from the problem before (the rest it prepared afresh).
-    pub fn kept(&self) -> usize {
-        self.kept
-    }
-
     /// The prepared step of stage `stage` and its identity in the split memo.
     #[inline]
     fn get(&self, stage: usize) -> Option<(&PreparedSegment, u64)> {
@@ -262,7 +257,8 @@ impl<'a> HevProblem<'a> {
         self
     }
 
-    /// Prepared steps this problem kept from the problem its preparation came from.
+    /// Prepared steps this problem kept from the problem its preparation came from (the rest
+    /// it prepared afresh).
     pub fn prepared_steps_kept(&self) -> usize {
         self.prepared.kept
     }

@@ -102,8 +102,7 @@ fn a_receding_horizon_keeps_the_steps_it_shares_with_the_last_replan() {
     };
     let speed = 70.0 / 3.6;
     let mut last = problem(&road, 0, 30, speed, Preparation::default());
-    assert_eq!(last.take_prepared().kept(), 0);
-    let mut last = problem(&road, 0, 30, speed, Preparation::default());
+    assert_eq!(last.prepared_steps_kept(), 0);
     for from in 1..12 {
         if from == 6 {
             road.clone_from(&revised);
