@@ -451,8 +451,9 @@ fn first_min(window: &[f64]) -> (f64, usize) {
 /// limit (the first of equals), into `value` (+∞ where there is none) and `back` (left as it
 /// was there). Cell j of the stage is level centre_i − band + j, cell jp of the previous stage
 /// is centre_{i−1} − band + jp: within the slew limit k when |j + shift − jp| ≤ k, a
-/// contiguous range. Cells outside the lattice hold +∞ and never win. Where the range lies
-/// inside the row (most cells) it is a fixed-width window, read without clamping.
+/// contiguous range. Cells outside the lattice hold +∞ and never win. The cells whose range
+/// lies inside the row (most) read their fixed-width windows in one pass, without clamping or
+/// bounds checks; the band's edges clamp theirs.
 #[inline]
 fn surrogate_stage(
     prev: &[f64],
@@ -464,45 +465,86 @@ fn surrogate_stage(
 ) {
     let w = value.len() as i64;
     let shift = row.shift;
-    // Cells whose whole window lies inside the previous row, and the slew.
-    let inner = slew.map(|k| {
-        let k = k as i64;
-        ((k - shift).max(0), (w - 1 - k - shift).min(w - 1), k)
-    });
-    for j in 0..value.len() {
-        value[j] = f64::INFINITY;
-        if row.level[j] == u16::MAX {
+    // Cells whose whole window lies inside the previous row: first..=last (none without a slew).
+    let (first, last, k) = match slew {
+        Some(k) => {
+            let k = k as i64;
+            ((k - shift).max(0), (w - 1 - k - shift).min(w - 1), k)
+        }
+        None => (0, -1, 0),
+    };
+    if first > last {
+        for j in 0..value.len() {
+            surrogate_edge_cell(prev, &row, slew, lambda, j, value, back);
+        }
+        return;
+    }
+    for j in (0..first).chain(last + 1..w) {
+        surrogate_edge_cell(prev, &row, slew, lambda, j as usize, value, back);
+    }
+    let (f, m, width) = (
+        first as usize,
+        (last - first + 1) as usize,
+        2 * k as usize + 1,
+    );
+    // Cell f + t's window is prev[base + t..][..width] (first ≥ k − shift: base ≥ 0; last ≤
+    // w − 1 − k − shift: the last window ends inside the row).
+    let base = (first + shift - k) as usize;
+    let windows = prev[base..base + m + width - 1].windows(width);
+    let cells = row.level[f..f + m]
+        .iter()
+        .zip(&row.cost[f..f + m])
+        .zip(&row.used[f..f + m])
+        .zip(&mut value[f..f + m])
+        .zip(&mut back[f..f + m])
+        .zip(windows);
+    for (t, (((((&level, &cost), &used), value), back), window)) in cells.enumerate() {
+        *value = f64::INFINITY;
+        if level == u16::MAX {
             continue;
         }
-        let ji = j as i64;
-        let (lo, hi) = match inner {
-            Some((first, last, k)) if first <= ji && ji <= last => {
-                let lo = (ji + shift - k) as usize;
-                (lo, lo + 2 * k as usize)
-            }
-            _ => {
-                let (lo, hi) = match slew {
-                    Some(k) => (
-                        (ji + shift - k as i64).max(0),
-                        (ji + shift + k as i64).min(w - 1),
-                    ),
-                    None => (0, w - 1),
-                };
-                if lo > hi {
-                    continue;
-                }
-                (lo as usize, hi as usize)
-            }
-        };
-        let (best, d) = match &prev[lo..=hi] {
+        let (best, d) = match window {
             // The usual slew of one level: three cells, unrolled.
             &[a, b, c] => first_min(&[a, b, c]),
             window => first_min(window),
         };
         if best.is_finite() {
-            value[j] = best + (row.cost[j] + lambda * row.used[j]);
-            back[j] = (lo + d) as u16;
+            *value = best + (cost + lambda * used);
+            *back = (base + t + d) as u16;
         }
+    }
+}
+
+/// [`surrogate_stage`] for cell `j` alone, its window clamped to the row.
+#[inline]
+fn surrogate_edge_cell(
+    prev: &[f64],
+    row: &SurrogateRow<'_>,
+    slew: Option<usize>,
+    lambda: f64,
+    j: usize,
+    value: &mut [f64],
+    back: &mut [u16],
+) {
+    value[j] = f64::INFINITY;
+    if row.level[j] == u16::MAX {
+        return;
+    }
+    let (w, ji) = (value.len() as i64, j as i64);
+    let (lo, hi) = match slew {
+        Some(k) => (
+            (ji + row.shift - k as i64).max(0),
+            (ji + row.shift + k as i64).min(w - 1),
+        ),
+        None => (0, w - 1),
+    };
+    if lo > hi {
+        return;
+    }
+    let (best, d) = first_min(&prev[lo as usize..=hi as usize]);
+    if best.is_finite() {
+        value[j] = best + (row.cost[j] + lambda * row.used[j]);
+        back[j] = (lo as usize + d) as u16;
     }
 }
 
