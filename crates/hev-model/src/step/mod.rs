@@ -96,17 +96,8 @@ impl PreparedSegment {
     /// that made it: the same inputs, bit for bit. A planner that replans over the same road
     /// keeps such a preparation, and what it learnt on it, instead of preparing it again.
     pub fn is_preparation_of(&self, speed_mps: f64, seg: &Segment) -> bool {
-        let bits = |s: &Segment| {
-            [
-                s.length_m.to_bits(),
-                s.grade.to_bits(),
-                s.target_speed_mps.to_bits(),
-                s.max_speed_mps.to_bits(),
-                s.dwell_s.to_bits(),
-                s.coast as u64,
-            ]
-        };
-        self.speed_mps.to_bits() == speed_mps.to_bits() && bits(&self.segment) == bits(seg)
+        self.speed_mps.to_bits() == speed_mps.to_bits()
+            && segment_bits(&self.segment) == segment_bits(seg)
     }
 
     /// End speed the segment aims for, m/s (the next segment's entry speed unless the powertrain
@@ -119,6 +110,28 @@ impl PreparedSegment {
             self.first.v1
         }
     }
+}
+
+/// A segment's every field, bit for bit (the pattern names them all, so a field added to
+/// [`Segment`] cannot be left out of [`PreparedSegment::is_preparation_of`]).
+fn segment_bits(
+    &Segment {
+        length_m,
+        grade,
+        target_speed_mps,
+        max_speed_mps,
+        coast,
+        dwell_s,
+    }: &Segment,
+) -> [u64; 6] {
+    [
+        length_m.to_bits(),
+        grade.to_bits(),
+        target_speed_mps.to_bits(),
+        max_speed_mps.to_bits(),
+        dwell_s.to_bits(),
+        u64::from(coast),
+    ]
 }
 
 /// What the engine's stop/start state allows in a segment.
