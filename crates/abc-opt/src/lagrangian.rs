@@ -95,8 +95,8 @@ impl LagrangianSeeder {
         self.centre.resize(stages, 0);
         self.candidate.resize(stages, 0);
         self.slopes.reserve(stages);
-        // One bisection's steps per budget at most (28 in log λ down to 1e-4: 19), so the memo
-        // never grows in steady state.
+        // A round's budgets take at most 19 bisection steps each (28 in log λ down to 1e-4), far
+        // below the capacity, so the memo never grows in steady state.
         self.use_at_log_lambda.reserve(MEMO_CAPACITY);
     }
 
