@@ -54,6 +54,11 @@ pub struct AbcConfig {
     /// Lagrangian seeding for problems with a scalar resource (band 0: off).
     pub lagrangian: LagrangianConfig,
     pub seed: u64,
+    /// Spread the bees (and the seeder's table rows) over the rayon pool; false keeps them on
+    /// the calling thread. The result is the same either way: a caller whose cores are taken by
+    /// other processes runs on one thread rather than wait at every iteration for a worker the
+    /// scheduler has set aside.
+    pub parallel: bool,
 }
 
 impl Default for AbcConfig {
@@ -69,6 +74,7 @@ impl Default for AbcConfig {
             line_search_evaluations: 6,
             lagrangian: LagrangianConfig::default(),
             seed: 1,
+            parallel: true,
         }
     }
 }
@@ -280,6 +286,9 @@ impl<S: Copy + Send + Sync> Abc<S> {
         };
         let max_delta = (lat.levels / 10).max(1);
         let mut evals: u64 = 0;
+        // One task for the whole colony keeps it on this thread.
+        let min_bees_per_task = if cfg.parallel { 1 } else { npop.max(1) };
+        self.seeder.serial = !cfg.parallel;
 
         // Seeding 1: golden-section search over constant levels (done sequentially; each is a full path).
         let mut seeds: [(f64, usize); 3] = [(f64::INFINITY, 0); 3];
@@ -365,6 +374,7 @@ impl<S: Copy + Send + Sync> Abc<S> {
             .bees
             .par_iter_mut()
             .enumerate()
+            .with_min_len(min_bees_per_task)
             .map(|(b, bee)| {
                 let mut rng = stream(cfg.seed, 0, 0, b as u64);
                 if b == 0 {
@@ -449,6 +459,7 @@ impl<S: Copy + Send + Sync> Abc<S> {
                 .bees
                 .par_iter_mut()
                 .enumerate()
+                .with_min_len(min_bees_per_task)
                 .map(|(b, bee)| {
                     let mut e = 0u64;
                     let mut rng: ChaCha8Rng = stream(cfg.seed, it as u64, 1, b as u64);

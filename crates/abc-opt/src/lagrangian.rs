@@ -72,6 +72,8 @@ pub struct LagrangianSeeder {
     candidate_log_lambda: Option<u64>,
     /// Surrogate DPs solved since the seeder was made (a profile's count, not a result).
     surrogate_solves: u64,
+    /// Tabulate on the calling thread (default: over the rayon pool; the same tables).
+    pub serial: bool,
 }
 
 /// Result of one seeding: transitions spent and whether `best` was improved.
@@ -112,12 +114,14 @@ impl LagrangianSeeder {
         self.centre.copy_from_slice(&reference.levels);
         lat.clamp_forward(&mut self.centre, 0);
         let centres = &self.centre;
+        let min_stages_per_task = if self.serial { self.centre.len() } else { 1 };
         let ok = self
             .level
             .par_chunks_mut(w)
             .zip(self.cost.par_chunks_mut(w))
             .zip(self.used.par_chunks_mut(w))
             .enumerate()
+            .with_min_len(min_stages_per_task.max(1))
             .map(|(i, ((lev, cost), used))| {
                 let s = reference.states[i];
                 let Some(r0) = p.resource(&s) else {

@@ -181,6 +181,81 @@ fn same_seed_same_path_for_1_2_and_4_threads() {
     }
 }
 
+/// A problem that notes which pool thread (None: not a pool thread) simulates each transition.
+struct ThreadsSeen<P> {
+    inner: P,
+    seen: std::sync::Mutex<std::collections::BTreeSet<Option<usize>>>,
+}
+
+impl<P: Problem> Problem for ThreadsSeen<P> {
+    type State = P::State;
+    fn stages(&self) -> usize {
+        self.inner.stages()
+    }
+    fn initial_state(&self) -> Self::State {
+        self.inner.initial_state()
+    }
+    fn lattice(&self) -> &abc_opt::Lattice {
+        self.inner.lattice()
+    }
+    fn transition(
+        &self,
+        stage: usize,
+        state: &Self::State,
+        u: f64,
+    ) -> abc_opt::Transition<P::State> {
+        self.seen
+            .lock()
+            .unwrap()
+            .insert(rayon::current_thread_index());
+        self.inner.transition(stage, state, u)
+    }
+    fn terminal_cost(&self, state: &Self::State) -> f64 {
+        self.inner.terminal_cost(state)
+    }
+    fn nonnegative_costs(&self) -> bool {
+        self.inner.nonnegative_costs()
+    }
+    fn resource(&self, state: &Self::State) -> Option<f64> {
+        self.inner.resource(state)
+    }
+}
+
+/// `parallel: false` (a caller whose cores are taken) keeps the colony and its Lagrangian
+/// seeding on the calling thread and finds the path the pool finds.
+#[test]
+fn a_serial_colony_stays_on_its_thread_and_finds_the_pools_path() {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(4)
+        .build()
+        .unwrap();
+    let solve = |parallel: bool| {
+        let p = ThreadsSeen {
+            inner: ChargeBudget::random(60, 21, Some(3), 7),
+            seen: Default::default(),
+        };
+        let sol = pool.install(|| {
+            Abc::new(AbcConfig {
+                seed: 3,
+                population: 16,
+                parallel,
+                ..Default::default()
+            })
+            .solve(&p, None)
+        });
+        (sol.levels, sol.cost, p.seen.into_inner().unwrap())
+    };
+    let (pool_levels, pool_cost, pool_threads) = solve(true);
+    let (levels, cost, threads) = solve(false);
+    assert_eq!(levels, pool_levels);
+    assert_eq!(cost.to_bits(), pool_cost.to_bits());
+    assert_eq!(threads.len(), 1, "serial colony ran on {threads:?}");
+    assert!(
+        pool_threads.len() > 1,
+        "the pool's colony ran on {pool_threads:?}"
+    );
+}
+
 #[test]
 fn buffers_are_reused_across_solves_with_warm_start() {
     let p = BoostClimb::thesis_size(80, 0.01, 4);
