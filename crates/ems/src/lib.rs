@@ -17,6 +17,7 @@ pub mod receding_abc;
 pub mod receding_dp;
 pub mod report;
 pub mod rule_based;
+pub mod spare_cores;
 pub mod split_memo;
 pub mod summary;
 pub mod supervisor;

@@ -16,6 +16,7 @@ use hev_model::{Vehicle, VehicleState};
 use crate::controller::{Controller, Decision, Observation};
 use crate::gear_modes::DpGear;
 use crate::hev_problem::{known_horizon, DemandLattice, DpGrid, HevProblem, HorizonEnd};
+use crate::spare_cores::SpareCores;
 
 /// Default transition budget of a warm-started replan (≈ 120 simulations of a 160-segment plan).
 pub const WARM_MAX_EVALUATIONS: u64 = 24_000;
@@ -42,6 +43,10 @@ pub struct RecedingAbcConfig {
     /// A coarse DP over the cold start's horizon whose plan a third of the cold colony starts
     /// from (None: the colony's own seeding only). The DP's time counts against the cold share.
     pub cold_dp_seed: Option<DpGrid>,
+    /// Run a warm replan on one thread while other processes take half a core or more of
+    /// the CPUs this loop may use ([`crate::spare_cores`]); false: always over the pool. The
+    /// plan is the same either way, only its latency differs.
+    pub load_aware: bool,
 }
 
 /// Share of the segment's deadline a cold start's colony may search: it stops in time, so its
@@ -124,6 +129,9 @@ impl Default for RecedingAbcConfig {
                 soc_points: 41,
                 gear: DpGear::Nominal,
             }),
+            // With the other core busy, `hevmpc bench`'s replan p99 was 21–33 ms over the pool
+            // and 14 ms on one thread (docs/performance.md).
+            load_aware: true,
         }
     }
 }
@@ -142,6 +150,8 @@ pub struct RecedingAbc {
     /// Reused colony answer, and a plan buffer handed back by [`Controller::recycle`].
     solution: abc_opt::Solution,
     spare_plan: Vec<f64>,
+    spare_cores: SpareCores,
+    serial_replans: u64,
 }
 
 impl RecedingAbc {
@@ -158,7 +168,14 @@ impl RecedingAbc {
             prepared: crate::hev_problem::Preparation::with_capacity(cfg.max_segments),
             solution: abc_opt::Solution::empty(),
             spare_plan: Vec::with_capacity(cfg.max_segments),
+            spare_cores: SpareCores::default(),
+            serial_replans: 0,
         }
+    }
+
+    /// Replans run on one thread so far because other processes took the loop's cores.
+    pub fn serial_replans(&self) -> u64 {
+        self.serial_replans
     }
 }
 
@@ -169,6 +186,8 @@ impl Controller for RecedingAbc {
 
     fn decide(&mut self, obs: &Observation<'_>) -> Decision {
         let t0 = Instant::now();
+        // Measured at every replan, cold ones too, so that the first warm replan knows.
+        let spare = !self.cfg.load_aware || self.spare_cores.parallel();
         let lattice_cfg = self.cfg.lattice;
         let mut lattice = lattice_cfg.lattice();
         lattice.initial_level = self.applied;
@@ -215,6 +234,9 @@ impl Controller for RecedingAbc {
             _ => None,
         };
         let warm = (!cold).then_some(&self.warm[..]);
+        // A cold start's colony is large and runs once: it keeps the pool.
+        let parallel = cold || spare;
+        self.serial_replans += u64::from(!parallel);
         let (size, colony_deadline) = match (cold, self.cfg.cold_colony) {
             (true, Some(c)) => (
                 c,
@@ -238,6 +260,7 @@ impl Controller for RecedingAbc {
                 (Some(_), Some(seeding)) => seeding,
                 _ => self.cfg.abc.lagrangian,
             },
+            parallel: parallel && self.cfg.abc.parallel,
             ..self.cfg.abc
         };
         self.abc

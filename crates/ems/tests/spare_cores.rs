@@ -1,0 +1,61 @@
+//! A busy machine: with another process spinning on a core, the receding-horizon colony's warm
+//! replans run on one thread (`ems::spare_cores`) and find the plans the pool finds.
+
+use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
+use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
+use ems::{run_closed_loop, LoopConfig};
+use hev_model::Vehicle;
+
+/// The demands applied and the replans run on one thread, on a pool of two workers.
+fn drive(load_aware: bool) -> (Vec<f64>, u64) {
+    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.4, 0.8).unwrap();
+    let route = Scenario::Descent
+        .route(&ScenarioParams {
+            section_length_m: 800.0,
+            ..Default::default()
+        })
+        .unwrap();
+    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
+    let cfg = LoopConfig {
+        soc_init: 0.6,
+        ..Default::default()
+    };
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap()
+        .install(|| {
+            let mut c = RecedingAbc::new(
+                vehicle.clone(),
+                RecedingAbcConfig {
+                    deadline_s: Some(60.0),
+                    load_aware,
+                    ..Default::default()
+                },
+            );
+            let r = run_closed_loop(&vehicle, &route, &speed, &mut c, &cfg).unwrap();
+            let demands = r.trace.iter().map(|t| t.demand).collect();
+            (demands, c.serial_replans())
+        })
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn with_another_process_on_a_core_warm_replans_run_on_one_thread_and_plan_the_same() {
+    let (pool_demands, pool_serial) = drive(false);
+    assert_eq!(pool_serial, 0, "load_aware: false always uses the pool");
+    let mut spinner = std::process::Command::new("sh")
+        .args(["-c", "while :; do :; done"])
+        .spawn()
+        .expect("sh");
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    let (demands, serial) = drive(true);
+    spinner.kill().unwrap();
+    spinner.wait().unwrap();
+    assert_eq!(demands, pool_demands);
+    let warm = demands.len() as u64 - 1;
+    assert!(
+        serial * 2 > warm,
+        "{serial} of {warm} warm replans on one thread with a core taken"
+    );
+}
