@@ -65,6 +65,11 @@ pub struct AbcArgs {
     /// colony alone; default: 41; docs/results.md, the cold start's DP seed).
     #[arg(long)]
     pub cold_dp_seed: Option<usize>,
+    /// Spread every warm replan over all workers, even while other processes take half a core
+    /// or more of the loop's CPUs (default: such replans run on one thread, which does not wait
+    /// for a worker the scheduler sets aside; the plan is the same; docs/deploy.md).
+    #[arg(long)]
+    pub no_load_aware: bool,
 }
 
 /// Where and how urgently the replan loop runs (`run`, `bench`; docs/deploy.md).

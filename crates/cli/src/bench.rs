@@ -132,6 +132,9 @@ pub struct BenchReport {
     pub allocations_per_replan: AllocationCount,
     pub peak_memory_mb: f64,
     pub threads: usize,
+    /// Warm replans run on one thread because other processes took the cores
+    /// (`ems::spare_cores`; 0 with `--no-load-aware`).
+    pub serial_replans: u64,
     /// Median ns per model step at each reference operating point (one thread).
     pub step_ns: Vec<crate::step_timing::StepTime>,
 }
@@ -225,6 +228,7 @@ pub fn run(
         },
         peak_memory_mb: peak_memory_mb(),
         threads: rayon::current_num_threads(),
+        serial_replans: probe.inner.serial_replans(),
         step_ns: crate::step_timing::measure(vehicle),
     }
 }

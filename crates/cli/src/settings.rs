@@ -116,6 +116,7 @@ pub fn abc_config(a: &AbcArgs, deadline_s: Option<f64>) -> anyhow::Result<Recedi
         deadline_s,
         warm_max_evaluations: replan_budget(a.replan_budget),
         cold_dp_seed: cold_dp_seed(a.cold_dp_seed)?,
+        load_aware: !a.no_load_aware,
         ..Default::default()
     };
     c.abc.seed = a.seed;

@@ -30,7 +30,10 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     };
     let r = crate::bench::run(&rec, &name, &s.vehicle, &s.cfg, &s.abc, s.seed, a.dp_every);
     println!("route               {}", r.route);
-    println!("replans             {} ({} threads)", r.replans, r.threads);
+    println!(
+        "replans             {} ({} threads; {} on one thread, other processes taking the cores)",
+        r.replans, r.threads, r.serial_replans
+    );
     println!(
         "deadline            {:.0} ms per segment (median)",
         r.deadline_ms

@@ -78,6 +78,7 @@ pub fn run(a: &RouteArgs, log: &Path) -> anyhow::Result<()> {
             seed: 1,
             replan_budget: Some(CONVERSION_REPLAN_BUDGET),
             cold_dp_seed: None,
+            no_load_aware: false,
         },
         None,
     )?;

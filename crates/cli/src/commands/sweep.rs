@@ -66,6 +66,7 @@ fn run_routes(a: &SweepArgs, shard: (usize, usize)) -> anyhow::Result<(usize, us
             seed: a.seed,
             replan_budget: a.replan_budget,
             cold_dp_seed: None,
+            no_load_aware: false,
         },
         threads: a.threads,
         recover: a.recover,
