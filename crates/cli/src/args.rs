@@ -65,8 +65,8 @@ pub struct AbcArgs {
     /// colony alone; default: 41; docs/results.md, the cold start's DP seed).
     #[arg(long)]
     pub cold_dp_seed: Option<usize>,
-    /// Spread every warm replan over all workers, even while other processes take half a core
-    /// or more of the loop's CPUs (default: such replans run on one thread, which does not wait
+    /// Spread every warm replan over all workers, even while other processes leave the loop's
+    /// CPUs less than 1.5 cores (default: such replans run on one thread, which does not wait
     /// for a worker the scheduler sets aside; the plan is the same; docs/deploy.md).
     #[arg(long)]
     pub no_load_aware: bool,

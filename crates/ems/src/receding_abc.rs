@@ -43,9 +43,10 @@ pub struct RecedingAbcConfig {
     /// A coarse DP over the cold start's horizon whose plan a third of the cold colony starts
     /// from (None: the colony's own seeding only). The DP's time counts against the cold share.
     pub cold_dp_seed: Option<DpGrid>,
-    /// Run a warm replan on one thread while other processes take half a core or more of
-    /// the CPUs this loop may use ([`crate::spare_cores`]); false: always over the pool. The
-    /// plan is the same either way, only its latency differs.
+    /// Run a warm replan on one thread while other processes leave less than one and a half
+    /// cores of the CPUs this loop may use ([`crate::spare_cores`]; on two cores: while they
+    /// take half a core or more); false: always over the pool. The plan is the same either
+    /// way, only its latency differs.
     pub load_aware: bool,
 }
 

@@ -6,19 +6,21 @@
 //! replan p99 rose to 21–33 ms with the other core busy, against 14 ms on one thread
 //! (docs/performance.md). The monitor measures, between replans, how much of this process's CPUs
 //! other processes took (busy time in `/proc/stat` less this process's own CPU time), and says
-//! to plan on one thread while that is half a core or more. Results do not depend on it: the
-//! colony finds the same plan on one thread as on many.
+//! to plan on one thread while what they leave is less than one and a half cores: not enough
+//! for two workers to have a core each. A machine with two spare cores or more keeps the pool
+//! (a worker sharing its core still makes a replan wait there; `--cpus` is the remedy). Results
+//! do not depend on it: the colony finds the same plan on one thread as on many.
 //!
 //! Linux only; elsewhere (or when `/proc/stat` cannot be read) nothing is known and the pool
 //! is used. No allocation: the file is read into a buffer on the stack.
 
 use std::time::Instant;
 
-/// Others' load, cores, at or above which a replan runs on one thread.
-pub const SERIAL_ABOVE_CORES: f64 = 0.5;
-/// Others' load, cores, below which replans spread over the pool again (hysteresis: the
+/// Cores left by others below which a replan runs on one thread.
+pub const SERIAL_BELOW_SPARE_CORES: f64 = 1.5;
+/// Cores left by others above which replans spread over the pool again (hysteresis: the
 /// measurement's resolution is a clock tick per CPU over the window).
-pub const PARALLEL_BELOW_CORES: f64 = 0.25;
+pub const PARALLEL_ABOVE_SPARE_CORES: f64 = 1.75;
 /// Shortest window the load is measured over, s (10 ticks of a 100 Hz clock on one CPU).
 pub const MIN_WINDOW_S: f64 = 0.1;
 
@@ -27,8 +29,8 @@ pub const MIN_WINDOW_S: f64 = 0.1;
 pub struct SpareCores {
     last: Option<Sample>,
     parallel: bool,
-    /// The others' load over the last window, cores (None: not measured yet).
-    others_cores: Option<f64>,
+    /// The cores others left over the last window (None: not measured yet).
+    spare_cores: Option<f64>,
 }
 
 impl Default for SpareCores {
@@ -36,7 +38,7 @@ impl Default for SpareCores {
         SpareCores {
             last: None,
             parallel: true,
-            others_cores: None,
+            spare_cores: None,
         }
     }
 }
@@ -49,6 +51,8 @@ struct Sample {
     busy_s: f64,
     /// This process's CPU time, s.
     own_s: f64,
+    /// The CPUs counted in `busy_s`.
+    cpus: usize,
 }
 
 impl SpareCores {
@@ -63,9 +67,9 @@ impl SpareCores {
             Some(last) => {
                 let wall_s = now.at.duration_since(last.at).as_secs_f64();
                 if wall_s >= MIN_WINDOW_S {
-                    let others = others_cores(&last, &now, wall_s);
-                    self.parallel = next_parallel(self.parallel, others);
-                    self.others_cores = Some(others);
+                    let spare = now.cpus as f64 - others_cores(&last, &now, wall_s);
+                    self.parallel = next_parallel(self.parallel, spare);
+                    self.spare_cores = Some(spare);
                     self.last = Some(now);
                 }
             }
@@ -73,9 +77,9 @@ impl SpareCores {
         self.parallel
     }
 
-    /// Other processes' load on this thread's CPUs over the last window, cores.
-    pub fn others_cores(&self) -> Option<f64> {
-        self.others_cores
+    /// The cores of this thread's CPUs other processes left over the last window.
+    pub fn spare_cores(&self) -> Option<f64> {
+        self.spare_cores
     }
 }
 
@@ -85,12 +89,12 @@ fn others_cores(a: &Sample, b: &Sample, wall_s: f64) -> f64 {
     (((b.busy_s - a.busy_s) - (b.own_s - a.own_s)) / wall_s).max(0.0)
 }
 
-/// The pool's use after a window in which others took `others` cores.
-pub fn next_parallel(parallel: bool, others: f64) -> bool {
+/// The pool's use after a window in which others left `spare` cores.
+pub fn next_parallel(parallel: bool, spare: f64) -> bool {
     if parallel {
-        others < SERIAL_ABOVE_CORES
+        spare >= SERIAL_BELOW_SPARE_CORES
     } else {
-        others < PARALLEL_BELOW_CORES
+        spare > PARALLEL_ABOVE_SPARE_CORES
     }
 }
 
@@ -124,12 +128,13 @@ fn sample() -> Option<Sample> {
     }
     let allowed =
         |cpu: usize| cpu < libc::CPU_SETSIZE as usize && unsafe { libc::CPU_ISSET(cpu, &mask) };
-    let busy_ticks = busy_ticks(&buf[..len], allowed)?;
+    let (busy_ticks, cpus) = busy_ticks(&buf[..len], allowed)?;
     let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
     Some(Sample {
         at,
         busy_s: busy_ticks as f64 / tick_hz as f64,
         own_s: secs(usage.ru_utime) + secs(usage.ru_stime),
+        cpus,
     })
 }
 
@@ -139,15 +144,16 @@ fn sample() -> Option<Sample> {
 }
 
 /// Busy clock ticks (all but idle and iowait) summed over the `cpuN` lines of a `/proc/stat`
-/// text whose N `allowed` accepts; None when no such line is complete in `stat`.
-pub fn busy_ticks(stat: &[u8], allowed: impl Fn(usize) -> bool) -> Option<u64> {
+/// text whose N `allowed` accepts (online CPUs: an offline one has no line), and how many
+/// they are; None when no such line is complete in `stat`.
+pub fn busy_ticks(stat: &[u8], allowed: impl Fn(usize) -> bool) -> Option<(u64, usize)> {
     let mut total = 0u64;
-    let mut found = false;
+    let mut cpus = 0usize;
     // A line cut by the buffer's end has no newline: it is left out.
     let complete = &stat[..stat.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1)];
     for line in complete.split(|&b| b == b'\n') {
         let Some(rest) = line.strip_prefix(b"cpu") else {
-            if found {
+            if cpus > 0 {
                 break;
             }
             continue;
@@ -169,9 +175,9 @@ pub fn busy_ticks(stat: &[u8], allowed: impl Fn(usize) -> bool) -> Option<u64> {
             *slot = fields.next().and_then(parse_u64)?;
         }
         total += t[0] + t[1] + t[2] + t[5] + t[6] + t[7];
-        found = true;
+        cpus += 1;
     }
-    found.then_some(total)
+    (cpus > 0).then_some((total, cpus))
 }
 
 fn parse_u64(s: &[u8]) -> Option<u64> {
@@ -196,8 +202,8 @@ intr 47446570 0 0 0\n";
     fn busy_ticks_sum_the_allowed_cpus_but_idle_and_iowait() {
         let cpu0 = 5124432 + 10929 + 207957 + 6045 + 15982;
         let cpu1 = 6050227 + 11014 + 232017 + 11995 + 16021;
-        assert_eq!(busy_ticks(STAT, |_| true), Some(cpu0 + cpu1));
-        assert_eq!(busy_ticks(STAT, |c| c == 1), Some(cpu1));
+        assert_eq!(busy_ticks(STAT, |_| true), Some((cpu0 + cpu1, 2)));
+        assert_eq!(busy_ticks(STAT, |c| c == 1), Some((cpu1, 1)));
         assert_eq!(busy_ticks(STAT, |c| c == 7), None);
     }
 
@@ -205,17 +211,20 @@ intr 47446570 0 0 0\n";
     fn a_line_cut_by_the_buffer_or_garbled_is_not_read() {
         let cut = &STAT[..STAT.len() - 40];
         let cpu0 = 5124432 + 10929 + 207957 + 6045 + 15982;
-        assert_eq!(busy_ticks(cut, |_| true), Some(cpu0));
+        assert_eq!(busy_ticks(cut, |_| true), Some((cpu0, 1)));
         assert_eq!(busy_ticks(b"cpu0 1 2 x 4 5 6 7 8\n", |_| true), None);
         assert_eq!(busy_ticks(b"", |_| true), None);
     }
 
     #[test]
-    fn half_a_core_taken_sends_replans_to_one_thread_until_it_falls_below_a_quarter() {
-        assert!(next_parallel(true, 0.4));
-        assert!(!next_parallel(true, 0.5));
-        assert!(!next_parallel(false, 0.3));
-        assert!(next_parallel(false, 0.2));
+    fn fewer_than_one_and_a_half_spare_cores_send_replans_to_one_thread() {
+        // Two cores, others taking 0.4 / 0.5 of one; back once they take less than a quarter.
+        assert!(next_parallel(true, 1.6));
+        assert!(!next_parallel(true, 1.49));
+        assert!(!next_parallel(false, 1.7));
+        assert!(next_parallel(false, 1.8));
+        // Sixty-four cores with one taken keep the pool.
+        assert!(next_parallel(true, 63.0));
     }
 
     #[cfg(target_os = "linux")]

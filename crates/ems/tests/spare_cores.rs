@@ -39,15 +39,55 @@ fn drive(load_aware: bool) -> (Vec<f64>, u64) {
         })
 }
 
+/// The first two CPUs this thread may run on, if it may run on two.
+#[cfg(target_os = "linux")]
+fn two_cpus() -> Option<[usize; 2]> {
+    // SAFETY: a zeroed cpu_set_t filled by the kernel, read with the libc macros.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        assert_eq!(
+            libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set),
+            0
+        );
+        let mut cpus = (0..libc::CPU_SETSIZE as usize).filter(|&c| libc::CPU_ISSET(c, &set));
+        Some([cpus.next()?, cpus.next()?])
+    }
+}
+
+/// Pins a thread (0: this one) or process to `cpus`.
+#[cfg(target_os = "linux")]
+fn pin(pid: libc::pid_t, cpus: &[usize]) {
+    // SAFETY: a zeroed cpu_set_t filled with the libc macro, handed to the kernel.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &c in cpus {
+            libc::CPU_SET(c, &mut set);
+        }
+        assert_eq!(
+            libc::sched_setaffinity(pid, std::mem::size_of::<libc::cpu_set_t>(), &set),
+            0
+        );
+    }
+}
+
+/// On two CPUs (this test and its pool pinned there, whatever the machine's size), a busy loop
+/// pinned to one of them leaves about one core: the warm replans run on one thread.
 #[cfg(target_os = "linux")]
 #[test]
 fn with_another_process_on_a_core_warm_replans_run_on_one_thread_and_plan_the_same() {
+    let Some(cpus) = two_cpus() else {
+        eprintln!("skipped: this test needs two CPUs");
+        return;
+    };
+    // The pools built below inherit this thread's CPUs.
+    pin(0, &cpus);
     let (pool_demands, pool_serial) = drive(false);
     assert_eq!(pool_serial, 0, "load_aware: false always uses the pool");
     let mut spinner = std::process::Command::new("sh")
         .args(["-c", "while :; do :; done"])
         .spawn()
         .expect("sh");
+    pin(spinner.id() as libc::pid_t, &cpus[1..]);
     std::thread::sleep(std::time::Duration::from_millis(100));
     let (demands, serial) = drive(true);
     spinner.kill().unwrap();
