@@ -130,8 +130,8 @@ impl Default for RecedingAbcConfig {
                 soc_points: 41,
                 gear: DpGear::Nominal,
             }),
-            // With the other core busy, `hevmpc bench`'s replan p99 was 21–33 ms over the pool
-            // and 14 ms on one thread (docs/performance.md).
+            // With the other core busy, `hevmpc bench`'s replan p99 was 11–32 ms over the pool,
+            // 7–14 ms load-aware (docs/performance.md).
             load_aware: true,
         }
     }
@@ -188,7 +188,7 @@ impl Controller for RecedingAbc {
     fn decide(&mut self, obs: &Observation<'_>) -> Decision {
         let t0 = Instant::now();
         // Measured at every replan, cold ones too, so that the first warm replan knows.
-        let spare = !self.cfg.load_aware || self.spare_cores.parallel();
+        let pool_fits = !self.cfg.load_aware || self.spare_cores.parallel();
         let lattice_cfg = self.cfg.lattice;
         let mut lattice = lattice_cfg.lattice();
         lattice.initial_level = self.applied;
@@ -236,7 +236,7 @@ impl Controller for RecedingAbc {
         };
         let warm = (!cold).then_some(&self.warm[..]);
         // A cold start's colony is large and runs once: it keeps the pool.
-        let parallel = cold || spare;
+        let parallel = cold || pool_fits;
         self.serial_replans += u64::from(!parallel);
         let (size, colony_deadline) = match (cold, self.cfg.cold_colony) {
             (true, Some(c)) => (

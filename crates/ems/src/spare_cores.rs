@@ -3,7 +3,7 @@
 //! A colony spread over two workers waits at the end of every iteration for the slower one. When
 //! another process takes one of the cores, the scheduler keeps setting one worker aside for a
 //! time slice, so nearly every iteration waits for it: on the 2-core machine `hevmpc bench`'s
-//! replan p99 rose to 21–33 ms with the other core busy, against 14 ms on one thread
+//! replan p99 with the other core busy was 11–32 ms over the pool, 7–14 ms with this monitor
 //! (docs/performance.md). The monitor measures, between replans, how much of this process's CPUs
 //! other processes took (busy time in `/proc/stat` less this process's own CPU time), and says
 //! to plan on one thread while what they leave is less than one and a half cores: not enough
@@ -90,7 +90,7 @@ fn others_cores(a: &Sample, b: &Sample, wall_s: f64) -> f64 {
 }
 
 /// The pool's use after a window in which others left `spare` cores.
-pub fn next_parallel(parallel: bool, spare: f64) -> bool {
+fn next_parallel(parallel: bool, spare: f64) -> bool {
     if parallel {
         spare >= SERIAL_BELOW_SPARE_CORES
     } else {
@@ -146,7 +146,7 @@ fn sample() -> Option<Sample> {
 /// Busy clock ticks (all but idle and iowait) summed over the `cpuN` lines of a `/proc/stat`
 /// text whose N `allowed` accepts (online CPUs: an offline one has no line), and how many
 /// they are; None when no such line is complete in `stat`.
-pub fn busy_ticks(stat: &[u8], allowed: impl Fn(usize) -> bool) -> Option<(u64, usize)> {
+fn busy_ticks(stat: &[u8], allowed: impl Fn(usize) -> bool) -> Option<(u64, usize)> {
     let mut total = 0u64;
     let mut cpus = 0usize;
     // A line cut by the buffer's end has no newline: it is left out.
