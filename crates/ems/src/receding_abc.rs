@@ -153,6 +153,7 @@ pub struct RecedingAbc {
     spare_plan: Vec<f64>,
     spare_cores: SpareCores,
     serial_replans: u64,
+    last_on_one_thread: bool,
 }
 
 impl RecedingAbc {
@@ -171,12 +172,24 @@ impl RecedingAbc {
             spare_plan: Vec::with_capacity(cfg.max_segments),
             spare_cores: SpareCores::default(),
             serial_replans: 0,
+            last_on_one_thread: false,
         }
     }
 
     /// Replans run on one thread so far because other processes took the loop's cores.
     pub fn serial_replans(&self) -> u64 {
         self.serial_replans
+    }
+
+    /// Whether the last replan ran on one thread because other processes took the loop's cores.
+    pub fn last_replan_on_one_thread(&self) -> bool {
+        self.last_on_one_thread
+    }
+
+    /// The cores of the loop's CPUs other processes left when last measured
+    /// ([`crate::spare_cores`]; None before two measurements, off Linux, or not load-aware).
+    pub fn spare_cores(&self) -> Option<f64> {
+        self.spare_cores.spare_cores()
     }
 }
 
@@ -238,6 +251,7 @@ impl Controller for RecedingAbc {
         // A cold start's colony is large and runs once: it keeps the pool.
         let parallel = cold || pool_fits;
         self.serial_replans += u64::from(!parallel);
+        self.last_on_one_thread = !parallel;
         let (size, colony_deadline) = match (cold, self.cfg.cold_colony) {
             (true, Some(c)) => (
                 c,

@@ -256,6 +256,8 @@ pub struct Supervisor {
     ahead: Vec<f64>,
     dwell_ahead: Vec<f64>,
     stats: SupervisorStats,
+    /// Whether the last ABC replan ran on one thread (other processes took the loop's cores).
+    on_one_thread: bool,
 }
 
 impl Supervisor {
@@ -284,6 +286,7 @@ impl Supervisor {
             ahead: Vec::with_capacity(HORIZON_SEGMENTS),
             dwell_ahead: Vec::with_capacity(HORIZON_SEGMENTS),
             stats: SupervisorStats::default(),
+            on_one_thread: false,
         }
     }
 
@@ -298,6 +301,26 @@ impl Supervisor {
     /// The last segment planned, if any.
     pub fn last_segment(&self) -> Option<usize> {
         self.last_segment
+    }
+
+    /// Says when replans move to one thread (other processes took the loop's cores) and back.
+    fn note_threads(&mut self, t: f64, segment: usize, observer: &mut dyn Observer) {
+        let now = self.abc.last_replan_on_one_thread();
+        if now == self.on_one_thread {
+            return;
+        }
+        self.on_one_thread = now;
+        let spare = self.abc.spare_cores().unwrap_or(f64::NAN);
+        let message = if now {
+            format!(
+                "segment {segment}: other processes leave {spare:.2} cores of the loop's CPUs; replans run on one thread (docs/deploy.md)"
+            )
+        } else {
+            format!(
+                "segment {segment}: {spare:.2} cores spare again; replans run on the worker pool"
+            )
+        };
+        observer.log(t, Level::Info, message);
     }
 
     /// The end node of the drive so far: its speed target (None past the profile) and stop, s.
@@ -464,7 +487,9 @@ impl Supervisor {
             self.stats.fallback_segments += 1;
             (self.fallback.decide(&obs), "rule-based")
         } else {
-            (self.abc.decide(&obs), "abc")
+            let d = self.abc.decide(&obs);
+            self.note_threads(t, segment, observer);
+            (d, "abc")
         };
         self.stats.replans += 1;
         self.stats.deadline_misses += d.deadline_missed as u64;

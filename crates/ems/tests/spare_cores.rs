@@ -1,8 +1,11 @@
 //! A busy machine: with another process spinning on a core, the receding-horizon colony's warm
-//! replans run on one thread (`ems::spare_cores`) and find the plans the pool finds.
+//! replans run on one thread (`ems::spare_cores`) and find the plans the pool finds, and the
+//! live supervisor says so in its log.
 
-use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
+use ehorizon::{CruiseParams, Provider, ProviderConfig, Scenario, ScenarioParams, SpeedPlan};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
+use ems::rule_based::RuleBasedParams;
+use ems::supervisor::{Level, Observer, StateReport, Supervisor, Targets};
 use ems::{run_closed_loop, LoopConfig};
 use hev_model::Vehicle;
 
@@ -37,6 +40,53 @@ fn drive(load_aware: bool) -> (Vec<f64>, u64) {
             let demands = r.trace.iter().map(|t| t.demand).collect();
             (demands, c.serial_replans())
         })
+}
+
+/// What a live supervisor logs over the first eight segments of the hill (on a pool of two).
+fn live_notes() -> Vec<(Level, String)> {
+    #[derive(Default)]
+    struct Notes(Vec<(Level, String)>);
+    impl Observer for Notes {
+        fn log(&mut self, _t: f64, level: Level, message: String) {
+            self.0.push((level, message));
+        }
+    }
+    let vehicle = Vehicle::ioniq().unwrap();
+    let route = Scenario::Hill.route(&ScenarioParams::default()).unwrap();
+    let mut provider = Provider::new(&route, ProviderConfig::default()).unwrap();
+    let mut notes = Notes::default();
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap()
+        .install(|| {
+            let mut s = Supervisor::new(
+                &vehicle,
+                RuleBasedParams::default(),
+                Targets::Constant(19.4),
+                50.0,
+                RecedingAbcConfig::default(),
+                None,
+            );
+            let mut messages = Vec::new();
+            for k in 0..8 {
+                let x = 50.0 * k as f64;
+                messages.clear();
+                provider.advance(x, 19.4, &mut messages);
+                for m in &messages {
+                    s.frame(0.0, m, &mut notes);
+                }
+                let state = StateReport {
+                    position_m: x,
+                    speed_mps: 19.4,
+                    soc: 0.6,
+                    gear: 5,
+                    engine_on: None,
+                };
+                s.state(0.0, &state, &mut notes).unwrap();
+            }
+        });
+    notes.0
 }
 
 /// The first two CPUs this thread may run on, if it may run on two.
@@ -90,8 +140,15 @@ fn with_another_process_on_a_core_warm_replans_run_on_one_thread_and_plan_the_sa
     pin(spinner.id() as libc::pid_t, &cpus[1..]);
     std::thread::sleep(std::time::Duration::from_millis(100));
     let (demands, serial) = drive(true);
+    let notes = live_notes();
     spinner.kill().unwrap();
     spinner.wait().unwrap();
+    assert!(
+        notes
+            .iter()
+            .any(|(level, m)| *level == Level::Info && m.contains("replans run on one thread")),
+        "the supervisor's log: {notes:?}"
+    );
     assert_eq!(demands, pool_demands);
     let warm = demands.len() as u64 - 1;
     assert!(
