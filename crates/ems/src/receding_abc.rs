@@ -181,7 +181,8 @@ impl RecedingAbc {
         self.serial_replans
     }
 
-    /// Whether the last replan ran on one thread because other processes took the loop's cores.
+    /// Whether warm replans run on one thread at the last replan because other processes took
+    /// the loop's cores (a cold start keeps the pool all the same).
     pub fn last_replan_on_one_thread(&self) -> bool {
         self.last_on_one_thread
     }
@@ -251,7 +252,7 @@ impl Controller for RecedingAbc {
         // A cold start's colony is large and runs once: it keeps the pool.
         let parallel = cold || pool_fits;
         self.serial_replans += u64::from(!parallel);
-        self.last_on_one_thread = !parallel;
+        self.last_on_one_thread = !pool_fits;
         let (size, colony_deadline) = match (cold, self.cfg.cold_colony) {
             (true, Some(c)) => (
                 c,

@@ -59,21 +59,21 @@ impl SpareCores {
     /// Whether the replan about to start should spread over the pool. Measures when at least
     /// [`MIN_WINDOW_S`] has passed since the last measurement; keeps the last answer otherwise.
     pub fn parallel(&mut self) -> bool {
+        // Within the window nothing is read: replans come every few ms in a replay.
+        let last = self.last;
+        if last.is_some_and(|l| l.at.elapsed().as_secs_f64() < MIN_WINDOW_S) {
+            return self.parallel;
+        }
         let Some(now) = sample() else {
             return self.parallel;
         };
-        match self.last {
-            None => self.last = Some(now),
-            Some(last) => {
-                let wall_s = now.at.duration_since(last.at).as_secs_f64();
-                if wall_s >= MIN_WINDOW_S {
-                    let spare = now.cpus as f64 - others_cores(&last, &now, wall_s);
-                    self.parallel = next_parallel(self.parallel, spare);
-                    self.spare_cores = Some(spare);
-                    self.last = Some(now);
-                }
-            }
+        if let Some(last) = last {
+            let wall_s = now.at.duration_since(last.at).as_secs_f64();
+            let spare = now.cpus as f64 - others_cores(&last, &now, wall_s);
+            self.parallel = next_parallel(self.parallel, spare);
+            self.spare_cores = Some(spare);
         }
+        self.last = Some(now);
         self.parallel
     }
 

@@ -9,6 +9,14 @@ use ems::supervisor::{Level, Observer, StateReport, Supervisor, Targets};
 use ems::{run_closed_loop, LoopConfig};
 use hev_model::Vehicle;
 
+/// A pool of two workers (the busy-machine test pins them with itself).
+fn two_workers() -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap()
+}
+
 /// The demands applied and the replans run on one thread, on a pool of two workers.
 fn drive(load_aware: bool) -> (Vec<f64>, u64) {
     let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.4, 0.8).unwrap();
@@ -23,23 +31,19 @@ fn drive(load_aware: bool) -> (Vec<f64>, u64) {
         soc_init: 0.6,
         ..Default::default()
     };
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap()
-        .install(|| {
-            let mut c = RecedingAbc::new(
-                vehicle.clone(),
-                RecedingAbcConfig {
-                    deadline_s: Some(60.0),
-                    load_aware,
-                    ..Default::default()
-                },
-            );
-            let r = run_closed_loop(&vehicle, &route, &speed, &mut c, &cfg).unwrap();
-            let demands = r.trace.iter().map(|t| t.demand).collect();
-            (demands, c.serial_replans())
-        })
+    two_workers().install(|| {
+        let mut c = RecedingAbc::new(
+            vehicle.clone(),
+            RecedingAbcConfig {
+                deadline_s: Some(60.0),
+                load_aware,
+                ..Default::default()
+            },
+        );
+        let r = run_closed_loop(&vehicle, &route, &speed, &mut c, &cfg).unwrap();
+        let demands = r.trace.iter().map(|t| t.demand).collect();
+        (demands, c.serial_replans())
+    })
 }
 
 /// What a live supervisor logs over the first eight segments of the hill (on a pool of two).
@@ -55,37 +59,33 @@ fn live_notes() -> Vec<(Level, String)> {
     let route = Scenario::Hill.route(&ScenarioParams::default()).unwrap();
     let mut provider = Provider::new(&route, ProviderConfig::default()).unwrap();
     let mut notes = Notes::default();
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap()
-        .install(|| {
-            let mut s = Supervisor::new(
-                &vehicle,
-                RuleBasedParams::default(),
-                Targets::Constant(19.4),
-                50.0,
-                RecedingAbcConfig::default(),
-                None,
-            );
-            let mut messages = Vec::new();
-            for k in 0..8 {
-                let x = 50.0 * k as f64;
-                messages.clear();
-                provider.advance(x, 19.4, &mut messages);
-                for m in &messages {
-                    s.frame(0.0, m, &mut notes);
-                }
-                let state = StateReport {
-                    position_m: x,
-                    speed_mps: 19.4,
-                    soc: 0.6,
-                    gear: 5,
-                    engine_on: None,
-                };
-                s.state(0.0, &state, &mut notes).unwrap();
+    two_workers().install(|| {
+        let mut s = Supervisor::new(
+            &vehicle,
+            RuleBasedParams::default(),
+            Targets::Constant(19.4),
+            50.0,
+            RecedingAbcConfig::default(),
+            None,
+        );
+        let mut messages = Vec::new();
+        for k in 0..8 {
+            let x = 50.0 * k as f64;
+            messages.clear();
+            provider.advance(x, 19.4, &mut messages);
+            for m in &messages {
+                s.frame(0.0, m, &mut notes);
             }
-        });
+            let state = StateReport {
+                position_m: x,
+                speed_mps: 19.4,
+                soc: 0.6,
+                gear: 5,
+                engine_on: None,
+            };
+            s.state(0.0, &state, &mut notes).unwrap();
+        }
+    });
     notes.0
 }
 
