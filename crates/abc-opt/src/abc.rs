@@ -288,7 +288,6 @@ impl<S: Copy + Send + Sync> Abc<S> {
         let mut evals: u64 = 0;
         // One task for the whole colony keeps it on this thread.
         let min_bees_per_task = if cfg.parallel { 1 } else { npop.max(1) };
-        self.seeder.serial = !cfg.parallel;
 
         // Seeding 1: golden-section search over constant levels (done sequentially; each is a full path).
         let mut seeds: [(f64, usize); 3] = [(f64::INFINITY, 0); 3];
@@ -346,7 +345,13 @@ impl<S: Copy + Send + Sync> Abc<S> {
         if warm_start.is_none() || cfg.lagrangian.with_warm_start {
             evals += self
                 .seeder
-                .improve(p, cfg.lagrangian, reference, &mut self.bees[0].cand)
+                .improve(
+                    p,
+                    cfg.lagrangian,
+                    cfg.parallel,
+                    reference,
+                    &mut self.bees[0].cand,
+                )
                 .transitions;
         }
         let reference = &*reference;

@@ -72,8 +72,6 @@ pub struct LagrangianSeeder {
     candidate_log_lambda: Option<u64>,
     /// Surrogate DPs solved since the seeder was made (a profile's count, not a result).
     surrogate_solves: u64,
-    /// Tabulate on the calling thread (default: over the rayon pool; the same tables).
-    pub serial: bool,
 }
 
 /// Result of one seeding: transitions spent and whether `best` was improved.
@@ -102,8 +100,15 @@ impl LagrangianSeeder {
         self.use_at_log_lambda.reserve(MEMO_CAPACITY);
     }
 
-    /// Tabulates cost and resource use around `reference` (whose states must be simulated).
-    fn tabulate<P: Problem>(&mut self, p: &P, reference: &Path<P::State>, band: usize) -> bool {
+    /// Tabulates cost and resource use around `reference` (whose states must be simulated),
+    /// over the rayon pool when `parallel`, else on the calling thread (the same tables).
+    fn tabulate<P: Problem>(
+        &mut self,
+        p: &P,
+        reference: &Path<P::State>,
+        band: usize,
+        parallel: bool,
+    ) -> bool {
         let w = self.width;
         let lat = *p.lattice();
         // Centre the band on the reference made admissible (a repair may have broken the slew
@@ -114,7 +119,7 @@ impl LagrangianSeeder {
         self.centre.copy_from_slice(&reference.levels);
         lat.clamp_forward(&mut self.centre, 0);
         let centres = &self.centre;
-        let min_stages_per_task = if self.serial { self.centre.len() } else { 1 };
+        let min_stages_per_task = if parallel { 1 } else { self.centre.len() };
         let ok = self
             .level
             .par_chunks_mut(w)
@@ -348,11 +353,13 @@ impl LagrangianSeeder {
     ///
     /// Each round searches (golden section, true costs) over the total resource use the path is
     /// allowed, around the reference path's own use; for each such budget the surrogate's
-    /// multiplier is found by bisection.
+    /// multiplier is found by bisection. `parallel`: tabulate over the rayon pool (else on the
+    /// calling thread; the same result).
     pub fn improve<P: Problem>(
         &mut self,
         p: &P,
         cfg: LagrangianConfig,
+        parallel: bool,
         best: &mut Path<P::State>,
         scratch: &mut Path<P::State>,
     ) -> SeedOutcome {
@@ -372,7 +379,7 @@ impl LagrangianSeeder {
         let mut half_width = 0.05;
         let mut budget = cfg.lambda_evaluations.max(2);
         for _ in 0..cfg.rounds.max(1) {
-            if !self.tabulate(p, best, cfg.band) {
+            if !self.tabulate(p, best, cfg.band, parallel) {
                 return out;
             }
             out.transitions += (n * self.width) as u64;
@@ -663,7 +670,7 @@ mod tests {
             let mut alone = LagrangianSeeder::default();
             for seeder in [&mut shared, &mut alone] {
                 seeder.ensure(p.stages(), 13);
-                assert!(seeder.tabulate(&p, &reference, 6));
+                assert!(seeder.tabulate(&p, &reference, 6, true));
             }
             let scale = shared.lambda_scale();
             let span = shared.use_span();
@@ -692,7 +699,13 @@ mod tests {
 
     fn seed<P: Problem>(p: &P, best: &mut Path<P::State>) -> SeedOutcome {
         let mut scratch = Path::new(p);
-        LagrangianSeeder::default().improve(p, LagrangianConfig::default(), best, &mut scratch)
+        LagrangianSeeder::default().improve(
+            p,
+            LagrangianConfig::default(),
+            true,
+            best,
+            &mut scratch,
+        )
     }
 
     fn constant_path<P: Problem>(p: &P, level: u16) -> Path<P::State> {

@@ -153,7 +153,6 @@ pub struct RecedingAbc {
     spare_plan: Vec<f64>,
     spare_cores: SpareCores,
     serial_replans: u64,
-    last_on_one_thread: bool,
 }
 
 impl RecedingAbc {
@@ -172,7 +171,6 @@ impl RecedingAbc {
             spare_plan: Vec::with_capacity(cfg.max_segments),
             spare_cores: SpareCores::default(),
             serial_replans: 0,
-            last_on_one_thread: false,
         }
     }
 
@@ -184,7 +182,7 @@ impl RecedingAbc {
     /// Whether warm replans run on one thread at the last replan because other processes took
     /// the loop's cores (a cold start keeps the pool all the same).
     pub fn last_replan_on_one_thread(&self) -> bool {
-        self.last_on_one_thread
+        self.cfg.load_aware && !self.spare_cores.last_answer()
     }
 
     /// The cores of the loop's CPUs other processes left when last measured
@@ -252,7 +250,6 @@ impl Controller for RecedingAbc {
         // A cold start's colony is large and runs once: it keeps the pool.
         let parallel = cold || pool_fits;
         self.serial_replans += u64::from(!parallel);
-        self.last_on_one_thread = !pool_fits;
         let (size, colony_deadline) = match (cold, self.cfg.cold_colony) {
             (true, Some(c)) => (
                 c,

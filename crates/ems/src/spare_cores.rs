@@ -77,6 +77,11 @@ impl SpareCores {
         self.parallel
     }
 
+    /// What [`Self::parallel`] answered last (true before it was asked).
+    pub fn last_answer(&self) -> bool {
+        self.parallel
+    }
+
     /// The cores of this thread's CPUs other processes left over the last window.
     pub fn spare_cores(&self) -> Option<f64> {
         self.spare_cores
