@@ -221,6 +221,9 @@ impl<P: Problem> Problem for ThreadsSeen<P> {
     }
 }
 
+/// Further pool solves the serial-colony test may take to see the pool spread its work.
+const POOL_TRIES: usize = 20;
+
 /// `parallel: false` (a caller whose cores are taken) keeps the colony and its Lagrangian
 /// seeding on the calling thread and finds the path the pool finds.
 #[test]
@@ -245,14 +248,26 @@ fn a_serial_colony_stays_on_its_thread_and_finds_the_pools_path() {
         });
         (sol.levels, sol.cost, p.seen.into_inner().unwrap())
     };
-    let (pool_levels, pool_cost, pool_threads) = solve(true);
+    let (pool_levels, pool_cost, mut pool_threads) = solve(true);
+    // Work stealing is not promised: on a loaded machine the installing worker may run every
+    // task before another wakes. Until the pool has been seen spreading, solve again (each
+    // solve must find the same path).
+    for _ in 0..POOL_TRIES {
+        if pool_threads.len() > 1 {
+            break;
+        }
+        let (l, c, t) = solve(true);
+        assert_eq!((l, c.to_bits()), (pool_levels.clone(), pool_cost.to_bits()));
+        pool_threads = t;
+    }
     let (levels, cost, threads) = solve(false);
     assert_eq!(levels, pool_levels);
     assert_eq!(cost.to_bits(), pool_cost.to_bits());
     assert_eq!(threads.len(), 1, "serial colony ran on {threads:?}");
     assert!(
         pool_threads.len() > 1,
-        "the pool's colony ran on {pool_threads:?}"
+        "the pool's colony ran on {pool_threads:?} in {} solves",
+        POOL_TRIES + 1
     );
 }
 
