@@ -1273,3 +1273,64 @@ fn dp_is_the_lowest_fuel_in_every_results_table() {
         );
     }
 }
+
+#[test]
+fn a_trip_that_ends_parked_for_hours_says_its_charge_balance_was_out_of_reach() {
+    let d = dir("parked");
+    let csv = d.join("parked.csv");
+    // FASTSim's layout: 2 km at 72 km/h, then 8 h 20 min standing (accessories on), as the
+    // long-haul cycle ends.
+    let mut text = String::from("cycSecs,cycMps,cycGrade\n");
+    for t in 0..=30_120 {
+        let v = match t {
+            0..=9 => 2.0 * t as f64,
+            10..=109 => 20.0,
+            110..=119 => 2.0 * (120 - t) as f64,
+            _ => 0.0,
+        };
+        text += &format!("{t},{v},0\n");
+    }
+    std::fs::write(&csv, text).unwrap();
+    let route = d.join("parked.mcap");
+    ok(bin()
+        .args(["route", "--cycle"])
+        .arg(&csv)
+        .arg("-o")
+        .arg(&route));
+    let json = d.join("rb.json");
+    let said = ok(bin()
+        .arg("replay")
+        .arg(&route)
+        .args(["--controller", "rule-based", "--json"])
+        .arg(&json));
+    assert!(
+        said.contains("charge balance out of reach on this route: full generation on every segment ends at 20.00 %"),
+        "{said}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let reach = &summary["soc_end_reach"];
+    assert!(
+        (reach["highest_pct"].as_f64().unwrap() - 20.0).abs() < 1e-9,
+        "{summary}"
+    );
+    // The same route without the stop: the balance is within reach, nothing of it is said.
+    let short = d.join("short.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    std::fs::write(
+        &short,
+        text.lines().take(200).collect::<Vec<_>>().join("\n"),
+    )
+    .unwrap();
+    let route = d.join("short.mcap");
+    ok(bin()
+        .args(["route", "--cycle"])
+        .arg(&short)
+        .arg("-o")
+        .arg(&route));
+    let said = ok(bin()
+        .arg("replay")
+        .arg(&route)
+        .args(["--controller", "rule-based"]));
+    assert!(!said.contains("out of reach"), "{said}");
+}

@@ -5,11 +5,12 @@
 use ehorizon::{
     Message, Provider, ProviderConfig, Reconstructor, ReconstructorConfig, Route, SpeedPlan,
 };
-use hev_model::{Segment, Vehicle, VehicleState};
+use hev_model::{Segment, StepOutput, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
 use std::ops::ControlFlow;
 
+use crate::charge_reach::end_soc_reach;
 use crate::controller::{Controller, Decision, Observation};
 use crate::summary::Summary;
 pub use crate::trace::TraceRow;
@@ -149,7 +150,8 @@ pub fn run_closed_loop_into(
         trailing_m: cfg.provider.trailing_m,
         ..Default::default()
     });
-    let mut state = initial_state(vehicle, route, speed, cfg.soc_init);
+    let start = initial_state(vehicle, route, speed, cfg.soc_init);
+    let mut state = start;
     let mut msgs = Vec::new();
     let mut horizon = Vec::with_capacity(cfg.horizon_segments);
     let mut trace = Vec::with_capacity(n);
@@ -178,30 +180,8 @@ pub fn run_closed_loop_into(
             trip_ends_in_horizon: i + count == n,
         };
         let d = controller.decide(&obs);
-        // Plant: the true route grade, sub-stepped; targets interpolated in v² (constant
-        // acceleration); a stop at the segment's end is spent in its last sub-step.
-        let (v0, v1) = (speed.target_mps[i], speed.target_mps[i + 1]);
-        let mut seg_fuel = 0.0;
-        let mut seg_time = 0.0;
-        let mut last = None;
-        for j in 1..=k {
-            let f = j as f64 / k as f64;
-            let target = (v0 * v0 + (v1 * v1 - v0 * v0) * f).sqrt();
-            let seg = Segment {
-                length_m: l / k as f64,
-                grade: route.grade()[i],
-                target_speed_mps: target,
-                max_speed_mps: speed.max_mps.max(target),
-                coast: speed.coast,
-                dwell_s: if j == k { speed.dwell_after(i) } else { 0.0 },
-            };
-            let o = vehicle.step(&state, d.demand, &seg);
-            seg_fuel += o.fuel_g;
-            seg_time += o.time_s;
-            state = o.next;
-            last = Some(o);
-        }
-        let o = last.expect("at least one sub-step");
+        let (o, seg_fuel, seg_time) = drive_segment(vehicle, route, speed, i, k, &state, d.demand);
+        state = o.next;
         time += seg_time;
         fuel += seg_fuel;
         trace.push(TraceRow {
@@ -211,7 +191,7 @@ pub fn run_closed_loop_into(
             grade: route.grade()[i],
             time_s: time,
             speed_mps: state.speed_mps,
-            target_speed_mps: v1,
+            target_speed_mps: speed.target_mps[i + 1],
             soc: state.soc,
             gear: state.gear,
             mode: o.mode,
@@ -239,12 +219,55 @@ pub fn run_closed_loop_into(
             break;
         }
     }
-    let summary = Summary::from_trace(vehicle, controller.name(), cfg.soc_init, &trace);
+    let mut summary = Summary::from_trace(vehicle, controller.name(), cfg.soc_init, &trace);
+    // A missed balance over the whole route: was it within reach at all?
+    if summary.delta_soc_flag && trace.len() == n {
+        summary.soc_end_reach = Some(end_soc_reach(vehicle, route, speed, start, k));
+    }
     LoopResult {
         controller: controller.name().to_string(),
         trace,
         summary,
     }
+}
+
+/// The plant driving segment `i` of `route` from `state` at `demand`: the true route grade,
+/// `substeps` sub-steps, targets interpolated in v² (constant acceleration), a stop at the
+/// segment's end spent in its last sub-step. The last sub-step's output (its `next` is the
+/// state at the segment's end), and the segment's fuel, g, and time, s.
+pub(crate) fn drive_segment(
+    vehicle: &Vehicle,
+    route: &Route,
+    speed: &SpeedPlan,
+    i: usize,
+    substeps: usize,
+    state: &VehicleState,
+    demand: f64,
+) -> (StepOutput, f64, f64) {
+    let k = substeps.max(1);
+    let l = route.segment_length_m();
+    let (v0, v1) = (speed.target_mps[i], speed.target_mps[i + 1]);
+    let (mut fuel, mut time) = (0.0, 0.0);
+    let mut s = *state;
+    let mut last = None;
+    for j in 1..=k {
+        let f = j as f64 / k as f64;
+        let target = (v0 * v0 + (v1 * v1 - v0 * v0) * f).sqrt();
+        let seg = Segment {
+            length_m: l / k as f64,
+            grade: route.grade()[i],
+            target_speed_mps: target,
+            max_speed_mps: speed.max_mps.max(target),
+            coast: speed.coast,
+            dwell_s: if j == k { speed.dwell_after(i) } else { 0.0 },
+        };
+        let o = vehicle.step(&s, demand, &seg);
+        fuel += o.fuel_g;
+        time += o.time_s;
+        s = o.next;
+        last = Some(o);
+    }
+    (last.expect("at least one sub-step"), fuel, time)
 }
 
 /// The stops at the ends of the `count` segments from `i` (empty when the plan has none).

@@ -4,6 +4,7 @@
 //! Every controller implements [`Controller`]: it observes the vehicle state and the horizon the
 //! car has rebuilt from the message stream, and decides the motor demand for the next segment.
 
+pub mod charge_reach;
 pub mod closed_loop;
 pub mod controller;
 pub mod dp_controller;

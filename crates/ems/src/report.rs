@@ -44,7 +44,9 @@ pub fn table(rows: &[Summary]) -> String {
             r.latency_ms.p99,
             r.latency_ms.max,
             r.deadline_misses,
-            if r.delta_soc_flag {
+            if r.balance_out_of_reach() {
+                "  |ΔSoC|>0.5% (out of reach)"
+            } else if r.delta_soc_flag {
                 "  |ΔSoC|>0.5%"
             } else {
                 ""
@@ -127,7 +129,13 @@ pub fn markdown(rows: &[Summary], j1711: &[Option<J1711>]) -> String {
             r.fuel_g,
             r.soc_end * 100.0,
             (r.soc_end - r.soc_start) * 100.0,
-            if r.delta_soc_flag { " ⚠" } else { "" },
+            if r.balance_out_of_reach() {
+                " ⚠ out of reach"
+            } else if r.delta_soc_flag {
+                " ⚠"
+            } else {
+                ""
+            },
             r.fuel_corrected_g,
             r.latency_ms.p99
         );
@@ -192,6 +200,7 @@ mod tests {
             soc_end: 0.615,
             fuel_corrected_g: 148.0,
             delta_soc_flag: true,
+            soc_end_reach: None,
             latency_ms: Latency {
                 p50: 1.0,
                 p99: 2.0,
@@ -237,6 +246,7 @@ mod tests {
             fuel_corrected_g: g,
             soc_end: 0.6,
             delta_soc_flag: false,
+            soc_end_reach: None,
             ..summary()
         };
         let t = markdown(

@@ -5,6 +5,7 @@ use hev_model::units::fuel_l_per_100km;
 use hev_model::Vehicle;
 use serde::{Deserialize, Serialize};
 
+use crate::charge_reach::SocReach;
 use crate::equivalence::fuel_value_g;
 use crate::trace::TraceRow;
 
@@ -36,6 +37,10 @@ pub struct Summary {
     /// Fuel corrected to ΔSoC = 0, g.
     pub fuel_corrected_g: f64,
     pub delta_soc_flag: bool,
+    /// Where the balance was missed over a whole route: the end SoCs the extreme plans reach
+    /// ([`crate::charge_reach`]), which say whether the band could be met at all.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub soc_end_reach: Option<SocReach>,
     pub latency_ms: Latency,
     /// Median deadline per segment, ms.
     pub deadline_ms: f64,
@@ -53,6 +58,15 @@ pub fn percentile(sorted: &[f64], q: f64) -> f64 {
 }
 
 impl Summary {
+    /// Whether the run missed the charge balance where no plan could have met it: the band
+    /// around the start SoC lies outside what the extreme plans reach.
+    pub fn balance_out_of_reach(&self) -> bool {
+        self.delta_soc_flag
+            && self
+                .soc_end_reach
+                .is_some_and(|r| !r.admits(self.soc_start, DELTA_SOC_FLAG))
+    }
+
     pub fn from_trace(
         vehicle: &Vehicle,
         controller: &str,
@@ -78,6 +92,7 @@ impl Summary {
             soc_end,
             fuel_corrected_g: corrected,
             delta_soc_flag: (soc_end - soc_start).abs() > DELTA_SOC_FLAG,
+            soc_end_reach: None,
             latency_ms: Latency {
                 p50: percentile(&lat, 0.5),
                 p99: percentile(&lat, 0.99),

@@ -112,13 +112,24 @@ pub fn print_summary(s: &Summary) {
         "fuel              {:.1} g ({:.2} L/100 km)",
         s.fuel_g, s.fuel_l_per_100km
     );
-    let balance = if s.delta_soc_flag {
-        format!(
-            "  (charge balance missed: ΔSoC {:+.2} %-points, band ±0.5)",
-            (s.soc_end - s.soc_start) * 100.0
-        )
-    } else {
-        String::new()
+    let delta_pp = (s.soc_end - s.soc_start) * 100.0;
+    let balance = match s.soc_end_reach {
+        Some(r) if s.balance_out_of_reach() => {
+            let (plan, end) = if s.soc_start > r.highest {
+                ("full generation", r.highest)
+            } else {
+                ("full boost", r.lowest)
+            };
+            format!(
+                "  (charge balance out of reach on this route: {plan} on every segment ends at \
+                 {:.2} %; ΔSoC {delta_pp:+.2} %-points)",
+                end * 100.0
+            )
+        }
+        _ if s.delta_soc_flag => {
+            format!("  (charge balance missed: ΔSoC {delta_pp:+.2} %-points, band ±0.5)")
+        }
+        _ => String::new(),
     };
     println!(
         "SoC               {:.2} % -> {:.2} %{balance}",
