@@ -269,5 +269,48 @@ mod tests {
         let t = table(&[summary()]);
         assert!(t.contains("|ΔSoC|>0.5%"), "{t}");
         assert!(t.contains("61.50"), "{t}");
+        assert!(!t.contains("out of reach"), "{t}");
+    }
+
+    #[test]
+    fn the_tables_tell_a_balance_out_of_reach_from_one_missed() {
+        use crate::charge_reach::SocReach;
+        let within = Summary {
+            soc_end_reach: Some(SocReach {
+                lowest: 0.2,
+                highest: 0.8,
+            }),
+            ..summary()
+        };
+        // Full generation on every segment ends at 20 %, far below the 60 % start.
+        let beyond = Summary {
+            soc_end: 0.2,
+            soc_end_reach: Some(SocReach {
+                lowest: 0.1,
+                highest: 0.2,
+            }),
+            ..summary()
+        };
+        assert!(!within.balance_out_of_reach() && beyond.balance_out_of_reach());
+        let t = table(&[within.clone(), beyond.clone()]);
+        assert_eq!(t.matches("(out of reach)").count(), 1, "{t}");
+        assert!(
+            t.lines()
+                .nth(2)
+                .unwrap()
+                .ends_with("|ΔSoC|>0.5% (out of reach)"),
+            "{t}"
+        );
+        let m = markdown(&[within, beyond.clone()], &[None, None]);
+        assert_eq!(m.matches("⚠ out of reach").count(), 1, "{m}");
+        let v = serde_json::to_value(&beyond).unwrap();
+        assert_eq!(v["soc_end_reach"]["highest_pct"], 20.0);
+        let back: Summary = serde_json::from_value(v).unwrap();
+        assert_eq!(back, beyond);
+        // A summary written before the field existed still reads.
+        let mut old = serde_json::to_value(summary()).unwrap();
+        assert!(old.get("soc_end_reach").is_none());
+        old.as_object_mut().unwrap().remove("soc_end_reach");
+        assert_eq!(serde_json::from_value::<Summary>(old).unwrap(), summary());
     }
 }
