@@ -162,6 +162,10 @@ pub struct RouteResult {
     pub delta_soc_pp: f64,
     /// The trip ended outside the ±0.5 %-point charge-balance band.
     pub balance_missed: bool,
+    /// It missed a band that no plan reaches: even full generation (or full boost) on every
+    /// segment ends beyond it (`ems::charge_reach`; absent in results of earlier versions).
+    #[serde(default)]
+    pub balance_out_of_reach: bool,
     /// Corrected fuel saved over rule-based on the same route, % of rule-based's (filled by the
     /// merge when rule-based is in the sweep).
     pub saving_vs_rule_based_pct: Option<f64>,
@@ -235,6 +239,7 @@ pub fn run(
             soc_end_pct: s.soc_end * 100.0,
             delta_soc_pp: (s.soc_end - s.soc_start) * 100.0,
             balance_missed: s.delta_soc_flag,
+            balance_out_of_reach: s.balance_out_of_reach(),
             saving_vs_rule_based_pct: None,
             latency_p99_ms: s.latency_ms.p99,
             deadline_misses: s.deadline_misses,

@@ -26,6 +26,8 @@ pub struct SavingStats {
     /// Routes this controller ended outside the charge-balance band (their saving still counts
     /// the imbalance, valued in fuel).
     pub balance_missed: usize,
+    /// Of those, the routes whose band no plan reaches (`ems::charge_reach`).
+    pub balance_out_of_reach: usize,
 }
 
 /// The `q`-quantile (0–1) of sorted values, linearly interpolated between order statistics.
@@ -44,7 +46,7 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
 
 /// Every controller's savings, sorted, in the order of [`ControllerKind::ALL`] (rule-based left
 /// out: its saving is zero by definition).
-fn savings_by_controller(rows: &[RouteResult]) -> Vec<(&'static str, Vec<f64>, usize)> {
+fn savings_by_controller(rows: &[RouteResult]) -> Vec<(&'static str, Vec<f64>, (usize, usize))> {
     ControllerKind::ALL
         .iter()
         .filter(|&&k| k != ControllerKind::RuleBased)
@@ -57,7 +59,8 @@ fn savings_by_controller(rows: &[RouteResult]) -> Vec<(&'static str, Vec<f64>, u
                 .collect();
             s.sort_by(f64::total_cmp);
             let missed = mine.iter().filter(|r| r.balance_missed).count();
-            (!s.is_empty()).then_some((k.name(), s, missed))
+            let beyond = mine.iter().filter(|r| r.balance_out_of_reach).count();
+            (!s.is_empty()).then_some((k.name(), s, (missed, beyond)))
         })
         .collect()
 }
@@ -65,7 +68,7 @@ fn savings_by_controller(rows: &[RouteResult]) -> Vec<(&'static str, Vec<f64>, u
 pub fn stats(rows: &[RouteResult]) -> Vec<SavingStats> {
     savings_by_controller(rows)
         .into_iter()
-        .map(|(name, s, missed)| SavingStats {
+        .map(|(name, s, (missed, beyond))| SavingStats {
             controller: name.to_string(),
             routes: s.len(),
             mean_pct: s.iter().sum::<f64>() / s.len() as f64,
@@ -75,6 +78,7 @@ pub fn stats(rows: &[RouteResult]) -> Vec<SavingStats> {
             min_pct: s[0],
             max_pct: s[s.len() - 1],
             balance_missed: missed,
+            balance_out_of_reach: beyond,
         })
         .collect()
 }
@@ -82,12 +86,21 @@ pub fn stats(rows: &[RouteResult]) -> Vec<SavingStats> {
 /// The statistics as a terminal table.
 pub fn table(stats: &[SavingStats]) -> String {
     let mut t = format!(
-        "{:<14} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}\n",
-        "saving vs rb", "routes", "mean %", "median", "p10", "p90", "min", "max", "unbal."
+        "{:<14} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
+        "saving vs rb",
+        "routes",
+        "mean %",
+        "median",
+        "p10",
+        "p90",
+        "min",
+        "max",
+        "unbal.",
+        "unreach."
     );
     for s in stats {
         t += &format!(
-            "{:<14} {:>6} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>9}\n",
+            "{:<14} {:>6} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>9} {:>9}\n",
             s.controller,
             s.routes,
             s.mean_pct,
@@ -96,7 +109,8 @@ pub fn table(stats: &[SavingStats]) -> String {
             s.p90_pct,
             s.min_pct,
             s.max_pct,
-            s.balance_missed
+            s.balance_missed,
+            s.balance_out_of_reach
         );
     }
     t
@@ -141,7 +155,7 @@ const COLOURS: [RGBColor; 6] = [
 
 /// One cumulative distribution per controller: the share of routes saving at most x %.
 struct SavingsFigure {
-    series: Vec<(&'static str, Vec<f64>, usize)>,
+    series: Vec<(&'static str, Vec<f64>, (usize, usize))>,
 }
 
 impl Figure for SavingsFigure {
@@ -158,7 +172,7 @@ impl Figure for SavingsFigure {
 
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
-    series: &[(&'static str, Vec<f64>, usize)],
+    series: &[(&'static str, Vec<f64>, (usize, usize))],
 ) -> Result<(), Err>
 where
     DB::ErrorType: 'static,
@@ -250,5 +264,34 @@ mod tests {
         assert_eq!((st[0].controller.as_str(), st[0].routes), ("abc", 2));
         assert_eq!((st[0].mean_pct, st[0].median_pct), (3.0, 3.0));
         assert_eq!((st[1].controller.as_str(), st[1].routes), ("dp", 1));
+        assert_eq!((st[0].balance_missed, st[0].balance_out_of_reach), (0, 0));
+    }
+
+    #[test]
+    fn the_statistics_count_balances_out_of_reach_among_those_missed() {
+        let row = |route: &str, c: &str, missed: bool, beyond: bool| RouteResult {
+            route: route.into(),
+            controller: c.into(),
+            saving_vs_rule_based_pct: Some(1.0),
+            balance_missed: missed,
+            balance_out_of_reach: beyond,
+            ..Default::default()
+        };
+        let rows = vec![
+            row("a", "abc", true, true),
+            row("b", "abc", true, false),
+            row("c", "abc", false, false),
+        ];
+        let st = stats(&rows);
+        assert_eq!((st[0].balance_missed, st[0].balance_out_of_reach), (2, 1));
+        let t = table(&st);
+        assert!(
+            t.lines().next().unwrap().ends_with("unbal.  unreach."),
+            "{t}"
+        );
+        assert!(
+            t.lines().nth(1).unwrap().ends_with("        2         1"),
+            "{t}"
+        );
     }
 }

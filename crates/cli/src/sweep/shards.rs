@@ -421,3 +421,55 @@ pub fn fnv1a(parts: &[&[u8]]) -> String {
     }
     format!("{h:016x}")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sweep::fleet::RouteResult;
+
+    #[test]
+    fn a_results_file_of_an_earlier_version_without_the_out_of_reach_column_still_reads() {
+        let dir = std::env::temp_dir().join(format!("hevmpc-shards-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let r = RouteResult {
+            key: "k".into(),
+            route: "a.csv".into(),
+            controller: "abc".into(),
+            fuel_g: 12.5,
+            balance_missed: true,
+            balance_out_of_reach: true,
+            ..Default::default()
+        };
+        let path = dir.join("results.csv");
+        std::fs::write(
+            &path,
+            format!("{}\n{}\n", header::<RouteResult>(), to_line(&r)),
+        )
+        .unwrap();
+        assert_eq!(read_results::<RouteResult>(&path).unwrap(), vec![r.clone()]);
+        // The same row as an earlier version wrote it, without the column.
+        let text = std::fs::read_to_string(&path).unwrap();
+        let column = header::<RouteResult>()
+            .split(',')
+            .position(|h| h == "balance_out_of_reach")
+            .unwrap();
+        let without: Vec<String> = text
+            .lines()
+            .map(|l| {
+                let mut cells: Vec<&str> = l.split(',').collect();
+                cells.remove(column);
+                cells.join(",")
+            })
+            .collect();
+        std::fs::write(&path, without.join("\n") + "\n").unwrap();
+        let old = read_results::<RouteResult>(&path).unwrap();
+        assert_eq!(
+            old,
+            vec![RouteResult {
+                balance_out_of_reach: false,
+                ..r
+            }]
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
