@@ -19,7 +19,7 @@
 use abc_opt::problem::INFEASIBLE_PENALTY;
 use abc_opt::{DpProblem, GridStep, Lattice, Problem, Transition};
 use hev_model::battery::SocPoint;
-use hev_model::{PreparedSegment, Segment, SplitAcrossSoc, Vehicle, VehicleState};
+use hev_model::{ClockRestep, PreparedSegment, Segment, SplitAcrossSoc, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
 use crate::engine_clock::EngineModes;
@@ -643,6 +643,11 @@ impl DpProblem for HevProblem<'_> {
         // (bit b: mode b; all bits: a mode past 63).
         let mut copies = vec![0usize; slots];
         let mut copied_from = vec![0u64; slots];
+        // Per (mode, earlier mode): the earlier mode's split's answer for this mode, as of how
+        // many times that split was made. The grid points of both modes differ only in their
+        // common SoC, which the answers do not depend on while the split serves.
+        let mut same_gear: Vec<Option<(u32, bool)>> = vec![None; slots * slots];
+        let mut clock: Vec<Option<(u32, Option<ClockRestep>)>> = vec![None; slots * slots];
         for (j, cell) in cells.iter().enumerate() {
             for &(mode, first, engine) in &modes {
                 let s = VehicleState {
@@ -654,7 +659,18 @@ impl DpProblem for HevProblem<'_> {
                 let mut base = engine;
                 while base < first {
                     if let Some((bs, _, _)) = &stepped[base] {
-                        if self.vehicle.same_step_in_gear(prep, &splits[base], bs, &s) {
+                        let made = splits[base].splits_made();
+                        let memo = &mut same_gear[mode * slots + base];
+                        let same = match *memo {
+                            Some((k, same)) if k == made => same,
+                            _ => {
+                                let same =
+                                    self.vehicle.same_step_in_gear(prep, &splits[base], bs, &s);
+                                *memo = Some((made, same));
+                                same
+                            }
+                        };
+                        if same {
                             break;
                         }
                     }
@@ -671,10 +687,17 @@ impl DpProblem for HevProblem<'_> {
                 // the same cost and position, and the next state's mode to look up.
                 let restepped = (first..mode).find_map(|b| {
                     let (bs, bnext, _) = stepped[b].as_ref()?;
-                    let next = self
-                        .vehicle
-                        .restep_for_clock(prep, &splits[b], bs, bnext, &s)?;
-                    Some((next, b))
+                    let made = splits[b].splits_made();
+                    let memo = &mut clock[mode * slots + b];
+                    let restep = match *memo {
+                        Some((k, r)) if k == made => r,
+                        _ => {
+                            let r = self.vehicle.clock_restep(prep, &splits[b], bs, &s);
+                            *memo = Some((made, r));
+                            r
+                        }
+                    };
+                    Some((restep?.next(bnext), b))
                 });
                 let (next, step) = match restepped {
                     Some((next, b)) => {

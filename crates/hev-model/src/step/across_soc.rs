@@ -163,6 +163,8 @@ pub struct SplitAcrossSoc {
     /// The last state's sanitised inputs but for the SoC, and what of the state they came from
     /// (gear, engine on, clock bits): the states a split steps differ mostly in SoC alone.
     inputs: Option<((u8, bool, u64), StepInputs)>,
+    /// How many times the split was made ([`Self::splits_made`]).
+    splits_made: u32,
 }
 
 impl SplitAcrossSoc {
@@ -172,7 +174,16 @@ impl SplitAcrossSoc {
             demand,
             made: None,
             inputs: None,
+            splits_made: 0,
         }
+    }
+
+    /// How many times the split was made so far (once at the first step, again at every SoC it
+    /// did not serve). An answer about the split ([`Vehicle::same_step_in_gear`],
+    /// [`Vehicle::clock_restep`]) holds for every SoC it serves: a caller that steps many SoCs
+    /// keeps the answer until this count changes.
+    pub fn splits_made(&self) -> u32 {
+        self.splits_made
     }
 
     /// What of `state` its inputs but for the SoC depend on (the entry speed is the prepared
@@ -219,6 +230,29 @@ impl SplitAcrossSoc {
             }
             None => false,
         }
+    }
+}
+
+/// How a state's step follows from another's that differs only in the engine's clock
+/// ([`Vehicle::clock_restep`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClockRestep {
+    /// Whether the state's engine was on when it entered.
+    was_on: bool,
+    /// Its clock at the end when the engine stays as it was, s.
+    engine_state_s: f64,
+}
+
+impl ClockRestep {
+    /// The state's next state, from the base step's: kept in its state, the engine counts on
+    /// from its own clock; switched, from zero (as the base's).
+    #[inline]
+    pub fn next(&self, base_next: &VehicleState) -> VehicleState {
+        let mut next = *base_next;
+        if next.engine_on == self.was_on {
+            next.engine_state_s = self.engine_state_s;
+        }
+        next
     }
 }
 
@@ -282,6 +316,7 @@ impl Vehicle {
         };
         if !split.serves(self, state, &inputs, at) {
             split.made = Some(self.split_at(prep, state, &inputs, &at.cell));
+            split.splits_made = split.splits_made.wrapping_add(1);
         }
         let m = split.made.as_ref().expect("made above");
         self.conclude(prep, &inputs, &at.cell, &m.ev, inputs.flags | m.eval_flags)
@@ -302,6 +337,22 @@ impl Vehicle {
         base_next: &VehicleState,
         state: &VehicleState,
     ) -> Option<VehicleState> {
+        self.clock_restep(prep, split, base_state, state)
+            .map(|r| r.next(base_next))
+    }
+
+    /// [`Self::restep_for_clock`]'s decision before the base step's next state is known: None
+    /// where `state` must be stepped itself, else how its next state follows from the base
+    /// step's ([`ClockRestep::next`]). It depends on the SoC only through its being `state`'s
+    /// and `base_state`'s alike: for two states at another common SoC that the same split made
+    /// serves ([`SplitAcrossSoc::splits_made`] unchanged) it is the same.
+    pub fn clock_restep(
+        &self,
+        prep: &PreparedSegment,
+        split: &SplitAcrossSoc,
+        base_state: &VehicleState,
+        state: &VehicleState,
+    ) -> Option<ClockRestep> {
         let m = split.made.as_ref()?;
         let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
         if prep.dwell > 0.0
@@ -326,12 +377,10 @@ impl Vehicle {
         if inputs.flags != base_flags || !m.asks.rule_admitted(m.rule, inputs.rule) {
             return None;
         }
-        let mut next = *base_next;
-        // Kept in its state, the engine counts on from its own clock; switched, from zero.
-        if next.engine_on == inputs.was_on {
-            next.engine_state_s = (inputs.state_s + m.ev.time_s).min(ENGINE_STATE_CAP_S);
-        }
-        Some(next)
+        Some(ClockRestep {
+            was_on: inputs.was_on,
+            engine_state_s: (inputs.state_s + m.ev.time_s).min(ENGINE_STATE_CAP_S),
+        })
     }
 
     /// Whether `state`'s step on `prep` is `base_state`'s, which `split` made or reused last

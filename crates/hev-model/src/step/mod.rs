@@ -37,7 +37,7 @@ use crate::dynamics::RoadForces;
 use crate::step_types::*;
 use crate::vehicle::Vehicle;
 
-pub use across_soc::SplitAcrossSoc;
+pub use across_soc::{ClockRestep, SplitAcrossSoc};
 use gear::EvalPre;
 
 /// Lowest mean speed at which a segment is traversed, m/s (the distance domain cannot stand still).
