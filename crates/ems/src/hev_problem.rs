@@ -620,8 +620,9 @@ impl DpProblem for HevProblem<'_> {
             .collect();
         let slots = modes.len();
         let mut splits = vec![SplitAcrossSoc::new(u); slots];
-        // Per mode, this grid point's state, next state and cost when its own split stepped it.
-        let mut stepped: Vec<Option<(VehicleState, VehicleState, f64)>> = vec![None; slots];
+        // Per mode, this grid point's next state when its own split stepped it (its state is
+        // its template at the grid point's SoC).
+        let mut stepped: Vec<Option<VehicleState>> = vec![None; slots];
         // Per mode, its grid state but for the SoC.
         let templates: Vec<VehicleState> = (0..slots)
             .map(|mode| self.grid_state_in_mode(stage, 0, mode))
@@ -649,23 +650,27 @@ impl DpProblem for HevProblem<'_> {
         let mut same_gear: Vec<Option<(u32, bool)>> = vec![None; slots * slots];
         let mut clock: Vec<Option<(u32, Option<ClockRestep>)>> = vec![None; slots * slots];
         for (j, cell) in cells.iter().enumerate() {
+            let at = |mode: usize| VehicleState {
+                soc: cell.cell.soc,
+                ..templates[mode]
+            };
             for &(mode, first, engine) in &modes {
-                let s = VehicleState {
-                    soc: cell.cell.soc,
-                    ..templates[mode]
-                };
                 // The same engine mode in an earlier gear mode whose choice this gear shares:
                 // the same step, so the same grid step.
                 let mut base = engine;
                 while base < first {
-                    if let Some((bs, _, _)) = &stepped[base] {
+                    if stepped[base].is_some() {
                         let made = splits[base].splits_made();
                         let memo = &mut same_gear[mode * slots + base];
                         let same = match *memo {
                             Some((k, same)) if k == made => same,
                             _ => {
-                                let same =
-                                    self.vehicle.same_step_in_gear(prep, &splits[base], bs, &s);
+                                let same = self.vehicle.same_step_in_gear(
+                                    prep,
+                                    &splits[base],
+                                    &at(base),
+                                    &at(mode),
+                                );
                                 *memo = Some((made, same));
                                 same
                             }
@@ -685,14 +690,15 @@ impl DpProblem for HevProblem<'_> {
                 }
                 // Else an earlier engine mode of this gear but for the clock: the same SoC, so
                 // the same cost and position, and the next state's mode to look up.
+                let s = at(mode);
                 let restepped = (first..mode).find_map(|b| {
-                    let (bs, bnext, _) = stepped[b].as_ref()?;
+                    let bnext = stepped[b].as_ref()?;
                     let made = splits[b].splits_made();
                     let memo = &mut clock[mode * slots + b];
                     let restep = match *memo {
                         Some((k, r)) if k == made => r,
                         _ => {
-                            let r = self.vehicle.clock_restep(prep, &splits[b], bs, &s);
+                            let r = self.vehicle.clock_restep(prep, &splits[b], &at(b), &s);
                             *memo = Some((made, r));
                             r
                         }
@@ -712,7 +718,7 @@ impl DpProblem for HevProblem<'_> {
                             Some(cell),
                         );
                         let cost = self.cost_of(fuel_g);
-                        stepped[mode] = Some((s, next, cost));
+                        stepped[mode] = Some(next);
                         // Leaving the tube is infeasible, as in [`Problem::transition`].
                         let outside = if self.in_tube(stage + 1, next.soc) {
                             0.0
