@@ -1,7 +1,10 @@
 //! The charge balance's reach: a balance no plan can meet is told apart from one a controller
 //! missed, and the extreme plans bound where every controller ends.
 
-use ehorizon::{CruiseParams, Route, Scenario, ScenarioParams, SpeedPlan};
+mod common;
+
+use common::shortened;
+use ehorizon::{Route, Scenario, SpeedPlan};
 use ems::charge_reach::end_soc_reach;
 use ems::dp_controller::DpController;
 use ems::hev_problem::{route_segments, DemandLattice, DpGrid};
@@ -11,14 +14,7 @@ use ems::{initial_state, run_closed_loop, Controller, LoopConfig, Summary};
 use hev_model::Vehicle;
 
 fn hill() -> (Route, SpeedPlan) {
-    let route = Scenario::Hill
-        .route(&ScenarioParams {
-            section_length_m: 800.0,
-            ..Default::default()
-        })
-        .unwrap();
-    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
-    (route, speed)
+    shortened(Scenario::Hill)
 }
 
 fn dp(vehicle: &Vehicle, route: &Route, speed: &SpeedPlan, soc: f64) -> DpController {

@@ -1,6 +1,9 @@
 //! The whole loop on shortened scenarios: charge sustenance, ordering against rule-based and DP,
 //! deadlines, and the controller seeing the road only through the horizon.
 
+mod common;
+
+use common::shortened;
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::DpController;
 use ems::hev_problem::{route_segments, DemandLattice};
@@ -8,17 +11,6 @@ use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::rule_based::{RuleBased, RuleBasedParams};
 use ems::{run_closed_loop, LoopConfig};
 use hev_model::{Vehicle, VehicleState};
-
-fn shortened(s: Scenario) -> (ehorizon::Route, SpeedPlan) {
-    let route = s
-        .route(&ScenarioParams {
-            section_length_m: 800.0,
-            ..Default::default()
-        })
-        .unwrap();
-    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
-    (route, speed)
-}
 
 #[test]
 fn receding_abc_is_charge_sustaining_beats_rule_based_and_meets_deadlines() {
