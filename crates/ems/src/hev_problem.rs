@@ -660,21 +660,12 @@ impl DpProblem for HevProblem<'_> {
                 let mut base = engine;
                 while base < first {
                     if stepped[base].is_some() {
-                        let made = splits[base].splits_made();
-                        let memo = &mut same_gear[mode * slots + base];
-                        let same = match *memo {
-                            Some((k, same)) if k == made => same,
-                            _ => {
-                                let same = self.vehicle.same_step_in_gear(
-                                    prep,
-                                    &splits[base],
-                                    &at(base),
-                                    &at(mode),
-                                );
-                                *memo = Some((made, same));
-                                same
-                            }
-                        };
+                        let split = &splits[base];
+                        let same =
+                            per_split_made(&mut same_gear[mode * slots + base], split, || {
+                                self.vehicle
+                                    .same_step_in_gear(prep, split, &at(base), &at(mode))
+                            });
                         if same {
                             break;
                         }
@@ -693,16 +684,10 @@ impl DpProblem for HevProblem<'_> {
                 let s = at(mode);
                 let restepped = (first..mode).find_map(|b| {
                     let bnext = stepped[b].as_ref()?;
-                    let made = splits[b].splits_made();
-                    let memo = &mut clock[mode * slots + b];
-                    let restep = match *memo {
-                        Some((k, r)) if k == made => r,
-                        _ => {
-                            let r = self.vehicle.clock_restep(prep, &splits[b], &at(b), &s);
-                            *memo = Some((made, r));
-                            r
-                        }
-                    };
+                    let split = &splits[b];
+                    let restep = per_split_made(&mut clock[mode * slots + b], split, || {
+                        self.vehicle.clock_restep(prep, split, &at(b), &s)
+                    });
                     Some((restep?.next(bnext), b))
                 });
                 let (next, step) = match restepped {
@@ -758,6 +743,25 @@ impl DpProblem for HevProblem<'_> {
             } else {
                 m
             };
+        }
+    }
+}
+
+/// `answer()`, an answer about `split` that holds as long as the split is not made again: kept
+/// in `memo` with the split's [`SplitAcrossSoc::splits_made`] count, asked afresh when it moved.
+#[inline]
+fn per_split_made<T: Copy>(
+    memo: &mut Option<(u32, T)>,
+    split: &SplitAcrossSoc,
+    answer: impl FnOnce() -> T,
+) -> T {
+    let made = split.splits_made();
+    match *memo {
+        Some((k, a)) if k == made => a,
+        _ => {
+            let a = answer();
+            *memo = Some((made, a));
+            a
         }
     }
 }

@@ -46,29 +46,32 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
 
 /// Every controller's savings, sorted, in the order of [`ControllerKind::ALL`] (rule-based left
 /// out: its saving is zero by definition).
-fn savings_by_controller(rows: &[RouteResult]) -> Vec<(&'static str, Vec<f64>, (usize, usize))> {
+fn savings_by_controller(rows: &[RouteResult]) -> Vec<(&'static str, Vec<f64>)> {
     ControllerKind::ALL
         .iter()
         .filter(|&&k| k != ControllerKind::RuleBased)
         .filter_map(|k| {
-            let mine: Vec<&RouteResult> =
-                rows.iter().filter(|r| r.controller == k.name()).collect();
-            let mut s: Vec<f64> = mine
+            let mut s: Vec<f64> = rows
                 .iter()
+                .filter(|r| r.controller == k.name())
                 .filter_map(|r| r.saving_vs_rule_based_pct)
                 .collect();
             s.sort_by(f64::total_cmp);
-            let missed = mine.iter().filter(|r| r.balance_missed).count();
-            let beyond = mine.iter().filter(|r| r.balance_out_of_reach).count();
-            (!s.is_empty()).then_some((k.name(), s, (missed, beyond)))
+            (!s.is_empty()).then_some((k.name(), s))
         })
         .collect()
 }
 
 pub fn stats(rows: &[RouteResult]) -> Vec<SavingStats> {
+    // A controller's routes with `flag` set.
+    let count = |name: &str, flag: fn(&RouteResult) -> bool| {
+        rows.iter()
+            .filter(|r| r.controller == name && flag(r))
+            .count()
+    };
     savings_by_controller(rows)
         .into_iter()
-        .map(|(name, s, (missed, beyond))| SavingStats {
+        .map(|(name, s)| SavingStats {
             controller: name.to_string(),
             routes: s.len(),
             mean_pct: s.iter().sum::<f64>() / s.len() as f64,
@@ -77,8 +80,8 @@ pub fn stats(rows: &[RouteResult]) -> Vec<SavingStats> {
             p90_pct: quantile(&s, 0.9),
             min_pct: s[0],
             max_pct: s[s.len() - 1],
-            balance_missed: missed,
-            balance_out_of_reach: beyond,
+            balance_missed: count(name, |r| r.balance_missed),
+            balance_out_of_reach: count(name, |r| r.balance_out_of_reach),
         })
         .collect()
 }
@@ -155,7 +158,7 @@ const COLOURS: [RGBColor; 6] = [
 
 /// One cumulative distribution per controller: the share of routes saving at most x %.
 struct SavingsFigure {
-    series: Vec<(&'static str, Vec<f64>, (usize, usize))>,
+    series: Vec<(&'static str, Vec<f64>)>,
 }
 
 impl Figure for SavingsFigure {
@@ -172,13 +175,13 @@ impl Figure for SavingsFigure {
 
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
-    series: &[(&'static str, Vec<f64>, (usize, usize))],
+    series: &[(&'static str, Vec<f64>)],
 ) -> Result<(), Err>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let all = series.iter().flat_map(|(_, s, _)| s.iter().copied());
+    let all = series.iter().flat_map(|(_, s)| s.iter().copied());
     let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
     });
@@ -188,7 +191,7 @@ where
         (lo - 1.0, lo + 1.0)
     };
     let pad = 0.05 * (hi - lo);
-    let routes = series.iter().map(|(_, s, _)| s.len()).max().unwrap_or(0);
+    let routes = series.iter().map(|(_, s)| s.len()).max().unwrap_or(0);
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!("Fuel saved over rule-based per route (at ΔSoC = 0), {routes} routes"),
@@ -205,7 +208,7 @@ where
         .light_line_style(WHITE.mix(0.0))
         .label_style(("sans-serif", 14))
         .draw()?;
-    for (i, (name, s, _)) in series.iter().enumerate() {
+    for (i, (name, s)) in series.iter().enumerate() {
         let c = COLOURS[i % COLOURS.len()];
         let n = s.len() as f64;
         let mut steps = vec![(lo - pad, 0.0)];
