@@ -16,15 +16,16 @@
 //!   thesis' ramp rate (0.01 per 25 m: full boost builds up over 2.5 km) at twice its segment
 //!   length. DP and ABC always take the lattice from here.
 
-use abc_opt::problem::INFEASIBLE_PENALTY;
 use abc_opt::{DpProblem, GridStep, Lattice, Problem, Transition};
 use hev_model::battery::SocPoint;
-use hev_model::{ClockRestep, PreparedSegment, Segment, SplitAcrossSoc, Vehicle, VehicleState};
+use hev_model::{PreparedSegment, Segment, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
 use crate::engine_clock::EngineModes;
 use crate::equivalence::{continuing_value_g, fuel_value_g};
 use crate::gear_modes::{DpGear, GearModes};
+
+mod grid_steps;
 
 /// Demand lattice step and slew limit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -593,176 +594,7 @@ impl DpProblem for HevProblem<'_> {
     /// Exactly the plain step's results. A mode whose every grid point copied one earlier mode's
     /// step is named in `same_as` (the backward pass copies that mode's values).
     fn grid_steps(&self, stage: usize, u: f64, out: &mut [GridStep], same_as: &mut [usize]) {
-        let g = self.dp_grid;
-        // The grid states' speed is the nominal run's; where that run was slowed (a climb at the
-        // traction limit) it is not the speed the segment was prepared for: prepare for it here.
-        let speed = self.grid_state_in_mode(stage, 0, 0).speed_mps;
-        let own;
-        let prep = match self.prepared.get(stage) {
-            Some((p, _)) if p.speed_mps().to_bits() == speed.to_bits() => p,
-            _ => {
-                own = self.vehicle.prepare(speed, &self.segments[stage]);
-                &own
-            }
-        };
-        let engines = self.engines_at(stage);
-        // The modes in use, as DP modes, and per mode the first of its gear (the modes a recent
-        // engine mode may share a step with).
-        let modes: Vec<(usize, usize, usize)> = (0..self.gear_modes.modes_in_use(stage))
-            .flat_map(|gm| (0..engines).map(move |em| (gm, em)))
-            .map(|(gm, em)| {
-                (
-                    self.join_mode(stage, gm, em),
-                    self.join_mode(stage, gm, 0),
-                    em,
-                )
-            })
-            .collect();
-        let slots = modes.len();
-        let mut splits = vec![SplitAcrossSoc::new(u); slots];
-        // Per mode, this grid point's next state when its own split stepped it (its state is
-        // its template at the grid point's SoC).
-        let mut stepped: Vec<Option<VehicleState>> = vec![None; slots];
-        // Per mode, its grid state but for the SoC.
-        let templates: Vec<VehicleState> = (0..slots)
-            .map(|mode| self.grid_state_in_mode(stage, 0, mode))
-            .collect();
-        // Per mode, the last next state's gear and engine (on, clock bits) and its mode.
-        let mut next_modes: Vec<Option<(EngagedKey, usize)>> = vec![None; slots];
-        // A tube's grid moves with the stage: its battery points are looked up here.
-        let tube_cells: Vec<SocPoint>;
-        let cells = if stage < self.dp_tube.len() {
-            let b = self.vehicle.battery();
-            tube_cells = (0..g)
-                .map(|j| b.soc_point(self.grid_soc(stage, j)))
-                .collect();
-            &tube_cells[..]
-        } else {
-            &self.dp_cells[..]
-        };
-        // Per mode, how many grid points copied an earlier mode's step, and from which modes
-        // (bit b: mode b; all bits: a mode past 63).
-        let mut copies = vec![0usize; slots];
-        let mut copied_from = vec![0u64; slots];
-        // Per (mode, earlier mode): the earlier mode's split's answer for this mode, as of how
-        // many times that split was made. The grid points of both modes differ only in their
-        // common SoC, which the answers do not depend on while the split serves.
-        let mut same_gear: Vec<Option<(u32, bool)>> = vec![None; slots * slots];
-        let mut clock: Vec<Option<(u32, Option<ClockRestep>)>> = vec![None; slots * slots];
-        for (j, cell) in cells.iter().enumerate() {
-            let at = |mode: usize| VehicleState {
-                soc: cell.cell.soc,
-                ..templates[mode]
-            };
-            for &(mode, first, engine) in &modes {
-                // The same engine mode in an earlier gear mode whose choice this gear shares:
-                // the same step, so the same grid step.
-                let mut base = engine;
-                while base < first {
-                    if stepped[base].is_some() {
-                        let split = &splits[base];
-                        let same =
-                            per_split_made(&mut same_gear[mode * slots + base], split, || {
-                                self.vehicle
-                                    .same_step_in_gear(prep, split, &at(base), &at(mode))
-                            });
-                        if same {
-                            break;
-                        }
-                    }
-                    base += engines;
-                }
-                if base < first {
-                    stepped[mode] = None;
-                    out[mode * g + j] = out[base * g + j];
-                    copies[mode] += 1;
-                    copied_from[mode] |= 1u64.checked_shl(base as u32).unwrap_or(u64::MAX);
-                    continue;
-                }
-                // Else an earlier engine mode of this gear but for the clock: the same SoC, so
-                // the same cost and position, and the next state's mode to look up.
-                let s = at(mode);
-                let restepped = (first..mode).find_map(|b| {
-                    let bnext = stepped[b].as_ref()?;
-                    let split = &splits[b];
-                    let restep = per_split_made(&mut clock[mode * slots + b], split, || {
-                        self.vehicle.clock_restep(prep, split, &at(b), &s)
-                    });
-                    Some((restep?.next(bnext), b))
-                });
-                let (next, step) = match restepped {
-                    Some((next, b)) => {
-                        stepped[mode] = None;
-                        (next, out[b * g + j])
-                    }
-                    None => {
-                        let (next, fuel_g) = self.vehicle.step_with_split_next(
-                            prep,
-                            &mut splits[mode],
-                            &s,
-                            Some(cell),
-                        );
-                        let cost = self.cost_of(fuel_g);
-                        stepped[mode] = Some(next);
-                        // Leaving the tube is infeasible, as in [`Problem::transition`].
-                        let outside = if self.in_tube(stage + 1, next.soc) {
-                            0.0
-                        } else {
-                            INFEASIBLE_PENALTY
-                        };
-                        let step = GridStep {
-                            cost: cost + outside,
-                            position: self.grid_position(stage + 1, &next),
-                            mode: 0,
-                        };
-                        (next, step)
-                    }
-                };
-                // The next state's mode: most grid points of a mode end in the same gear and
-                // engine state.
-                let key = (next.gear, next.engine_on, next.engine_state_s.to_bits());
-                let next_mode = match next_modes[mode] {
-                    Some((k, m)) if k == key => m,
-                    _ => {
-                        let m = self.mode_of(stage + 1, &next);
-                        next_modes[mode] = Some((key, m));
-                        m
-                    }
-                };
-                out[mode * g + j] = GridStep {
-                    mode: next_mode,
-                    ..step
-                };
-            }
-        }
-        for (m, s) in same_as.iter_mut().enumerate() {
-            // Every grid point copied, all from one mode.
-            let whole = copies.get(m) == Some(&g) && copied_from[m].count_ones() == 1;
-            *s = if whole {
-                copied_from[m].trailing_zeros() as usize
-            } else {
-                m
-            };
-        }
-    }
-}
-
-/// `answer()`, an answer about `split` that holds as long as the split is not made again: kept
-/// in `memo` with the split's [`SplitAcrossSoc::splits_made`] count, asked afresh when it moved.
-#[inline]
-fn per_split_made<T: Copy>(
-    memo: &mut Option<(u32, T)>,
-    split: &SplitAcrossSoc,
-    answer: impl FnOnce() -> T,
-) -> T {
-    let made = split.splits_made();
-    match *memo {
-        Some((k, a)) if k == made => a,
-        _ => {
-            let a = answer();
-            *memo = Some((made, a));
-            a
-        }
+        self.grid_steps_by_runs(stage, u, out, same_as)
     }
 }
 

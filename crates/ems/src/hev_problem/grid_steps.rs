@@ -1,0 +1,305 @@
+//! DP's grid steps of one stage and demand ([`abc_opt::DpProblem::grid_steps`]), mode by mode
+//! over runs of SoC grid points.
+//!
+//! A mode's grid states differ only in SoC, and a torque split serves a run of them
+//! ([`SplitAcrossSoc`]). Whether a mode copies an earlier gear mode's step
+//! ([`hev_model::Vehicle::same_step_in_gear`]) or resteps an earlier engine mode's but for the
+//! clock ([`hev_model::Vehicle::clock_restep`]) depends on the SoC only through the split the
+//! earlier mode stepped it with. So each mode's grid points fall into runs: stepped by one split
+//! of its own, or copied or restepped from another mode. A later mode decides once per run of
+//! its candidates' runs, and copies a whole run at once; only the points it steps or resteps
+//! are visited one by one. The result is the point-by-point order's, exactly: every point is
+//! decided from the same candidates in the same order with the same answers.
+
+use std::cell::RefCell;
+use std::ops::Range;
+
+use abc_opt::problem::INFEASIBLE_PENALTY;
+use abc_opt::{DpProblem, GridStep};
+use hev_model::battery::SocPoint;
+use hev_model::{ClockRestep, PreparedSegment, SplitAcrossSoc, VehicleState};
+
+use super::{EngagedKey, HevProblem};
+
+/// Grid points of one mode up to `end` (from the end of the mode's run before), treated alike.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    end: usize,
+    /// The mode's own split that stepped the run (its index in [`Scratch::splits`]); None: the
+    /// run copied or restepped another mode's steps, so no later mode may build on it.
+    split: Option<usize>,
+}
+
+/// An earlier mode a mode may take its steps from, and the answers asked of its splits.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    mode: usize,
+    /// An earlier gear mode (copy its step) or an earlier engine mode of the same gear (restep
+    /// its step for the clock).
+    kind: Kind,
+    /// Its run that holds the current grid point (index in [`Scratch::runs`]).
+    run: usize,
+    /// The last split asked about and the answer.
+    answer: Option<(usize, Answer)>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Kind {
+    Gear,
+    Clock,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Answer {
+    Same(bool),
+    Restep(Option<ClockRestep>),
+}
+
+/// What a run of a mode's grid points takes.
+enum Treatment {
+    Copy(usize),
+    Restep(usize, ClockRestep),
+    Step,
+}
+
+/// One thread's working memory, kept between calls (a stage's grid steps allocate nothing
+/// once it is large enough).
+#[derive(Default)]
+struct Scratch {
+    /// Per mode and grid point, the next state where the mode's own split stepped it.
+    nexts: Vec<VehicleState>,
+    /// The runs of every mode so far, mode after mode.
+    runs: Vec<Run>,
+    /// Per mode, its runs in `runs`.
+    mode_runs: Vec<Range<usize>>,
+    /// Every split a mode made, as it was when it served its runs.
+    splits: Vec<SplitAcrossSoc>,
+    candidates: Vec<Candidate>,
+    /// Per mode, its grid state but for the SoC.
+    templates: Vec<VehicleState>,
+    /// A tube's battery points (its grid moves with the stage).
+    tube_cells: Vec<SocPoint>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// Appends `start..end` with `split` to the runs of the mode whose runs begin at `first`,
+/// merged into its last run where that one ends at `start` with the same split.
+#[inline]
+fn push_run(runs: &mut Vec<Run>, first: usize, start: usize, end: usize, split: Option<usize>) {
+    if runs.len() > first {
+        let last = runs.last_mut().expect("a run");
+        if last.end == start && last.split == split {
+            last.end = end;
+            return;
+        }
+    }
+    runs.push(Run { end, split });
+}
+
+impl HevProblem<'_> {
+    /// [`abc_opt::DpProblem::grid_steps`] of this problem.
+    pub(super) fn grid_steps_by_runs(
+        &self,
+        stage: usize,
+        u: f64,
+        out: &mut [GridStep],
+        same_as: &mut [usize],
+    ) {
+        SCRATCH.with(|s| match s.try_borrow_mut() {
+            Ok(mut s) => self.grid_steps_in(&mut s, stage, u, out, same_as),
+            // Called again from within a call on this thread: its own memory.
+            Err(_) => self.grid_steps_in(&mut Scratch::default(), stage, u, out, same_as),
+        })
+    }
+
+    fn grid_steps_in(
+        &self,
+        sc: &mut Scratch,
+        stage: usize,
+        u: f64,
+        out: &mut [GridStep],
+        same_as: &mut [usize],
+    ) {
+        let g = self.dp_grid;
+        // The grid states' speed is the nominal run's; where that run was slowed (a climb at the
+        // traction limit) it is not the speed the segment was prepared for: prepare for it here.
+        let speed = self.grid_state_in_mode(stage, 0, 0).speed_mps;
+        let own;
+        let prep: &PreparedSegment = match self.prepared.get(stage) {
+            Some((p, _)) if p.speed_mps().to_bits() == speed.to_bits() => p,
+            _ => {
+                own = self.vehicle.prepare(speed, &self.segments[stage]);
+                &own
+            }
+        };
+        let engines = self.engines_at(stage);
+        let slots = self.gear_modes.modes_in_use(stage) * engines;
+        let Scratch {
+            nexts,
+            runs,
+            mode_runs,
+            splits,
+            candidates,
+            templates,
+            tube_cells,
+        } = sc;
+        let cells: &[SocPoint] = if stage < self.dp_tube.len() {
+            let b = self.vehicle.battery();
+            tube_cells.clear();
+            tube_cells.extend((0..g).map(|j| b.soc_point(self.grid_soc(stage, j))));
+            tube_cells
+        } else {
+            &self.dp_cells
+        };
+        templates.clear();
+        templates.extend((0..slots).map(|mode| self.grid_state_in_mode(stage, 0, mode)));
+        if nexts.len() < slots * g {
+            // Every entry read is written first: only grown, never cleared.
+            nexts.resize(slots * g, templates[0]);
+        }
+        runs.clear();
+        mode_runs.clear();
+        splits.clear();
+        for (m, same) in same_as.iter_mut().enumerate() {
+            *same = m;
+        }
+        for mode in 0..slots {
+            let (first, engine) = (mode - mode % engines, mode % engines);
+            let template = templates[mode];
+            // The same engine mode in earlier gear modes, then the earlier engine modes of this
+            // gear: the order the point-by-point decision asks them in.
+            candidates.clear();
+            let candidate = |mode: usize, kind: Kind| Candidate {
+                mode,
+                kind,
+                run: mode_runs[mode].start,
+                answer: None,
+            };
+            candidates.extend(
+                (engine..first)
+                    .step_by(engines)
+                    .map(|b| candidate(b, Kind::Gear)),
+            );
+            candidates.extend((first..mode).map(|b| candidate(b, Kind::Clock)));
+            let runs_from = runs.len();
+            let mut split = SplitAcrossSoc::new(u);
+            splits.push(split);
+            let mut split_ix = splits.len() - 1;
+            let mut next_mode_seen: Option<(EngagedKey, usize)> = None;
+            let mut next_mode = |next: &VehicleState| {
+                let key = (next.gear, next.engine_on, next.engine_state_s.to_bits());
+                match next_mode_seen {
+                    Some((k, m)) if k == key => m,
+                    _ => {
+                        let m = self.mode_of(stage + 1, next);
+                        next_mode_seen = Some((key, m));
+                        m
+                    }
+                }
+            };
+            let (mut copies, mut copied_from) = (0usize, 0u64);
+            let mut j = 0;
+            while j < g {
+                // The points up to `end` lie in one run of every candidate: decided alike.
+                let mut end = g;
+                for c in candidates.iter_mut() {
+                    while runs[c.run].end <= j {
+                        c.run += 1;
+                    }
+                    end = end.min(runs[c.run].end);
+                }
+                let soc = cells[j].cell.soc;
+                let at = |m: usize| VehicleState {
+                    soc,
+                    ..templates[m]
+                };
+                let mut treatment = Treatment::Step;
+                for c in candidates.iter_mut() {
+                    let Some(s) = runs[c.run].split else {
+                        continue;
+                    };
+                    let answer = match c.answer {
+                        Some((k, a)) if k == s => a,
+                        _ => {
+                            let (bs, st) = (at(c.mode), at(mode));
+                            let a = match c.kind {
+                                Kind::Gear => Answer::Same(
+                                    self.vehicle.same_step_in_gear(prep, &splits[s], &bs, &st),
+                                ),
+                                Kind::Clock => Answer::Restep(
+                                    self.vehicle.clock_restep(prep, &splits[s], &bs, &st),
+                                ),
+                            };
+                            c.answer = Some((s, a));
+                            a
+                        }
+                    };
+                    match answer {
+                        Answer::Same(true) => treatment = Treatment::Copy(c.mode),
+                        Answer::Restep(Some(r)) => treatment = Treatment::Restep(c.mode, r),
+                        _ => continue,
+                    }
+                    break;
+                }
+                match treatment {
+                    Treatment::Copy(b) => {
+                        out.copy_within(b * g + j..b * g + end, mode * g + j);
+                        copies += end - j;
+                        copied_from |= 1u64.checked_shl(b as u32).unwrap_or(u64::MAX);
+                        push_run(runs, runs_from, j, end, None);
+                    }
+                    Treatment::Restep(b, r) => {
+                        // The same SoC, so the same cost and position; the next state's mode
+                        // to look up.
+                        for jj in j..end {
+                            let next = r.next(&nexts[b * g + jj]);
+                            out[mode * g + jj] = GridStep {
+                                mode: next_mode(&next),
+                                ..out[b * g + jj]
+                            };
+                        }
+                        push_run(runs, runs_from, j, end, None);
+                    }
+                    Treatment::Step => {
+                        for (jj, cell) in cells.iter().enumerate().take(end).skip(j) {
+                            let s = VehicleState {
+                                soc: cell.cell.soc,
+                                ..template
+                            };
+                            let made = split.splits_made();
+                            let (next, fuel_g) =
+                                self.vehicle
+                                    .step_with_split_next(prep, &mut split, &s, Some(cell));
+                            if split.splits_made() != made {
+                                splits.push(split);
+                                split_ix = splits.len() - 1;
+                            }
+                            nexts[mode * g + jj] = next;
+                            // Leaving the tube is infeasible, as in [`Problem::transition`].
+                            let outside = if self.in_tube(stage + 1, next.soc) {
+                                0.0
+                            } else {
+                                INFEASIBLE_PENALTY
+                            };
+                            out[mode * g + jj] = GridStep {
+                                cost: self.cost_of(fuel_g) + outside,
+                                position: self.grid_position(stage + 1, &next),
+                                mode: next_mode(&next),
+                            };
+                            push_run(runs, runs_from, jj, jj + 1, Some(split_ix));
+                        }
+                    }
+                }
+                j = end;
+            }
+            mode_runs.push(runs_from..runs.len());
+            // Every grid point copied, all from one mode.
+            if copies == g && copied_from.count_ones() == 1 {
+                same_as[mode] = copied_from.trailing_zeros() as usize;
+            }
+        }
+    }
+}
