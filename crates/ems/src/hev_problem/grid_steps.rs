@@ -264,17 +264,12 @@ impl HevProblem<'_> {
                         push_run(runs, runs_from, j, end, None);
                     }
                     Treatment::Step => {
+                        let mut over = self.vehicle.split_over(prep, &mut split, &template);
                         for (jj, cell) in cells.iter().enumerate().take(end).skip(j) {
-                            let s = VehicleState {
-                                soc: cell.cell.soc,
-                                ..template
-                            };
-                            let made = split.splits_made();
-                            let (next, fuel_g) =
-                                self.vehicle
-                                    .step_with_split_next(prep, &mut split, &s, Some(cell));
-                            if split.splits_made() != made {
-                                splits.push(split);
+                            let (next, fuel_g) = over.step(cell);
+                            let sp = over.split();
+                            if sp.splits_made() != splits[split_ix].splits_made() {
+                                splits.push(*sp);
                                 split_ix = splits.len() - 1;
                             }
                             nexts[mode * g + jj] = next;

@@ -18,7 +18,7 @@
 
 use super::electric::SplitAsks;
 use super::gear::Eval;
-use super::EngineRule;
+use super::{EngineOutcome, EngineRule};
 use super::{PreparedSegment, StepInputs};
 use crate::battery::{CellPoint, SocPoint};
 use crate::step_types::{Clipped, StepOutput, VehicleState, ENGINE_STATE_CAP_S};
@@ -221,15 +221,19 @@ impl SplitAcrossSoc {
         inputs: &StepInputs,
         at: &SocPoint,
     ) -> bool {
-        match &self.made {
-            Some(m) => {
-                m.reusable
-                    && state.gear == m.gear
-                    && m.asks.rule_admitted(m.rule, inputs.rule)
-                    && m.asks.admitted_at(v, at, m.ev.time_s)
-            }
-            None => false,
-        }
+        self.may_serve(state, inputs)
+            && self
+                .made
+                .as_ref()
+                .is_some_and(|m| m.asks.admitted_at(v, at, m.ev.time_s))
+    }
+
+    /// [`Self::serves`] but for the battery's gate: what does not depend on the SoC.
+    #[inline]
+    fn may_serve(&self, state: &VehicleState, inputs: &StepInputs) -> bool {
+        self.made.as_ref().is_some_and(|m| {
+            m.reusable && state.gear == m.gear && m.asks.rule_admitted(m.rule, inputs.rule)
+        })
     }
 }
 
@@ -253,6 +257,88 @@ impl ClockRestep {
             next.engine_state_s = self.engine_state_s;
         }
         next
+    }
+}
+
+/// [`Vehicle::step_with_split_next`] of one state at one SoC after another
+/// ([`Vehicle::split_over`]), exactly: the inputs but for the SoC are sanitised once, and per
+/// split made whether it may serve the state at all (its gear and stop/start rule) is asked once;
+/// the battery's gate is asked at each SoC.
+pub struct SplitOverSoc<'a> {
+    vehicle: &'a Vehicle,
+    prep: &'a PreparedSegment,
+    split: &'a mut SplitAcrossSoc,
+    state: VehicleState,
+    /// None: the state's entry speed is not the preparation's (every SoC is stepped afresh).
+    but_soc: Option<StepInputs>,
+    /// Whether the split made so far may serve the state but for the battery's gate.
+    may_serve: Option<bool>,
+    /// The engine's outcome under the split made so far.
+    engine: Option<EngineOutcome>,
+}
+
+impl SplitOverSoc<'_> {
+    /// The state at `p`'s SoC stepped (`p`: [`crate::vehicle::BatteryModel::soc_point`] of
+    /// it): its next state and fuel, g, as [`Vehicle::step_with_split_next`] gives them.
+    #[inline(always)]
+    pub fn step(&mut self, p: &SocPoint) -> (VehicleState, f64) {
+        let v = self.vehicle;
+        let s = VehicleState {
+            soc: p.cell.soc,
+            ..self.state
+        };
+        let Some(but_soc) = self.but_soc else {
+            let o = v.step(&s, self.split.demand, &self.prep.segment);
+            return (o.next, o.fuel_g);
+        };
+        // The flags are diagnostics: the next state and the fuel do not read them.
+        let mut flags = but_soc.flags;
+        let soc = v.sanitised_soc(p.cell.soc, &mut flags);
+        let own;
+        let at = if p.cell.soc.to_bits() == soc.to_bits() {
+            p
+        } else {
+            own = v.battery.soc_point(soc);
+            &own
+        };
+        let split = &mut *self.split;
+        let may = *self
+            .may_serve
+            .get_or_insert_with(|| split.may_serve(&s, &but_soc));
+        let served = may
+            && split
+                .made
+                .as_ref()
+                .is_some_and(|m| m.asks.admitted_at(v, at, m.ev.time_s));
+        if !served {
+            let inputs = StepInputs {
+                soc,
+                flags,
+                ..but_soc
+            };
+            split.made = Some(v.split_at(self.prep, &s, &inputs, &at.cell));
+            split.splits_made = split.splits_made.wrapping_add(1);
+            self.may_serve = None;
+            self.engine = None;
+        }
+        let m = split.made.as_ref().expect("made above");
+        let engine = *self
+            .engine
+            .get_or_insert_with(|| v.engine_outcome(&but_soc, &m.ev));
+        let o = v.conclude_with(
+            self.prep,
+            soc,
+            &at.cell,
+            &m.ev,
+            flags | m.eval_flags,
+            engine,
+        );
+        (o.next, o.fuel_g)
+    }
+
+    /// The split as it stepped the last SoC.
+    pub fn split(&self) -> &SplitAcrossSoc {
+        self.split
     }
 }
 
@@ -293,6 +379,28 @@ impl Vehicle {
         }
         let o = self.step_with_split_prepared(prep, split, state, at);
         (o.next, o.fuel_g)
+    }
+
+    /// A stepper of `state` with `split` on `prep` at one SoC after another
+    /// ([`SplitOverSoc::step`]): what does not depend on the SoC is worked out once.
+    #[inline(always)]
+    pub fn split_over<'a>(
+        &'a self,
+        prep: &'a PreparedSegment,
+        split: &'a mut SplitAcrossSoc,
+        state: &VehicleState,
+    ) -> SplitOverSoc<'a> {
+        let but_soc = (prep.speed_mps.to_bits() == state.speed_mps.to_bits())
+            .then(|| split.inputs_but_soc(self, prep, state));
+        SplitOverSoc {
+            vehicle: self,
+            prep,
+            split,
+            state: *state,
+            but_soc,
+            may_serve: None,
+            engine: None,
+        }
     }
 
     /// [`Self::step_with_split`] where `prep` is prepared for `state`'s entry speed.
@@ -474,6 +582,48 @@ mod tests {
         };
         let inputs = v.step_inputs(&prep, &at, climb.demand);
         assert!(!split.serves(&v, &at, &inputs, &v.battery.soc_point(soc_min)));
+    }
+
+    /// Stepping one state over many SoCs gives each SoC's plain step: across the whole SoC
+    /// range (splits made anew past SoC_min and SoC_max), at every reference point and demand,
+    /// with the engine on and off, and for a state whose entry speed is not the preparation's.
+    #[test]
+    fn a_state_stepped_over_many_socs_is_stepped_as_alone() {
+        let v = Vehicle::ioniq().unwrap();
+        let mut remade = 0;
+        for p in reference_points() {
+            let prep = v.prepare(p.state.speed_mps, &p.segment);
+            for demand in [-1.0, -0.3, 0.0, 0.5, 1.0] {
+                for (on, speed) in [(true, 0.0), (false, 0.0), (true, 1.0)] {
+                    let state = VehicleState {
+                        engine_on: on,
+                        speed_mps: p.state.speed_mps + speed,
+                        ..p.state
+                    };
+                    let points: Vec<SocPoint> = (0..=60)
+                        .map(|k| v.battery.soc_point(k as f64 / 60.0))
+                        .collect();
+                    let mut split = SplitAcrossSoc::new(demand);
+                    let mut over = v.split_over(&prep, &mut split, &state);
+                    for pt in &points {
+                        let at = VehicleState {
+                            soc: pt.cell.soc,
+                            ..state
+                        };
+                        let plain = v.step(&at, demand, &p.segment);
+                        assert_eq!(
+                            over.step(pt),
+                            (plain.next, plain.fuel_g),
+                            "{} demand {demand} on {on} SoC {}",
+                            p.name,
+                            pt.cell.soc
+                        );
+                    }
+                    remade += split.splits_made().saturating_sub(1);
+                }
+            }
+        }
+        assert!(remade > 0, "no split was made anew");
     }
 
     /// A settled engine's split serves a recent one's clock exactly where the rule was not

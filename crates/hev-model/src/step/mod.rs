@@ -37,7 +37,7 @@ use crate::dynamics::RoadForces;
 use crate::step_types::*;
 use crate::vehicle::Vehicle;
 
-pub use across_soc::{ClockRestep, SplitAcrossSoc};
+pub use across_soc::{ClockRestep, SplitAcrossSoc, SplitOverSoc};
 use gear::EvalPre;
 
 /// Lowest mean speed at which a segment is traversed, m/s (the distance domain cannot stand still).
@@ -156,6 +156,17 @@ struct StepInputs {
     /// Time in the engine's current on/off state, s.
     state_s: f64,
     rule: EngineRule,
+}
+
+/// What of a step's end does not depend on the SoC (the step's engine state and start).
+#[derive(Debug, Clone, Copy)]
+struct EngineOutcome {
+    engine_on: bool,
+    started: bool,
+    start_fuel_g: f64,
+    start_energy_j: f64,
+    /// The engine's clock at the end of the drive (before a dwell), s.
+    engine_state_s: f64,
 }
 
 /// The distance domain cannot stand still: the segment's mean speed is at least the floor.
@@ -393,17 +404,18 @@ impl Vehicle {
         inputs: &StepInputs,
         cell: &crate::battery::CellPoint,
         ev: &gear::Eval,
-        mut flags: Clipped,
+        flags: Clipped,
     ) -> StepOutput {
-        let bat = &self.battery;
-        let (v0, length) = (prep.v0, prep.length);
-        let stop_start = self.engine.stop_start;
-        let (soc, was_on, state_s, rule) = (inputs.soc, inputs.was_on, inputs.state_s, inputs.rule);
+        let engine = self.engine_outcome(inputs, ev);
+        self.conclude_with(prep, inputs.soc, cell, ev, flags, engine)
+    }
 
-        // 5–6. Engine state, start cost, battery.
-        let g = &ev.chosen;
-        let runs = g.engine_torque > 0.0;
-        let (engine_on, started, start_fuel, start_energy) = match stop_start {
+    /// 6. What of the step's end does not depend on the SoC: the engine's state and its start.
+    #[inline(always)]
+    fn engine_outcome(&self, inputs: &StepInputs, ev: &gear::Eval) -> EngineOutcome {
+        let (was_on, state_s, rule) = (inputs.was_on, inputs.state_s, inputs.rule);
+        let runs = ev.chosen.engine_torque > 0.0;
+        let (engine_on, started, start_fuel_g, start_energy_j) = match self.engine.stop_start {
             None => (true, false, 0.0, 0.0),
             Some(ss) => {
                 let started = runs && !was_on;
@@ -415,11 +427,45 @@ impl Vehicle {
                 (runs || rule.idle_declutched, started, f, e)
             }
         };
-        let mut engine_state_s = if engine_on == was_on {
+        let engine_state_s = if engine_on == was_on {
             state_s + ev.time_s
         } else {
             ev.time_s
         };
+        EngineOutcome {
+            engine_on,
+            started,
+            start_fuel_g,
+            start_energy_j,
+            engine_state_s,
+        }
+    }
+
+    /// [`Self::conclude`] from the SoC `soc` (sanitised) with the engine's outcome known.
+    #[inline(always)]
+    fn conclude_with(
+        &self,
+        prep: &PreparedSegment,
+        soc: f64,
+        cell: &crate::battery::CellPoint,
+        ev: &gear::Eval,
+        mut flags: Clipped,
+        engine: EngineOutcome,
+    ) -> StepOutput {
+        let bat = &self.battery;
+        let (v0, length) = (prep.v0, prep.length);
+        let stop_start = self.engine.stop_start;
+
+        // 5–6. Engine state, start cost, battery.
+        let g = &ev.chosen;
+        let EngineOutcome {
+            engine_on,
+            started,
+            start_fuel_g: start_fuel,
+            start_energy_j: start_energy,
+            engine_state_s,
+        } = engine;
+        let mut engine_state_s = engine_state_s;
         let aux = self.accessory_load_w;
         let flow = bat.flow_at(cell, g.elec_power + aux);
         let mut next_soc = bat.next_soc(soc, &flow, ev.time_s);
