@@ -264,15 +264,24 @@ impl HevProblem<'_> {
                         push_run(runs, runs_from, j, end, None);
                     }
                     Treatment::Step => {
+                        // Only an earlier engine mode of a gear is a later one's restep base.
+                        let keep_nexts = engine + 1 < engines;
                         let mut over = self.vehicle.split_over(prep, &mut split, &template);
+                        let mut run_start = j;
                         for (jj, cell) in cells.iter().enumerate().take(end).skip(j) {
                             let (next, fuel_g) = over.step(cell);
                             let sp = over.split();
                             if sp.splits_made() != splits[split_ix].splits_made() {
+                                if run_start < jj {
+                                    push_run(runs, runs_from, run_start, jj, Some(split_ix));
+                                    run_start = jj;
+                                }
                                 splits.push(*sp);
                                 split_ix = splits.len() - 1;
                             }
-                            nexts[mode * g + jj] = next;
+                            if keep_nexts {
+                                nexts[mode * g + jj] = next;
+                            }
                             // Leaving the tube is infeasible, as in [`Problem::transition`].
                             let outside = if self.in_tube(stage + 1, next.soc) {
                                 0.0
@@ -284,8 +293,8 @@ impl HevProblem<'_> {
                                 position: self.grid_position(stage + 1, &next),
                                 mode: next_mode(&next),
                             };
-                            push_run(runs, runs_from, jj, jj + 1, Some(split_ix));
                         }
+                        push_run(runs, runs_from, run_start, end, Some(split_ix));
                     }
                 }
                 j = end;

@@ -283,12 +283,12 @@ impl SplitOverSoc<'_> {
     #[inline(always)]
     pub fn step(&mut self, p: &SocPoint) -> (VehicleState, f64) {
         let v = self.vehicle;
-        let s = VehicleState {
+        let s = || VehicleState {
             soc: p.cell.soc,
             ..self.state
         };
         let Some(but_soc) = self.but_soc else {
-            let o = v.step(&s, self.split.demand, &self.prep.segment);
+            let o = v.step(&s(), self.split.demand, &self.prep.segment);
             return (o.next, o.fuel_g);
         };
         // The flags are diagnostics: the next state and the fuel do not read them.
@@ -304,7 +304,7 @@ impl SplitOverSoc<'_> {
         let split = &mut *self.split;
         let may = *self
             .may_serve
-            .get_or_insert_with(|| split.may_serve(&s, &but_soc));
+            .get_or_insert_with(|| split.may_serve(&self.state, &but_soc));
         let served = may
             && split
                 .made
@@ -316,7 +316,7 @@ impl SplitOverSoc<'_> {
                 flags,
                 ..but_soc
             };
-            split.made = Some(v.split_at(self.prep, &s, &inputs, &at.cell));
+            split.made = Some(v.split_at(self.prep, &s(), &inputs, &at.cell));
             split.splits_made = split.splits_made.wrapping_add(1);
             self.may_serve = None;
             self.engine = None;
