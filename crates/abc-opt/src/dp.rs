@@ -62,18 +62,34 @@ pub trait DpProblem: Problem {
     }
     /// The transitions under control `u` from every grid point of every mode in use at `stage`,
     /// into `out` (mode `m`'s grid points at `out[m * grid_len..][..grid_len]`; modes not in use
-    /// are left as they are), and per mode in `same_as` (one entry per mode) an earlier mode
-    /// whose every transition mode `m`'s repeat, point for point, or `m` itself: the backward
-    /// pass copies that mode's values instead of interpolating them again. Default:
-    /// [`Problem::transition`] from each [`Self::grid_state_in_mode`], no mode shared. A problem
+    /// are left as they are), and in `shared` (cleared first) the runs of grid points whose
+    /// transitions repeat an earlier mode's, point for point ([`SharedSteps`]): the backward
+    /// pass copies that mode's values there instead of interpolating them again. Default:
+    /// [`Problem::transition`] from each [`Self::grid_state_in_mode`], nothing shared. A problem
     /// whose transitions share work across grid points or modes overrides it; it must give what
-    /// the default gives in `out`, and name a mode in `same_as` only where its rows are equal.
-    fn grid_steps(&self, stage: usize, u: f64, out: &mut [GridStep], same_as: &mut [usize]) {
+    /// the default gives in `out`, and name a run in `shared` only where the steps are equal.
+    fn grid_steps(
+        &self,
+        stage: usize,
+        u: f64,
+        out: &mut [GridStep],
+        shared: &mut Vec<SharedSteps>,
+    ) {
         grid_steps_one_by_one(self, stage, u, out);
-        for (m, s) in same_as.iter_mut().enumerate() {
-            *s = m;
-        }
+        shared.clear();
     }
+}
+
+/// Grid points `start..end` of mode `mode` whose transitions are mode `from`'s, point for
+/// point ([`DpProblem::grid_steps`]). Listed by mode, then by point; `from` is an earlier mode
+/// in use. A run out of that order, or naming a later mode, is not used (its points are
+/// interpolated as any other).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SharedSteps {
+    pub mode: usize,
+    pub from: usize,
+    pub start: usize,
+    pub end: usize,
 }
 
 /// [`DpProblem::grid_steps`]' default: one [`Problem::transition`] per grid point and mode.
@@ -619,41 +635,56 @@ fn backward_stage<P: DpProblem>(
         .par_chunks_mut(rows_per_level)
         .enumerate()
         .for_each_init(
-            || {
-                (
-                    vec![GridStep::default(); shape.modes * g],
-                    vec![0usize; shape.modes],
-                )
-            },
-            |(steps, same_as), (k, rows)| {
+            || (vec![GridStep::default(); shape.modes * g], Vec::new()),
+            |(steps, shared), (k, rows)| {
                 let u = u_lo + k;
-                p.grid_steps(i, lat.value(u), steps, same_as);
+                p.grid_steps(i, lat.value(u), steps, shared);
+                // The next shared run to look at: runs come by mode.
+                let mut c = 0;
                 for (m, st) in steps.chunks(g).enumerate() {
+                    while shared.get(c).is_some_and(|r| r.mode < m) {
+                        c += 1;
+                    }
                     if !in_use[m] {
                         continue;
                     }
-                    // A mode whose transitions repeat an earlier one's has its values.
-                    let b = same_as[m];
-                    if b < m && in_use[b] {
-                        let (done, rest) = rows.split_at_mut(m * g);
-                        rest[..g].copy_from_slice(&done[b * g..][..g]);
-                        continue;
-                    }
-                    let row = &mut rows[m * g..][..g];
+                    let (done, rest) = rows.split_at_mut(m * g);
+                    let row = &mut rest[..g];
                     // Most grid points of a mode go to one next mode: its row is looked up once.
                     let mut to: Option<(usize, Option<&[f64]>)> = None;
-                    for (qx, st) in row.iter_mut().zip(st) {
-                        let mode = st.mode.min(shape.modes - 1);
-                        let next_row = match to {
-                            Some((m, r)) if m == mode => r,
-                            _ => {
-                                let r = shape.row(next, mode, u);
-                                to = Some((mode, r));
-                                r
-                            }
-                        };
-                        *qx = st.cost + next_row.map_or(f64::INFINITY, |r| interp(r, st.position));
+                    let mut value = |qx: &mut [f64], st: &[GridStep]| {
+                        for (qx, st) in qx.iter_mut().zip(st) {
+                            let mode = st.mode.min(shape.modes - 1);
+                            let next_row = match to {
+                                Some((m, r)) if m == mode => r,
+                                _ => {
+                                    let r = shape.row(next, mode, u);
+                                    to = Some((mode, r));
+                                    r
+                                }
+                            };
+                            *qx = st.cost
+                                + next_row.map_or(f64::INFINITY, |r| interp(r, st.position));
+                        }
+                    };
+                    // The points up to `x` are valued.
+                    let mut x = 0;
+                    while let Some(r) = shared.get(c).filter(|r| r.mode == m) {
+                        c += 1;
+                        // A repeated earlier mode's values (a run out of order is valued anew).
+                        if r.from < m
+                            && in_use[r.from]
+                            && x <= r.start
+                            && r.start <= r.end
+                            && r.end <= g
+                        {
+                            value(&mut row[x..r.start], &st[x..r.start]);
+                            row[r.start..r.end]
+                                .copy_from_slice(&done[r.from * g..][r.start..r.end]);
+                            x = r.end;
+                        }
                     }
+                    value(&mut row[x..], &st[x..]);
                 }
             },
         );
@@ -718,6 +749,132 @@ fn reachable_levels(lat: &crate::lattice::Lattice, stage: usize) -> (usize, usiz
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lattice::Lattice;
+
+    /// Two modes over 11 grid points (x = 0..10); mode 1's transitions are mode 0's at x in
+    /// 3..7 and dearer elsewhere. It names `named` as shared.
+    struct TwoModes {
+        lattice: Lattice,
+        named: Vec<SharedSteps>,
+    }
+
+    impl Problem for TwoModes {
+        type State = (usize, f64);
+        fn stages(&self) -> usize {
+            3
+        }
+        fn initial_state(&self) -> (usize, f64) {
+            (0, 5.0)
+        }
+        fn lattice(&self) -> &Lattice {
+            &self.lattice
+        }
+        fn transition(
+            &self,
+            _stage: usize,
+            &(m, x): &(usize, f64),
+            u: f64,
+        ) -> Transition<(usize, f64)> {
+            let extra = if m == 1 && !(3.0..7.0).contains(&x) {
+                1.0 + 0.01 * x
+            } else {
+                0.0
+            };
+            let next = (x + 2.0 * u).clamp(0.0, 10.0);
+            Transition {
+                next: (usize::from(next > 5.0), next),
+                cost: 0.1 * (x - 4.0) * (x - 4.0) + u * u + extra,
+                feasible: true,
+            }
+        }
+        fn terminal_cost(&self, _s: &(usize, f64)) -> f64 {
+            0.0
+        }
+    }
+
+    impl DpProblem for TwoModes {
+        fn grid_len(&self) -> usize {
+            11
+        }
+        fn grid_state(&self, _stage: usize, j: usize) -> (usize, f64) {
+            (0, j as f64)
+        }
+        fn grid_state_in_mode(&self, _stage: usize, j: usize, mode: usize) -> (usize, f64) {
+            (mode, j as f64)
+        }
+        fn grid_position(&self, _stage: usize, s: &(usize, f64)) -> f64 {
+            s.1
+        }
+        fn modes(&self) -> usize {
+            2
+        }
+        fn mode_of(&self, _stage: usize, s: &(usize, f64)) -> usize {
+            s.0
+        }
+        fn grid_steps(
+            &self,
+            stage: usize,
+            u: f64,
+            out: &mut [GridStep],
+            shared: &mut Vec<SharedSteps>,
+        ) {
+            grid_steps_one_by_one(self, stage, u, out);
+            shared.clone_from(&self.named);
+        }
+    }
+
+    /// One backward stage of `p` from a next layer that differs by mode and point.
+    fn stage_values(p: &TwoModes) -> Vec<f64> {
+        let shape = Layout::of(p);
+        let next: Vec<f64> = (0..shape.layer_len())
+            .map(|k| ((k % 11) as f64 - 5.0).powi(2) + (k / 11) as f64 * 0.3)
+            .collect();
+        let (mut q, mut cur, mut evals) = (Vec::new(), Vec::new(), 0);
+        backward_stage(
+            p,
+            p.lattice(),
+            shape,
+            1,
+            &next,
+            &mut evals,
+            &mut q,
+            &mut cur,
+        );
+        cur
+    }
+
+    #[test]
+    fn the_backward_pass_copies_the_values_of_shared_runs_exactly() {
+        let lattice = Lattice::new(-1.0, 1.0, 0.5, None).unwrap();
+        let run = |mode, from, start, end| SharedSteps {
+            mode,
+            from,
+            start,
+            end,
+        };
+        let plain = stage_values(&TwoModes {
+            lattice,
+            named: Vec::new(),
+        });
+        // The true run, and runs the pass must not use: from a later mode, from itself, out
+        // of order, past the grid.
+        let named = vec![
+            run(0, 1, 0, 11),
+            run(1, 0, 3, 7),
+            run(1, 1, 7, 9),
+            run(1, 0, 4, 6),
+            run(1, 0, 9, 12),
+        ];
+        let shared = stage_values(&TwoModes { lattice, named });
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&shared), bits(&plain));
+        // A run named where the steps differ is copied as named: the pass does read the runs.
+        let wrong = stage_values(&TwoModes {
+            lattice,
+            named: vec![run(1, 0, 0, 3)],
+        });
+        assert_ne!(bits(&wrong), bits(&plain));
+    }
 
     #[test]
     fn strides_are_exact_integer_roots() {

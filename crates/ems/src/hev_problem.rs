@@ -16,7 +16,7 @@
 //!   thesis' ramp rate (0.01 per 25 m: full boost builds up over 2.5 km) at twice its segment
 //!   length. DP and ABC always take the lattice from here.
 
-use abc_opt::{DpProblem, GridStep, Lattice, Problem, Transition};
+use abc_opt::{DpProblem, GridStep, Lattice, Problem, SharedSteps, Transition};
 use hev_model::battery::SocPoint;
 use hev_model::{PreparedSegment, Segment, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
@@ -591,10 +591,16 @@ impl DpProblem for HevProblem<'_> {
     /// gear choice is the same from both gears ([`Vehicle::same_step_in_gear`]); a recent engine
     /// mode as the settled one (or an earlier recent one) of its kind and gear but for the clock
     /// wherever the split did not consult the stop/start rule ([`Vehicle::restep_for_clock`]).
-    /// Exactly the plain step's results. A mode whose every grid point copied one earlier mode's
-    /// step is named in `same_as` (the backward pass copies that mode's values).
-    fn grid_steps(&self, stage: usize, u: f64, out: &mut [GridStep], same_as: &mut [usize]) {
-        self.grid_steps_by_runs(stage, u, out, same_as)
+    /// Exactly the plain step's results. The runs of grid points that copied an earlier gear
+    /// mode's steps are named in `shared` (the backward pass copies that mode's values there).
+    fn grid_steps(
+        &self,
+        stage: usize,
+        u: f64,
+        out: &mut [GridStep],
+        shared: &mut Vec<SharedSteps>,
+    ) {
+        self.grid_steps_by_runs(stage, u, out, shared)
     }
 }
 

@@ -6,7 +6,7 @@
 
 mod common;
 
-use abc_opt::dp::{grid_steps_one_by_one, DpProblem, GridStep};
+use abc_opt::dp::{grid_steps_one_by_one, DpProblem, GridStep, SharedSteps};
 use abc_opt::Problem;
 use ems::gear_modes::DpGear;
 use ems::hev_problem::{DemandLattice, DpGrid, HevProblem};
@@ -58,27 +58,29 @@ struct Checked {
     outside: usize,
     /// Grid steps checked.
     steps: usize,
-    /// Rows (stage, level, mode) named as repeating an earlier mode's.
+    /// Rows (stage, level, mode) named as repeating an earlier mode's at every grid point.
     shared_rows: usize,
+    /// Grid points named as repeating an earlier mode's.
+    shared_points: usize,
 }
 
-/// Checks every stage, mode and level of `p`, and that a row named as repeating an earlier
-/// mode's does.
+/// Checks every stage, mode and level of `p`, and that the grid points named as repeating an
+/// earlier mode's do, in the order the backward pass reads them (by mode, then by point).
 fn check_problem(p: HevProblem<'_>) -> Checked {
     let lat = *p.lattice();
     let g = p.grid_len();
     let mut shared = vec![GridStep::default(); p.modes() * g];
     let mut alone = shared.clone();
-    let mut same_as = vec![0usize; p.modes()];
+    let mut runs: Vec<SharedSteps> = Vec::new();
     let mut recent_modes = 0;
-    let (mut outside, mut checked, mut shared_rows) = (0, 0, 0);
+    let (mut outside, mut checked, mut shared_rows, mut shared_points) = (0, 0, 0, 0);
     for stage in 0..p.stages() {
         let in_use: Vec<usize> = (0..p.modes())
             .filter(|&m| p.mode_in_use(stage, m))
             .collect();
         recent_modes = recent_modes.max(in_use.len());
         for k in 0..lat.levels {
-            p.grid_steps(stage, lat.value(k), &mut shared, &mut same_as);
+            p.grid_steps(stage, lat.value(k), &mut shared, &mut runs);
             grid_steps_one_by_one(&p, stage, lat.value(k), &mut alone);
             for &mode in &in_use {
                 let rows = |v: &[GridStep]| v[mode * g..][..g].to_vec();
@@ -92,20 +94,22 @@ fn check_problem(p: HevProblem<'_>) -> Checked {
                     .filter(|s| s.cost >= abc_opt::problem::INFEASIBLE_PENALTY)
                     .count();
                 checked += g;
-                let b = same_as[mode];
-                if b != mode {
+            }
+            for (n, r) in runs.iter().enumerate() {
+                let at = format!("stage {stage} level {k}: {r:?}");
+                assert!(r.from < r.mode && in_use.contains(&r.mode), "{at}");
+                assert!(in_use.contains(&r.from), "{at}");
+                assert!(r.start < r.end && r.end <= g, "{at}");
+                if let Some(before) = n.checked_sub(1).map(|b| runs[b]) {
                     assert!(
-                        b < mode && in_use.contains(&b),
-                        "stage {stage} mode {mode}: {b}"
+                        (before.mode, before.end) <= (r.mode, r.start),
+                        "{at} after {before:?}"
                     );
-                    let row_of = |m: usize| alone[m * g..][..g].to_vec();
-                    assert_eq!(
-                        row_of(mode),
-                        row_of(b),
-                        "stage {stage} level {k}: mode {mode} named as mode {b}'s"
-                    );
-                    shared_rows += 1;
                 }
+                let points = |m: usize| alone[m * g..][r.start..r.end].to_vec();
+                assert_eq!(points(r.mode), points(r.from), "{at}");
+                shared_points += r.end - r.start;
+                shared_rows += usize::from(r.start == 0 && r.end == g);
             }
         }
     }
@@ -114,6 +118,7 @@ fn check_problem(p: HevProblem<'_>) -> Checked {
         outside,
         steps: checked,
         shared_rows,
+        shared_points,
     }
 }
 
@@ -165,5 +170,12 @@ fn gear_modes_whose_every_step_agrees_are_named_shared() {
     let c = check_problem(problem(&v, DpGear::Carried));
     assert!(c.shared_rows > 0, "no row named shared");
     let v = Vehicle::ioniq().unwrap().with_soc_window(0.4, 0.8).unwrap();
-    assert!(check_problem(problem(&v, DpGear::Carried)).shared_rows > 0);
+    let c = check_problem(problem(&v, DpGear::Carried));
+    assert!(c.shared_rows > 0);
+    assert!(
+        c.shared_points > c.shared_rows * 61,
+        "no run shorter than a row named shared: {} points in {} rows",
+        c.shared_points,
+        c.shared_rows
+    );
 }

@@ -15,7 +15,7 @@ use std::cell::RefCell;
 use std::ops::Range;
 
 use abc_opt::problem::INFEASIBLE_PENALTY;
-use abc_opt::{DpProblem, GridStep};
+use abc_opt::{DpProblem, GridStep, SharedSteps};
 use hev_model::battery::SocPoint;
 use hev_model::{ClockRestep, PreparedSegment, SplitAcrossSoc, VehicleState};
 
@@ -106,12 +106,12 @@ impl HevProblem<'_> {
         stage: usize,
         u: f64,
         out: &mut [GridStep],
-        same_as: &mut [usize],
+        shared: &mut Vec<SharedSteps>,
     ) {
         SCRATCH.with(|s| match s.try_borrow_mut() {
-            Ok(mut s) => self.grid_steps_in(&mut s, stage, u, out, same_as),
+            Ok(mut s) => self.grid_steps_in(&mut s, stage, u, out, shared),
             // Called again from within a call on this thread: its own memory.
-            Err(_) => self.grid_steps_in(&mut Scratch::default(), stage, u, out, same_as),
+            Err(_) => self.grid_steps_in(&mut Scratch::default(), stage, u, out, shared),
         })
     }
 
@@ -121,7 +121,7 @@ impl HevProblem<'_> {
         stage: usize,
         u: f64,
         out: &mut [GridStep],
-        same_as: &mut [usize],
+        shared: &mut Vec<SharedSteps>,
     ) {
         let g = self.dp_grid;
         // The grid states' speed is the nominal run's; where that run was slowed (a climb at the
@@ -163,9 +163,7 @@ impl HevProblem<'_> {
         runs.clear();
         mode_runs.clear();
         splits.clear();
-        for (m, same) in same_as.iter_mut().enumerate() {
-            *same = m;
-        }
+        shared.clear();
         for mode in 0..slots {
             let (first, engine) = (mode - mode % engines, mode % engines);
             let template = templates[mode];
@@ -200,7 +198,6 @@ impl HevProblem<'_> {
                     }
                 }
             };
-            let (mut copies, mut copied_from) = (0usize, 0u64);
             let mut j = 0;
             while j < g {
                 // The points up to `end` lie in one run of every candidate: decided alike.
@@ -247,8 +244,15 @@ impl HevProblem<'_> {
                 match treatment {
                     Treatment::Copy(b) => {
                         out.copy_within(b * g + j..b * g + end, mode * g + j);
-                        copies += end - j;
-                        copied_from |= 1u64.checked_shl(b as u32).unwrap_or(u64::MAX);
+                        match shared.last_mut() {
+                            Some(r) if r.mode == mode && r.from == b && r.end == j => r.end = end,
+                            _ => shared.push(SharedSteps {
+                                mode,
+                                from: b,
+                                start: j,
+                                end,
+                            }),
+                        }
                         push_run(runs, runs_from, j, end, None);
                     }
                     Treatment::Restep(b, r) => {
@@ -300,10 +304,6 @@ impl HevProblem<'_> {
                 j = end;
             }
             mode_runs.push(runs_from..runs.len());
-            // Every grid point copied, all from one mode.
-            if copies == g && copied_from.count_ones() == 1 {
-                same_as[mode] = copied_from.trailing_zeros() as usize;
-            }
         }
     }
 }
