@@ -12,7 +12,6 @@
 //! decided from the same candidates in the same order with the same answers.
 
 use std::cell::RefCell;
-use std::ops::Range;
 
 use abc_opt::problem::INFEASIBLE_PENALTY;
 use abc_opt::{DpProblem, GridStep, SharedSteps};
@@ -70,8 +69,8 @@ struct Scratch {
     nexts: Vec<VehicleState>,
     /// The runs of every mode so far, mode after mode.
     runs: Vec<Run>,
-    /// Per mode, its runs in `runs`.
-    mode_runs: Vec<Range<usize>>,
+    /// Per mode, where its runs begin in `runs` (they end where the next mode's begin).
+    mode_runs: Vec<usize>,
     /// Every split a mode made, as it was when it served its runs.
     splits: Vec<SplitAcrossSoc>,
     candidates: Vec<Candidate>,
@@ -173,7 +172,7 @@ impl HevProblem<'_> {
             let candidate = |mode: usize, kind: Kind| Candidate {
                 mode,
                 kind,
-                run: mode_runs[mode].start,
+                run: mode_runs[mode],
                 answer: None,
             };
             candidates.extend(
@@ -303,7 +302,7 @@ impl HevProblem<'_> {
                 }
                 j = end;
             }
-            mode_runs.push(runs_from..runs.len());
+            mode_runs.push(runs_from);
         }
     }
 }

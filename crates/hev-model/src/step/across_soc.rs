@@ -213,7 +213,8 @@ impl SplitAcrossSoc {
     }
 
     /// Whether the split made so far serves `state` (sanitised as `inputs`, its battery at
-    /// `cell`).
+    /// `at`).
+    #[cfg(test)]
     fn serves(
         &self,
         v: &Vehicle,
@@ -221,15 +222,19 @@ impl SplitAcrossSoc {
         inputs: &StepInputs,
         at: &SocPoint,
     ) -> bool {
-        self.may_serve(state, inputs)
-            && self
-                .made
-                .as_ref()
-                .is_some_and(|m| m.asks.admitted_at(v, at, m.ev.time_s))
+        self.may_serve(state, inputs) && self.admitted_at(v, at)
+    }
+
+    /// Whether the battery's gate at `at` answers the split made so far as its own did.
+    #[inline(always)]
+    fn admitted_at(&self, v: &Vehicle, at: &SocPoint) -> bool {
+        self.made
+            .as_ref()
+            .is_some_and(|m| m.asks.admitted_at(v, at, m.ev.time_s))
     }
 
     /// [`Self::serves`] but for the battery's gate: what does not depend on the SoC.
-    #[inline]
+    #[inline(always)]
     fn may_serve(&self, state: &VehicleState, inputs: &StepInputs) -> bool {
         self.made.as_ref().is_some_and(|m| {
             m.reusable && state.gear == m.gear && m.asks.rule_admitted(m.rule, inputs.rule)
@@ -282,35 +287,58 @@ impl SplitOverSoc<'_> {
     /// it): its next state and fuel, g, as [`Vehicle::step_with_split_next`] gives them.
     #[inline(always)]
     pub fn step(&mut self, p: &SocPoint) -> (VehicleState, f64) {
-        let v = self.vehicle;
-        let s = || VehicleState {
-            soc: p.cell.soc,
-            ..self.state
-        };
+        self.next_at(p.cell.soc, Some(p))
+    }
+
+    /// The next state and fuel, g, of the state at SoC `soc`; `at` is the battery's point at
+    /// that SoC if the caller has it (a point of another SoC, or None, is looked up afresh).
+    #[inline(always)]
+    fn next_at(&mut self, soc: f64, at: Option<&SocPoint>) -> (VehicleState, f64) {
+        // Apart from the prepared step's output, so that, inlined, none of its diagnostics is
+        // computed (a result slot shared with the fresh step's whole output would keep them).
         let Some(but_soc) = self.but_soc else {
-            let o = v.step(&s(), self.split.demand, &self.prep.segment);
+            let o = self.fresh_at(soc);
             return (o.next, o.fuel_g);
         };
-        // The flags are diagnostics: the next state and the fuel do not read them.
+        let o = self.prepared_at(but_soc, soc, at);
+        (o.next, o.fuel_g)
+    }
+
+    /// [`Self::next_at`]'s whole output.
+    #[inline(always)]
+    fn output_at(&mut self, soc: f64, at: Option<&SocPoint>) -> StepOutput {
+        match self.but_soc {
+            Some(but_soc) => self.prepared_at(but_soc, soc, at),
+            None => self.fresh_at(soc),
+        }
+    }
+
+    /// The state at SoC `soc` stepped afresh (its entry speed is not the preparation's).
+    fn fresh_at(&self, soc: f64) -> StepOutput {
+        let s = VehicleState { soc, ..self.state };
+        self.vehicle.step(&s, self.split.demand, &self.prep.segment)
+    }
+
+    /// The state at SoC `soc` stepped on the preparation, its inputs but for the SoC `but_soc`.
+    #[inline(always)]
+    fn prepared_at(&mut self, but_soc: StepInputs, soc: f64, at: Option<&SocPoint>) -> StepOutput {
+        let v = self.vehicle;
+        let s = || VehicleState { soc, ..self.state };
         let mut flags = but_soc.flags;
-        let soc = v.sanitised_soc(p.cell.soc, &mut flags);
+        let soc = v.sanitised_soc(soc, &mut flags);
         let own;
-        let at = if p.cell.soc.to_bits() == soc.to_bits() {
-            p
-        } else {
-            own = v.battery.soc_point(soc);
-            &own
+        let at = match at {
+            Some(p) if p.cell.soc.to_bits() == soc.to_bits() => p,
+            _ => {
+                own = v.battery.soc_point(soc);
+                &own
+            }
         };
         let split = &mut *self.split;
         let may = *self
             .may_serve
             .get_or_insert_with(|| split.may_serve(&self.state, &but_soc));
-        let served = may
-            && split
-                .made
-                .as_ref()
-                .is_some_and(|m| m.asks.admitted_at(v, at, m.ev.time_s));
-        if !served {
+        if !(may && split.admitted_at(v, at)) {
             let inputs = StepInputs {
                 soc,
                 flags,
@@ -325,15 +353,14 @@ impl SplitOverSoc<'_> {
         let engine = *self
             .engine
             .get_or_insert_with(|| v.engine_outcome(&but_soc, &m.ev));
-        let o = v.conclude_with(
+        v.conclude_with(
             self.prep,
             soc,
             &at.cell,
             &m.ev,
             flags | m.eval_flags,
             engine,
-        );
-        (o.next, o.fuel_g)
+        )
     }
 
     /// The split as it stepped the last SoC.
@@ -353,18 +380,15 @@ impl Vehicle {
         split: &mut SplitAcrossSoc,
         state: &VehicleState,
     ) -> StepOutput {
-        if prep.speed_mps.to_bits() != state.speed_mps.to_bits() {
-            return self.step(state, split.demand, &prep.segment);
-        }
-        self.step_with_split_prepared(prep, split, state, None)
+        self.split_over(prep, split, state)
+            .output_at(state.soc, None)
     }
 
     /// [`Self::step_with_split`]'s next state and fuel, g, with the battery at `state`'s SoC
     /// looked up beforehand (`at`: [`crate::vehicle::BatteryModel::soc_point`] of that SoC; a
     /// point of another SoC, or None, is looked up afresh): what a planner stepping the same SoCs
     /// over and over (DP's grid) reads. Only these two outputs, so that, inlined, none of the
-    /// diagnostics is computed (the fresh step for another entry speed would otherwise keep the
-    /// whole output in memory).
+    /// diagnostics is computed.
     #[inline(always)]
     pub fn step_with_split_next(
         &self,
@@ -373,16 +397,12 @@ impl Vehicle {
         state: &VehicleState,
         at: Option<&SocPoint>,
     ) -> (VehicleState, f64) {
-        if prep.speed_mps.to_bits() != state.speed_mps.to_bits() {
-            let o = self.step(state, split.demand, &prep.segment);
-            return (o.next, o.fuel_g);
-        }
-        let o = self.step_with_split_prepared(prep, split, state, at);
-        (o.next, o.fuel_g)
+        self.split_over(prep, split, state).next_at(state.soc, at)
     }
 
     /// A stepper of `state` with `split` on `prep` at one SoC after another
-    /// ([`SplitOverSoc::step`]): what does not depend on the SoC is worked out once.
+    /// ([`SplitOverSoc::step`]; a state with another entry speed than `prep`'s is stepped
+    /// afresh): what does not depend on the SoC is worked out once.
     #[inline(always)]
     pub fn split_over<'a>(
         &'a self,
@@ -401,33 +421,6 @@ impl Vehicle {
             may_serve: None,
             engine: None,
         }
-    }
-
-    /// [`Self::step_with_split`] where `prep` is prepared for `state`'s entry speed.
-    #[inline(always)]
-    fn step_with_split_prepared(
-        &self,
-        prep: &PreparedSegment,
-        split: &mut SplitAcrossSoc,
-        state: &VehicleState,
-        at: Option<&SocPoint>,
-    ) -> StepOutput {
-        let mut inputs = split.inputs_but_soc(self, prep, state);
-        inputs.soc = self.sanitised_soc(state.soc, &mut inputs.flags);
-        let own;
-        let at = match at {
-            Some(p) if p.cell.soc.to_bits() == inputs.soc.to_bits() => p,
-            _ => {
-                own = self.battery.soc_point(inputs.soc);
-                &own
-            }
-        };
-        if !split.serves(self, state, &inputs, at) {
-            split.made = Some(self.split_at(prep, state, &inputs, &at.cell));
-            split.splits_made = split.splits_made.wrapping_add(1);
-        }
-        let m = split.made.as_ref().expect("made above");
-        self.conclude(prep, &inputs, &at.cell, &m.ev, inputs.flags | m.eval_flags)
     }
 
     /// The step of `state` given `base_state`'s on `prep`, which `split` made or reused last
