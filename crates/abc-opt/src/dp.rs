@@ -167,6 +167,18 @@ pub enum DpError {
     Grid(usize),
 }
 
+/// The lesser of `o` and `v`, `o` when `v` is NaN: `f64::min` for an `o` that is never NaN,
+/// in one compare (`min` also tests `o` for NaN, which costs the backward pass' window minimum
+/// about three instructions a value).
+#[inline(always)]
+fn least(o: f64, v: f64) -> f64 {
+    if v < o {
+        v
+    } else {
+        o
+    }
+}
+
 #[inline]
 fn interp(row: &[f64], x: f64) -> f64 {
     let g = row.len();
@@ -715,15 +727,15 @@ fn backward_stage<P: DpProblem>(
             out.fill(f64::INFINITY);
             return;
         }
-        // The least of ∞ and the first row (as a min over all rows from ∞: a NaN stays out).
+        // The least over the rows from ∞ (a NaN stays out).
         let first = &q[(lo * shape.modes + m) * g..][..g];
         for (o, v) in out.iter_mut().zip(first) {
-            *o = f64::INFINITY.min(*v);
+            *o = least(f64::INFINITY, *v);
         }
         for u in lo + 1..=hi {
             let row = &q[(u * shape.modes + m) * g..][..g];
             for (o, v) in out.iter_mut().zip(row) {
-                *o = o.min(*v);
+                *o = least(*o, *v);
             }
         }
     });
