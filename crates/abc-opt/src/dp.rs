@@ -23,8 +23,12 @@
 //! for ≈ 2√N layers of memory and one more backward pass of time. Where even that exceeds
 //! `memory_limit_bytes` (an 805 km route with many modes), the checkpoints nest: with L levels
 //! the strides are N^((L−1)/L), …, N^(1/L), 1, each level sweeps one block of the level above at
-//! a time, memory is ≈ L·N^(1/L) layers and time L − 1 extra backward passes. The fewest levels
-//! that fit are used, up to [`MAX_CHECKPOINT_LEVELS`]; beyond that DP refuses.
+//! a time, memory is ≈ L·N^(1/L) layers and time up to L − 1 extra backward passes. The fewest
+//! levels that fit are used, up to [`MAX_CHECKPOINT_LEVELS`]; beyond that DP refuses. A block is
+//! recomputed when the forward pass reaches its start, where the control applied before it is
+//! known: with a slew limit only the controls reachable from that one are valued (as from an
+//! initial level), 2k + 1 slews' worth k stages into the block, so a block much shorter than
+//! levels / slew stages (the deepest level's, of N^(1/L) stages) costs a fraction of a pass.
 
 use std::time::Instant;
 
@@ -140,8 +144,10 @@ pub struct DynamicProgramming {
     /// Most bytes the value layers may take.
     pub memory_limit_bytes: usize,
     /// Up to this size all layers are kept (no recomputation); beyond it, checkpoints. By
-    /// default the memory limit: DP spends the memory it may have on not recomputing (a
-    /// two-level plan costs one more backward pass, ≈ 1.5× the time of a whole table).
+    /// default the memory limit: DP spends the memory it may have on not recomputing. With a
+    /// slew limit a two-level plan costs little more than a whole table (its recomputed blocks
+    /// value only the controls reachable from the one applied before them), without one a
+    /// whole backward pass more.
     pub full_table_bytes: usize,
 }
 
@@ -255,7 +261,8 @@ struct Plan {
 pub struct TableStorage {
     /// Bytes the layers take at most.
     pub bytes: usize,
-    /// Checkpoint levels (1: the full table); each beyond it costs one more backward pass.
+    /// Checkpoint levels (1: the full table); each beyond it costs up to one more backward
+    /// pass.
     pub checkpoint_levels: usize,
 }
 
@@ -439,11 +446,14 @@ impl DynamicProgramming {
         let mut kept: std::collections::BTreeMap<usize, Vec<f64>> = Default::default();
         let mut next = terminal;
         let mut q = Vec::new();
+        let start = lat.initial_level.map(|level| Anchor { level, stage: 0 });
         // Layers no longer needed, reused for the next ones (no allocation, no page faults).
         let mut spare: Vec<Vec<f64>> = Vec::new();
         for i in (0..n).rev() {
             let mut cur = spare.pop().unwrap_or_default();
-            backward_stage(p, &lat, shape, i, &next, &mut evals, &mut q, &mut cur);
+            backward_stage(
+                p, &lat, shape, i, &next, start, &mut evals, &mut q, &mut cur,
+            );
             if keep(i + 1) {
                 kept.insert(i + 1, next);
             } else {
@@ -465,8 +475,10 @@ impl DynamicProgramming {
         let mut cost = 0.0;
         let mut feasible = true;
         for i in 0..n {
+            // A block recomputed now is read only by paths from this stage's previous control.
+            let from = prev.map(|level| Anchor { level, stage: i });
             let mut recompute = |k: usize, later: &[f64], layer: &mut Vec<f64>| {
-                backward_stage(p, &lat, shape, k, later, &mut evals, &mut q, layer);
+                backward_stage(p, &lat, shape, k, later, from, &mut evals, &mut q, layer);
                 done += 1;
                 progress(done, total);
             };
@@ -620,10 +632,20 @@ impl Sweeps {
     }
 }
 
+/// A control level known to be applied just before `stage`: the lattice's initial level before
+/// stage 0, or, for a block the forward pass recomputes as it reaches `stage`, the control it
+/// applied before. Only the paths from it are valued at and after `stage`.
+#[derive(Debug, Clone, Copy)]
+struct Anchor {
+    level: usize,
+    stage: usize,
+}
+
 /// J_i from J_{i+1}: for each level u, q[mode][x] = stage cost + interpolated cost-to-go over
 /// every mode's grid (one [`DpProblem::grid_steps`] call); then J_i[mode][prev][x] = the least q
-/// over the slew window of prev, into `cur` (every value written). `q` is scratch space, reused
-/// across stages.
+/// over the slew window of prev, into `cur` (every value written). With an anchor, only the
+/// controls and previous controls its paths can have at stage i are valued (the other rows: ∞,
+/// never read by them). `q` is scratch space, reused across stages.
 #[allow(clippy::too_many_arguments)]
 fn backward_stage<P: DpProblem>(
     p: &P,
@@ -631,6 +653,7 @@ fn backward_stage<P: DpProblem>(
     shape: Layout,
     i: usize,
     next: &[f64],
+    from: Option<Anchor>,
     evals: &mut u64,
     q: &mut Vec<f64>,
     cur: &mut Vec<f64>,
@@ -639,8 +662,13 @@ fn backward_stage<P: DpProblem>(
     let in_use: Vec<bool> = (0..shape.modes).map(|m| p.mode_in_use(i, m)).collect();
     // Only the controls a path can apply at stage i, and only the previous controls it can
     // have come with: the other rows are never read (∞).
-    let (u_lo, u_hi) = reachable_levels(lat, i);
-    let prev_range = (i > 0).then(|| reachable_levels(lat, i - 1));
+    let (u_lo, u_hi) = reachable_levels(lat, from, i);
+    // The previous controls: within reach at stage i − 1, the anchor's own at its stage.
+    let prev_range = match from {
+        Some(a) if i == a.stage => (a.level, a.level),
+        _ if i > 0 => reachable_levels(lat, from, i - 1),
+        _ => (0, lat.top()),
+    };
     q.resize(shape.levels * shape.modes * g, 0.0);
     let rows_per_level = shape.modes * g;
     q[u_lo * rows_per_level..(u_hi + 1) * rows_per_level]
@@ -711,11 +739,7 @@ fn backward_stage<P: DpProblem>(
     cur.par_chunks_mut(g).enumerate().for_each(|(mp, out)| {
         let (m, prev) = (mp / shape.prev, mp % shape.prev);
         let (lo, hi) = if shape.prev > 1 {
-            let reached = match prev_range {
-                Some((a, b)) => (a..=b).contains(&prev),
-                None => lat.initial_level.is_none_or(|l| l == prev),
-            };
-            if !reached {
+            if !(prev_range.0..=prev_range.1).contains(&prev) {
                 out.fill(f64::INFINITY);
                 return;
             }
@@ -743,12 +767,17 @@ fn backward_stage<P: DpProblem>(
     *evals += (used * g * (u_hi + 1 - u_lo)) as u64;
 }
 
-/// The levels a path can apply at `stage`: within the slew of the initial level, widening by
-/// the slew each stage (every level without an initial level or a slew limit), inclusive.
-fn reachable_levels(lat: &crate::lattice::Lattice, stage: usize) -> (usize, usize) {
-    match (lat.initial_level, lat.slew) {
-        (Some(l), Some(k)) => {
-            let reach = k.saturating_mul(stage + 1);
+/// The levels a path from `from` can apply at `stage`: within the slew of the anchor's level,
+/// widening by the slew each stage (every level without an anchor or a slew limit, and before
+/// the anchor's stage), inclusive.
+fn reachable_levels(
+    lat: &crate::lattice::Lattice,
+    from: Option<Anchor>,
+    stage: usize,
+) -> (usize, usize) {
+    match (from, lat.slew) {
+        (Some(Anchor { level: l, stage: s }), Some(k)) if stage >= s => {
+            let reach = k.saturating_mul(stage - s + 1);
             (
                 l.saturating_sub(reach),
                 l.saturating_add(reach).min(lat.top()),
@@ -848,6 +877,7 @@ mod tests {
             shape,
             1,
             &next,
+            None,
             &mut evals,
             &mut q,
             &mut cur,

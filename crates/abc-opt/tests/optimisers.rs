@@ -359,6 +359,44 @@ fn checkpointed_dp_gives_the_plan_of_the_full_table_in_less_memory() {
     }
 }
 
+/// A block the forward pass recomputes is read only by paths from the control applied just
+/// before it, so with a slew limit DP values only the controls those can reach: on 41 control
+/// levels with a slew of one, the two-level plan's recomputed blocks (of about √N stages, over
+/// which the reachable controls widen by two a stage) cost under 70 % of a second whole backward
+/// pass, and the plan is the full table's. Without a slew
+/// limit every control is reachable and a recomputed block costs what it did in the first pass.
+#[test]
+fn recomputed_blocks_value_only_the_controls_reachable_from_the_one_applied() {
+    for (stages, seed) in [(400, 11), (150, 12)] {
+        let p = ChargeBudget::random(stages, 41, Some(1), seed);
+        let full = DynamicProgramming::default().solve(&p).unwrap();
+        let two = DynamicProgramming {
+            full_table_bytes: 0,
+            ..Default::default()
+        };
+        assert_eq!(two.checkpoint_levels(&p), 2);
+        let s = two.solve(&p).unwrap();
+        assert_eq!(s.levels, full.levels, "{stages} stages");
+        assert_eq!(s.cost, full.cost);
+        let extra = s.evaluations - full.evaluations;
+        assert!(
+            extra * 10 < full.evaluations * 7,
+            "{stages} stages: {extra} more evaluations than the full table's {}",
+            full.evaluations
+        );
+    }
+    let free = ChargeBudget::random(400, 41, None, 11);
+    let full = DynamicProgramming::default().solve(&free).unwrap();
+    let s = DynamicProgramming {
+        full_table_bytes: 0,
+        ..Default::default()
+    }
+    .solve(&free)
+    .unwrap();
+    assert_eq!(s.levels, full.levels);
+    assert!((s.evaluations - full.evaluations) * 10 > full.evaluations * 7);
+}
+
 /// Where two checkpoint levels do not fit in the memory limit, DP checkpoints deeper (three,
 /// four, … levels: one more backward pass of time each) and still gives the full table's plan;
 /// it refuses only below what its deepest plan needs.

@@ -364,8 +364,10 @@ pub struct RunArgs {
     #[arg(long, default_value_t = ems::dp_tube::TubeRefinement::default().passes)]
     pub dp_refine: usize,
     /// Most memory the whole-route DP's (`dp`) value layers may take, MB. Within it DP keeps
-    /// every layer; beyond it only checkpoint layers, recomputing the rest as it drives: the
-    /// same plan, one more backward pass of time per checkpoint level (docs/performance.md).
+    /// every layer; beyond it only checkpoint layers, recomputing the rest as it drives, over
+    /// the demands reachable from the one it applied: the same plan, two levels in about the
+    /// time of the whole table, each further level up to one more backward pass
+    /// (docs/performance.md).
     #[arg(long, default_value_t = crate::settings::default_dp_memory_mb())]
     pub dp_memory_mb: usize,
 }
