@@ -662,13 +662,8 @@ fn backward_stage<P: DpProblem>(
     let in_use: Vec<bool> = (0..shape.modes).map(|m| p.mode_in_use(i, m)).collect();
     // Only the controls a path can apply at stage i, and only the previous controls it can
     // have come with: the other rows are never read (∞).
-    let (u_lo, u_hi) = reachable_levels(lat, from, i);
-    // The previous controls: within reach at stage i − 1, the anchor's own at its stage.
-    let prev_range = match from {
-        Some(a) if i == a.stage => (a.level, a.level),
-        _ if i > 0 => reachable_levels(lat, from, i - 1),
-        _ => (0, lat.top()),
-    };
+    let (u_lo, u_hi) = levels_applied_before(lat, from, i + 1);
+    let prev_range = levels_applied_before(lat, from, i);
     q.resize(shape.levels * shape.modes * g, 0.0);
     let rows_per_level = shape.modes * g;
     q[u_lo * rows_per_level..(u_hi + 1) * rows_per_level]
@@ -767,17 +762,17 @@ fn backward_stage<P: DpProblem>(
     *evals += (used * g * (u_hi + 1 - u_lo)) as u64;
 }
 
-/// The levels a path from `from` can apply at `stage`: within the slew of the anchor's level,
-/// widening by the slew each stage (every level without an anchor or a slew limit, and before
-/// the anchor's stage), inclusive.
-fn reachable_levels(
+/// The levels a path from `from` can have applied just before `stage` (at stage − 1),
+/// inclusive: the anchor's own before its stage, widening by the slew each stage after (every
+/// level without an anchor or a slew limit, and before the anchor's stage).
+fn levels_applied_before(
     lat: &crate::lattice::Lattice,
     from: Option<Anchor>,
     stage: usize,
 ) -> (usize, usize) {
     match (from, lat.slew) {
         (Some(Anchor { level: l, stage: s }), Some(k)) if stage >= s => {
-            let reach = k.saturating_mul(stage - s + 1);
+            let reach = k.saturating_mul(stage - s);
             (
                 l.saturating_sub(reach),
                 l.saturating_add(reach).min(lat.top()),

@@ -363,8 +363,8 @@ fn checkpointed_dp_gives_the_plan_of_the_full_table_in_less_memory() {
 /// before it, so with a slew limit DP values only the controls those can reach: on 41 control
 /// levels with a slew of one, the two-level plan's recomputed blocks (of about √N stages, over
 /// which the reachable controls widen by two a stage) cost under 70 % of a second whole backward
-/// pass, and the plan is the full table's. Without a slew
-/// limit every control is reachable and a recomputed block costs what it did in the first pass.
+/// pass, and the plan is the full table's. Without a slew limit every control is reachable and
+/// a recomputed block costs what it did in the first pass.
 #[test]
 fn recomputed_blocks_value_only_the_controls_reachable_from_the_one_applied() {
     for (stages, seed) in [(400, 11), (150, 12)] {
