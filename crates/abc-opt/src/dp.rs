@@ -18,17 +18,19 @@
 //! Memory: one value layer is modes × L_prev × G values of 8 bytes (L_prev: the number of levels
 //! when a slew limit applies, else 1; G: the grid size; a stage's layer stops at its last mode in
 //! use). When all N + 1 layers fit in `full_table_bytes` they are kept. Otherwise the backward
-//! pass keeps only every K-th layer (K ≈ √N), and the forward pass recomputes the K layers of each
-//! block from its checkpoint just before driving through it — the same values, so the same plan,
-//! for ≈ 2√N layers of memory and one more backward pass of time. Where even that exceeds
-//! `memory_limit_bytes` (an 805 km route with many modes), the checkpoints nest: with L levels
-//! the strides are N^((L−1)/L), …, N^(1/L), 1, each level sweeps one block of the level above at
-//! a time, memory is ≈ L·N^(1/L) layers and time up to L − 1 extra backward passes. The fewest
-//! levels that fit are used, up to [`MAX_CHECKPOINT_LEVELS`]; beyond that DP refuses. A block is
-//! recomputed when the forward pass reaches its start, where the control applied before it is
-//! known: with a slew limit only the controls reachable from that one are valued (as from an
-//! initial level), 2k + 1 slews' worth k stages into the block, so a block much shorter than
-//! levels / slew stages (the deepest level's, of N^(1/L) stages) costs a fraction of a pass.
+//! pass keeps only every K-th layer, and the forward pass recomputes the K layers of each block
+//! from its checkpoint just before driving through it — the same values, so the same plan. With
+//! K ≈ √N that is ≈ 2√N layers of memory and one more backward pass of time; where even that
+//! exceeds `memory_limit_bytes` (an 805 km route with many modes), the checkpoints nest: each
+//! level sweeps one block of the level above at a time, up to [`MAX_CHECKPOINT_LEVELS`]; beyond
+//! that DP refuses. A block is recomputed when the forward pass reaches its start, where the
+//! control applied before it is known: with a slew limit only the controls reachable from that
+//! one are valued (as from an initial level), 2k + 1 slews' worth k stages into the block, so a
+//! block much shorter than levels / slew stages costs a fraction of its stages. So shorter
+//! blocks, which take more checkpoints, recompute less: by default the strides are those that
+//! recompute least within the memory limit ([`CheckpointStrides::Fastest`]), else the fewest
+//! evenly spaced levels that fit, strides N^((L−1)/L), …, N^(1/L), 1 (the least memory of L
+//! levels, [`CheckpointStrides::Even`]).
 
 use std::time::Instant;
 
@@ -37,6 +39,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::problem::{Problem, Transition, INFEASIBLE_PENALTY};
 use crate::report::{ConvergencePoint, Solution};
+
+mod plan;
+
+use plan::{even_strides, fastest_strides, plan_with, Plan, RecomputeCost};
+pub use plan::{CheckpointStrides, MAX_CHECKPOINT_LEVELS};
 
 /// What DP needs beyond [`Problem`].
 pub trait DpProblem: Problem {
@@ -144,18 +151,26 @@ pub struct DynamicProgramming {
     /// Most bytes the value layers may take.
     pub memory_limit_bytes: usize,
     /// Up to this size all layers are kept (no recomputation); beyond it, checkpoints. By
-    /// default the memory limit: DP spends the memory it may have on not recomputing. With a
-    /// slew limit a two-level plan costs little more than a whole table (its recomputed blocks
-    /// value only the controls reachable from the one applied before them), without one a
-    /// whole backward pass more.
+    /// default the memory limit: DP spends the memory it may have on not recomputing.
     pub full_table_bytes: usize,
+    /// How checkpoints are spaced where the whole table is not kept: by default the least
+    /// recomputation within the memory limit (and within the whole table's size), else the
+    /// least memory of the fewest levels that fit.
+    #[serde(default)]
+    pub strides: CheckpointStrides,
 }
+
+/// DP's default memory limit, bytes: the value layers of the 805 km long-haul cycle on 401 SoC
+/// points with the gear and the engine's clock as modes (three checkpoint levels) fit it within
+/// a 512 MB peak, the rest of the process included.
+pub const DEFAULT_MEMORY_LIMIT_BYTES: usize = 448 << 20;
 
 impl Default for DynamicProgramming {
     fn default() -> Self {
         DynamicProgramming {
-            memory_limit_bytes: 1 << 30,
-            full_table_bytes: 1 << 30,
+            memory_limit_bytes: DEFAULT_MEMORY_LIMIT_BYTES,
+            full_table_bytes: DEFAULT_MEMORY_LIMIT_BYTES,
+            strides: CheckpointStrides::Fastest,
         }
     }
 }
@@ -204,6 +219,9 @@ struct Layout {
     prev: usize,
     grid: usize,
     levels: usize,
+    /// Values a new layer is made room for (at least its stage's): with checkpoints the widest
+    /// stage's, so that a layer done with serves any stage; else each its own.
+    capacity: usize,
 }
 
 impl Layout {
@@ -214,6 +232,7 @@ impl Layout {
             prev: if lat.slew.is_some() { lat.levels } else { 1 },
             grid: p.grid_len(),
             levels: lat.levels,
+            capacity: 0,
         }
     }
     fn layer_len(&self) -> usize {
@@ -242,125 +261,34 @@ impl Layout {
     }
 }
 
-/// How the backward pass keeps its layers: checkpoint levels, each with a stride.
-///
-/// Level 0 keeps every `strides[0]`-th layer of the route (and the last); level l keeps, within
-/// one block of level l − 1 at a time, every `strides[l]`-th layer from the block's start. The
-/// last stride is 1: its block is kept whole. `[1]` is the full table.
-#[derive(Debug, Clone, PartialEq, Eq)]
-struct Plan {
-    strides: Vec<usize>,
-    /// Bytes the layers take at most.
-    bytes: usize,
-    /// Stages the forward pass recomputes (every level's sweeps of its blocks).
-    recomputed: usize,
-}
-
 /// How DP keeps its value layers for a problem ([`DynamicProgramming::storage`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TableStorage {
     /// Bytes the layers take at most.
     pub bytes: usize,
     /// Checkpoint levels (1: the full table); each beyond it costs up to one more backward
     /// pass.
     pub checkpoint_levels: usize,
-}
-
-/// Most checkpoint levels DP uses before it refuses (each level costs one more backward pass of
-/// time and divides memory by about stages^(1/levels)).
-pub const MAX_CHECKPOINT_LEVELS: usize = 8;
-
-/// The smallest integer s with s^levels ≥ n^k, i.e. ⌈n^(k/levels)⌉ without rounding error.
-fn root_ceil(n: usize, k: u32, levels: u32) -> usize {
-    let pow = |b: u128, e: u32| b.checked_pow(e).unwrap_or(u128::MAX);
-    let target = pow(n as u128, k);
-    let mut s = ((n as f64).powf(k as f64 / levels as f64).ceil() as usize).max(1);
-    while s > 1 && pow(s as u128 - 1, levels) >= target {
-        s -= 1;
-    }
-    while pow(s as u128, levels) < target {
-        s += 1;
-    }
-    s
-}
-
-/// The blocks `(start, end]` of stages 0..=n at each level of `strides` (level 0: the route's).
-fn for_each_block(n: usize, strides: &[usize], f: &mut dyn FnMut(usize, usize, usize)) {
-    // (level, start, end): level l's block, whose layers level l + 1 sweeps.
-    let mut stack: Vec<(usize, usize, usize)> = (0..n.div_ceil(strides[0]))
-        .map(|k| (0, k * strides[0], ((k + 1) * strides[0]).min(n)))
-        .rev()
-        .collect();
-    while let Some((l, a, e)) = stack.pop() {
-        f(l, a, e);
-        if let Some(&s) = strides.get(l + 1) {
-            let blocks = (e - a).div_ceil(s);
-            stack.extend(
-                (0..blocks)
-                    .rev()
-                    .map(|k| (l + 1, a + k * s, (a + (k + 1) * s).min(e))),
-            );
-        }
-    }
-}
-
-/// The plan for layers of `layer_bytes[i]` bytes at stages 0..=N with `levels` checkpoint
-/// levels: strides ⌈N^((levels − 1 − l)/levels)⌉ (√N and 1 for two).
-fn storage_plan(layer_bytes: &[usize], levels: usize) -> Plan {
-    let n = layer_bytes.len().saturating_sub(1);
-    let levels = levels.max(1);
-    let mut strides: Vec<usize> = (0..levels)
-        .map(|l| root_ceil(n.max(1), (levels - 1 - l) as u32, levels as u32))
-        .collect();
-    strides.dedup();
-    let sum = |it: &mut dyn Iterator<Item = usize>| it.fold(0usize, |a, b| a.saturating_add(b));
-    // Level 0: the layers the backward pass keeps.
-    let level0 = sum(&mut layer_bytes
-        .iter()
-        .enumerate()
-        .filter(|&(i, _)| i.is_multiple_of(strides[0]) || i == n)
-        .map(|(_, &b)| b));
-    // Deeper levels: the widest block's kept layers, one block per level at a time.
-    let mut widest_kept = vec![0usize; strides.len()];
-    let mut recomputed = 0usize;
-    if strides.len() > 1 {
-        for_each_block(n, &strides[..strides.len() - 1], &mut |l, a, e| {
-            let s = strides[l + 1];
-            let kept = sum(&mut ((a + 1)..e)
-                .filter(|i| (i - a).is_multiple_of(s))
-                .map(|i| layer_bytes[i]));
-            widest_kept[l + 1] = widest_kept[l + 1].max(kept);
-            recomputed += (e - a).saturating_sub(1);
-        });
-    }
-    let widest = layer_bytes.iter().copied().max().unwrap_or(0);
-    // In flight beyond what is kept: the layer being computed, and at an intermediate level of
-    // three or more the one before it, which that level does not keep.
-    let in_flight = match strides.len() {
-        1 => 0,
-        2 => widest,
-        _ => widest.saturating_mul(2),
-    };
-    let bytes = widest_kept
-        .iter()
-        .fold(level0, |a, &b| a.saturating_add(b))
-        .saturating_add(in_flight);
-    Plan {
-        strides,
-        bytes,
-        recomputed,
-    }
+    /// The level-0 stride (1: the full table).
+    pub stride: usize,
+    /// What the checkpoints' recomputation costs, in backward passes: the stages it values,
+    /// counted by the controls reachable in each ([`CheckpointStrides`]; a model, not a
+    /// measurement).
+    pub recompute_passes: f64,
 }
 
 impl DynamicProgramming {
     /// How the value layers of `p` are kept with these settings: bytes at most, and the
-    /// checkpoint levels (1: the full table; 2: checkpoints every ≈ √N stages; more where two
-    /// levels would not fit in `memory_limit_bytes`).
+    /// checkpoint levels (1: the full table; more where it does not fit, as `strides` says).
     pub fn storage<P: DpProblem>(&self, p: &P) -> TableStorage {
         let plan = self.plan(p);
+        let (n, lat) = (p.stages(), p.lattice());
+        let cost = RecomputeCost::new(n, lat.levels, lat.slew);
         TableStorage {
             bytes: plan.bytes,
             checkpoint_levels: plan.strides.len(),
+            stride: plan.strides[0],
+            recompute_passes: cost.of(n, &plan.strides) / n.max(1) as f64,
         }
     }
 
@@ -374,25 +302,39 @@ impl DynamicProgramming {
         self.storage(p).checkpoint_levels
     }
 
-    /// The full table if it fits in `full_table_bytes`, else the fewest checkpoint levels (from
-    /// two) that fit in `memory_limit_bytes`, else the deepest.
+    /// The full table if it fits in `full_table_bytes` (and the memory limit); else, as
+    /// `strides` says, the checkpoints that recompute least within the memory limit and the
+    /// whole table's size, or the fewest evenly spaced levels that fit; else the deepest even
+    /// plan (which the solve refuses).
     fn plan<P: DpProblem>(&self, p: &P) -> Plan {
         let shape = Layout::of(p);
-        let bytes: Vec<usize> = (0..=p.stages())
-            .map(|i| shape.stage_layer_len(p, i) * 8)
-            .collect();
-        let full = storage_plan(&bytes, 1);
+        let n = p.stages();
+        let bytes: Vec<usize> = (0..=n).map(|i| shape.stage_layer_len(p, i) * 8).collect();
+        let full = plan_with(&bytes, &[1]);
         // A full table is kept only within the memory limit too (a limit below
         // `full_table_bytes` asks for checkpoints, not for a refusal).
         if full.bytes <= self.full_table_bytes.min(self.memory_limit_bytes) {
             return full;
         }
-        let mut plan = storage_plan(&bytes, 2);
+        let even = |levels| plan_with(&bytes, &even_strides(n, levels));
+        if self.strides == CheckpointStrides::Fastest {
+            let lat = p.lattice();
+            let cost = RecomputeCost::new(n, lat.levels, lat.slew);
+            let widest = bytes.iter().copied().max().unwrap_or(0);
+            let budget = self.memory_limit_bytes.min(full.bytes);
+            if let Some(strides) = fastest_strides(n, widest, budget, &cost) {
+                let plan = plan_with(&bytes, &strides);
+                if plan.bytes <= self.memory_limit_bytes {
+                    return plan;
+                }
+            }
+        }
+        let mut plan = even(2);
         for levels in 3..=MAX_CHECKPOINT_LEVELS {
             if plan.bytes <= self.memory_limit_bytes {
                 break;
             }
-            plan = storage_plan(&bytes, levels);
+            plan = even(levels);
         }
         plan
     }
@@ -411,11 +353,17 @@ impl DynamicProgramming {
         let t0 = Instant::now();
         let n = p.stages();
         let lat = *p.lattice();
-        let shape = Layout::of(p);
+        let mut shape = Layout::of(p);
         if shape.grid < 2 {
             return Err(DpError::Grid(shape.grid));
         }
         let plan = self.plan(p);
+        if plan.strides.len() > 1 {
+            shape.capacity = (0..=n)
+                .map(|i| shape.stage_layer_len(p, i))
+                .max()
+                .unwrap_or(0);
+        }
         if plan.bytes > self.memory_limit_bytes {
             return Err(DpError::TooLarge {
                 need: plan.bytes,
@@ -724,10 +672,12 @@ fn backward_stage<P: DpProblem>(
             },
         );
     let q = &q[..];
-    // Exactly the stage's size: a layer kept holds only its stage's modes.
+    // The stage's size; a layer is made big enough for any stage, so that checkpoints reuse
+    // the layers they are done with (no allocation, and no heap left in pieces of every
+    // stage's size).
     let len = shape.stage_layer_len(p, i);
-    if cur.capacity() != len {
-        *cur = Vec::with_capacity(len);
+    if cur.capacity() < len {
+        *cur = Vec::with_capacity(len.max(shape.capacity));
     }
     // Every value is written below: a reused layer keeps its old values until then.
     cur.resize(len, f64::INFINITY);
@@ -911,20 +861,5 @@ mod tests {
             named: vec![run(1, 0, 0, 3)],
         });
         assert_ne!(bits(&wrong), bits(&plain));
-    }
-
-    #[test]
-    fn strides_are_exact_integer_roots() {
-        // 127² = 16 129 ≥ 16 092 > 126².
-        assert_eq!(root_ceil(16_092, 1, 2), 127);
-        assert_eq!(root_ceil(10_000, 1, 2), 100);
-        assert_eq!(root_ceil(1_000, 2, 3), 100);
-        assert_eq!(root_ceil(1_000, 1, 3), 10);
-        assert_eq!(root_ceil(7, 0, 3), 1);
-        let plan = storage_plan(&vec![8; 16_093], 3);
-        assert_eq!(plan.strides, vec![638, 26, 1]);
-        // Every stage but the checkpoints of level 0 is recomputed once per deeper level, less
-        // each level's block boundaries.
-        assert!(plan.recomputed < 2 * 16_092 && plan.recomputed > 16_092);
     }
 }

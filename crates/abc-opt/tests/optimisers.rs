@@ -1,5 +1,6 @@
 //! Optimisers against known optima, each other, and the thesis' colony.
 
+use abc_opt::dp::CheckpointStrides;
 use abc_opt::synthetic::{BoostClimb, ChargeBudget};
 use abc_opt::{
     evaluate, exhaustive_search, Abc, AbcConfig, DynamicProgramming, Problem, ThesisAbc,
@@ -338,6 +339,7 @@ fn checkpointed_dp_gives_the_plan_of_the_full_table_in_less_memory() {
         let full = DynamicProgramming::default();
         let checkpointed = DynamicProgramming {
             full_table_bytes: 0,
+            strides: CheckpointStrides::Even,
             ..Default::default()
         };
         let a = full.solve(&p).unwrap();
@@ -372,6 +374,7 @@ fn recomputed_blocks_value_only_the_controls_reachable_from_the_one_applied() {
         let full = DynamicProgramming::default().solve(&p).unwrap();
         let two = DynamicProgramming {
             full_table_bytes: 0,
+            strides: CheckpointStrides::Even,
             ..Default::default()
         };
         assert_eq!(two.checkpoint_levels(&p), 2);
@@ -389,12 +392,70 @@ fn recomputed_blocks_value_only_the_controls_reachable_from_the_one_applied() {
     let full = DynamicProgramming::default().solve(&free).unwrap();
     let s = DynamicProgramming {
         full_table_bytes: 0,
+        strides: CheckpointStrides::Even,
         ..Default::default()
     }
     .solve(&free)
     .unwrap();
     assert_eq!(s.levels, full.levels);
     assert!((s.evaluations - full.evaluations) * 10 > full.evaluations * 7);
+}
+
+/// With room beyond the least memory, checkpoints spaced for the least recomputation
+/// (the default) give the full table's plan for fewer evaluations than evenly spaced ones at
+/// the same limit, within it; and more room never costs more of them.
+#[test]
+fn checkpoints_spaced_by_the_memory_they_may_take_recompute_less() {
+    for (stages, seed) in [(400, 11), (150, 12), (1000, 13)] {
+        let p = ChargeBudget::random(stages, 41, Some(1), seed);
+        let full = DynamicProgramming::default().solve(&p).unwrap();
+        let even = |limit| DynamicProgramming {
+            full_table_bytes: 0,
+            memory_limit_bytes: limit,
+            strides: CheckpointStrides::Even,
+        };
+        let least = even(usize::MAX).table_bytes(&p);
+        let mut last = u64::MAX;
+        for room in [1, 2, 4, 8] {
+            let limit = least * room;
+            let fast = DynamicProgramming {
+                strides: CheckpointStrides::Fastest,
+                ..even(limit)
+            };
+            assert!(
+                fast.table_bytes(&p) <= limit,
+                "{stages} stages, limit {limit}"
+            );
+            let (e, f) = (even(limit).solve(&p).unwrap(), fast.solve(&p).unwrap());
+            assert_eq!(f.levels, full.levels, "{stages} stages, limit {limit}");
+            assert_eq!(f.cost, full.cost);
+            assert!(f.evaluations <= last, "{stages} stages, limit {limit}");
+            if room > 1 {
+                assert!(
+                    f.evaluations < e.evaluations,
+                    "{stages} stages, limit {limit}: {} vs {} evaluations evenly spaced",
+                    f.evaluations,
+                    e.evaluations
+                );
+            }
+            last = f.evaluations;
+        }
+        // Room for half the table: blocks of two or three stages, whose recomputation values
+        // 5 and 7 of the 41 levels, cost about a tenth of a backward pass (evenly spaced: over
+        // half of one).
+        let half = DynamicProgramming {
+            strides: CheckpointStrides::Fastest,
+            ..even(DynamicProgramming::default().table_bytes(&p) / 2)
+        }
+        .solve(&p)
+        .unwrap();
+        let extra = half.evaluations - full.evaluations;
+        assert!(
+            extra * 20 < full.evaluations * 3,
+            "{stages} stages: {extra} more than the full table's {}",
+            full.evaluations
+        );
+    }
 }
 
 /// Where two checkpoint levels do not fit in the memory limit, DP checkpoints deeper (three,
@@ -407,6 +468,7 @@ fn deeper_checkpoints_fit_a_tighter_memory_limit_with_the_same_plan() {
         let full = DynamicProgramming::default().solve(&p).unwrap();
         let two = DynamicProgramming {
             full_table_bytes: 0,
+            strides: CheckpointStrides::Even,
             ..Default::default()
         };
         assert_eq!(two.checkpoint_levels(&p), 2);
@@ -417,6 +479,7 @@ fn deeper_checkpoints_fit_a_tighter_memory_limit_with_the_same_plan() {
             let dp = DynamicProgramming {
                 full_table_bytes: 0,
                 memory_limit_bytes: limit,
+                strides: CheckpointStrides::Even,
             };
             let mut calls = (0, 0);
             let Ok(s) = dp.solve_with_progress(&p, &mut |d, t| calls = (d, t)) else {
@@ -532,6 +595,11 @@ fn dp_with_modes_not_in_use_agrees_with_exhaustive_search() {
             DynamicProgramming::default(),
             DynamicProgramming {
                 full_table_bytes: 0,
+                ..Default::default()
+            },
+            DynamicProgramming {
+                full_table_bytes: 0,
+                strides: CheckpointStrides::Even,
                 ..Default::default()
             },
         ] {

@@ -16,8 +16,8 @@ use serde::Serialize;
 use recording::RouteRecording;
 
 /// The gap probe's DP keeps a whole table only up to this size, checkpoints above (the same
-/// plan), so that the bench's peak memory stays near the loop's rather than the ≈ 600 MB of an
-/// 8 km whole table.
+/// plan; evenly spaced, the least memory), so that the bench's peak memory stays near the
+/// loop's rather than the ≈ 600 MB of an 8 km whole table.
 const PROBE_FULL_TABLE_BYTES: usize = 256 << 20;
 
 /// Delegates to the ABC and, every `every` replans, solves the same horizon with DP.
@@ -71,6 +71,7 @@ impl Controller for Probe<'_> {
                 .with_prepared(Default::default());
             let probe = DynamicProgramming {
                 full_table_bytes: PROBE_FULL_TABLE_BYTES,
+                strides: abc_opt::dp::CheckpointStrides::Even,
                 ..Default::default()
             };
             if let Ok(dp) = probe.solve(&p) {

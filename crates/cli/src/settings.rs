@@ -51,7 +51,8 @@ pub struct DpSettings {
     pub grid: DpGrid,
     pub refine: TubeRefinement,
     /// Most bytes the value layers may take (`--dp-memory-mb`): within it DP keeps every layer,
-    /// beyond it checkpoints and recomputes, the same plan for more time.
+    /// beyond it checkpoints and recomputes (the same plan for more time), as little as the
+    /// limit allows.
     pub memory_limit_bytes: usize,
 }
 
@@ -67,11 +68,12 @@ impl Default for DpSettings {
 
 impl DpSettings {
     /// The DP solver these settings ask for: every layer kept when they fit the limit, else
-    /// the fewest checkpoint levels that do.
+    /// the checkpoints that recompute least within it.
     pub fn solver(&self) -> abc_opt::DynamicProgramming {
         abc_opt::DynamicProgramming {
             memory_limit_bytes: self.memory_limit_bytes,
             full_table_bytes: self.memory_limit_bytes,
+            strides: abc_opt::dp::CheckpointStrides::Fastest,
         }
     }
 }

@@ -55,9 +55,10 @@ pub struct RecedingAbcConfig {
 pub const COLD_DEADLINE_SHARE: f64 = 0.5;
 
 /// Up to this size the cold start's seed DP keeps its whole value table; beyond it the DP
-/// checkpoints (the same plan for one more backward pass). Over a 160-segment horizon the
-/// whole table is ≈ 15 MB (the hill; 16 MB where the horizon starts at a stop) — the largest
-/// allocation of a trip, which a replay's peak memory would otherwise be.
+/// checkpoints, evenly spaced for the least memory (the same plan for one more backward pass).
+/// Over a 160-segment horizon the whole table is ≈ 15 MB (the hill; 16 MB where the horizon
+/// starts at a stop) — the largest allocation of a trip, which a replay's peak memory would
+/// otherwise be.
 pub const COLD_DP_SEED_FULL_TABLE_BYTES: usize = 4 << 20;
 
 /// How large a colony is and how long it searches: the part of [`AbcConfig`] a cold start sets
@@ -239,6 +240,7 @@ impl Controller for RecedingAbc {
         let dp_seed = match (cold, self.cfg.cold_dp_seed) {
             (true, Some(grid)) => abc_opt::DynamicProgramming {
                 full_table_bytes: COLD_DP_SEED_FULL_TABLE_BYTES,
+                strides: abc_opt::dp::CheckpointStrides::Even,
                 ..Default::default()
             }
             .solve(&problem.clone().with_dp(grid))
