@@ -178,13 +178,16 @@ pub fn build(
                 e => anyhow::anyhow!("dp: {e}"),
             })?;
             bar.finish_and_clear();
-            let levels = planned.storage.checkpoint_levels;
-            if levels > 1 {
+            let storage = planned.storage;
+            if storage.checkpoint_levels > 1 {
+                // In the flag's unit, MB of 2^20 bytes, so that the two compare.
                 eprintln!(
-                    "dp: value layers {:.0} MB in {levels} checkpoint levels ({} more backward \
-                     pass(es)) to fit --dp-memory-mb {}",
-                    planned.storage.bytes as f64 / 1e6,
-                    levels - 1,
+                    "dp: value layers {:.0} MB in {} checkpoint levels (every {} stages; \
+                     recomputing ≈ {:.2} backward passes' worth) to fit --dp-memory-mb {}",
+                    storage.bytes as f64 / (1u64 << 20) as f64,
+                    storage.checkpoint_levels,
+                    storage.stride,
+                    storage.recompute_passes,
                     dp.memory_limit_bytes >> 20
                 );
             }
