@@ -45,6 +45,9 @@ mod plan;
 use plan::{even_strides, fastest_strides, plan_with, Plan, RecomputeCost};
 pub use plan::{CheckpointStrides, MAX_CHECKPOINT_LEVELS};
 
+/// Bytes of one value in a layer.
+const VALUE_BYTES: usize = std::mem::size_of::<f64>();
+
 /// What DP needs beyond [`Problem`].
 pub trait DpProblem: Problem {
     /// Number of grid points of the discretised coordinate.
@@ -282,13 +285,11 @@ impl DynamicProgramming {
     /// checkpoint levels (1: the full table; more where it does not fit, as `strides` says).
     pub fn storage<P: DpProblem>(&self, p: &P) -> TableStorage {
         let plan = self.plan(p);
-        let (n, lat) = (p.stages(), p.lattice());
-        let cost = RecomputeCost::new(n, lat.levels, lat.slew);
         TableStorage {
             bytes: plan.bytes,
             checkpoint_levels: plan.strides.len(),
             stride: plan.strides[0],
-            recompute_passes: cost.of(n, &plan.strides) / n.max(1) as f64,
+            recompute_passes: plan.recompute_passes,
         }
     }
 
@@ -309,32 +310,42 @@ impl DynamicProgramming {
     fn plan<P: DpProblem>(&self, p: &P) -> Plan {
         let shape = Layout::of(p);
         let n = p.stages();
-        let bytes: Vec<usize> = (0..=n).map(|i| shape.stage_layer_len(p, i) * 8).collect();
+        let bytes: Vec<usize> = (0..=n)
+            .map(|i| shape.stage_layer_len(p, i) * VALUE_BYTES)
+            .collect();
         let full = plan_with(&bytes, &[1]);
         // A full table is kept only within the memory limit too (a limit below
         // `full_table_bytes` asks for checkpoints, not for a refusal).
         if full.bytes <= self.full_table_bytes.min(self.memory_limit_bytes) {
             return full;
         }
-        let even = |levels| plan_with(&bytes, &even_strides(n, levels));
-        if self.strides == CheckpointStrides::Fastest {
-            let lat = p.lattice();
-            let cost = RecomputeCost::new(n, lat.levels, lat.slew);
-            let widest = bytes.iter().copied().max().unwrap_or(0);
-            let budget = self.memory_limit_bytes.min(full.bytes);
-            if let Some(strides) = fastest_strides(n, widest, budget, &cost) {
-                let plan = plan_with(&bytes, &strides);
-                if plan.bytes <= self.memory_limit_bytes {
-                    return plan;
-                }
+        let lat = p.lattice();
+        let cost = RecomputeCost::new(n, lat.levels, lat.slew);
+        let fastest = match self.strides {
+            CheckpointStrides::Fastest => {
+                let widest = bytes.iter().copied().max().unwrap_or(0);
+                let budget = self.memory_limit_bytes.min(full.bytes);
+                fastest_strides(n, widest, budget, &cost)
+                    .map(|strides| plan_with(&bytes, &strides))
+                    .filter(|plan| plan.bytes <= self.memory_limit_bytes)
             }
-        }
-        let mut plan = even(2);
+            CheckpointStrides::Even => None,
+        };
+        let mut plan = fastest.unwrap_or_else(|| self.fewest_even_levels(&bytes));
+        plan.recompute_passes = cost.of(n, &plan.strides) / n.max(1) as f64;
+        plan
+    }
+
+    /// The fewest evenly spaced checkpoint levels (from two) whose layers fit the memory
+    /// limit, else the deepest.
+    fn fewest_even_levels(&self, bytes: &[usize]) -> Plan {
+        let n = bytes.len() - 1;
+        let mut plan = plan_with(bytes, &even_strides(n, 2));
         for levels in 3..=MAX_CHECKPOINT_LEVELS {
             if plan.bytes <= self.memory_limit_bytes {
                 break;
             }
-            plan = even(levels);
+            plan = plan_with(bytes, &even_strides(n, levels));
         }
         plan
     }
@@ -358,12 +369,7 @@ impl DynamicProgramming {
             return Err(DpError::Grid(shape.grid));
         }
         let plan = self.plan(p);
-        if plan.strides.len() > 1 {
-            shape.capacity = (0..=n)
-                .map(|i| shape.stage_layer_len(p, i))
-                .max()
-                .unwrap_or(0);
-        }
+        shape.capacity = plan.layer_room_bytes / VALUE_BYTES;
         if plan.bytes > self.memory_limit_bytes {
             return Err(DpError::TooLarge {
                 need: plan.bytes,

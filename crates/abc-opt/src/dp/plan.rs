@@ -26,13 +26,18 @@ pub enum CheckpointStrides {
 /// Level 0 keeps every `strides[0]`-th layer of the route (and the last); level l keeps, within
 /// one block of level l − 1 at a time, every `strides[l]`-th layer from the block's start. The
 /// last stride is 1: its block is kept whole. `[1]` is the full table.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub(super) struct Plan {
     pub strides: Vec<usize>,
     /// Bytes the layers take at most.
     pub bytes: usize,
+    /// Bytes each layer is made room for: the widest stage's where checkpoints reuse layers
+    /// for any stage, 0 (each its own stage's) for the full table.
+    pub layer_room_bytes: usize,
     /// Stages the forward pass recomputes (every level's sweeps of its blocks).
     pub recomputed: usize,
+    /// What that recomputation costs, in backward passes ([`RecomputeCost`]; a model).
+    pub recompute_passes: f64,
 }
 
 /// Most checkpoint levels DP uses before it refuses (each level costs one more backward pass of
@@ -93,18 +98,12 @@ fn in_flight(levels: usize) -> usize {
     }
 }
 
-/// The plan with `strides` for layers of `layer_bytes[i]` bytes at stages 0..=N. The full
-/// table holds each layer at its stage's size; checkpoints reuse the layers they are done with
-/// for any stage, so each held layer counts as the widest.
-pub(super) fn plan_with(layer_bytes: &[usize], strides: &[usize]) -> Plan {
-    let n = layer_bytes.len().saturating_sub(1);
-    let sum = |it: &mut dyn Iterator<Item = usize>| it.fold(0usize, |a, b| a.saturating_add(b));
+/// Layers a plan with `strides` over `n` stages holds at once, and the stages its forward pass
+/// recomputes.
+fn held_layers(n: usize, strides: &[usize]) -> (usize, usize) {
     if strides.len() <= 1 {
-        return Plan {
-            strides: vec![1],
-            bytes: sum(&mut layer_bytes.iter().copied()),
-            recomputed: 0,
-        };
+        // Every layer, none recomputed (the full table, as few stages make even strides).
+        return (n + 1, 0);
     }
     // Level 0: the layers the backward pass keeps.
     let level0 = (0..=n)
@@ -119,12 +118,33 @@ pub(super) fn plan_with(layer_bytes: &[usize], strides: &[usize]) -> Plan {
         widest_kept[l + 1] = widest_kept[l + 1].max(kept);
         recomputed += (e - a).saturating_sub(1);
     });
-    let widest = layer_bytes.iter().copied().max().unwrap_or(0);
     let layers = widest_kept.iter().sum::<usize>() + level0 + in_flight(strides.len());
+    (layers, recomputed)
+}
+
+/// The plan with `strides` for layers of `layer_bytes[i]` bytes at stages 0..=N (its
+/// recomputation's cost left at 0, for the caller that has the cost model). The full table
+/// holds each layer at its stage's size; checkpoints reuse the layers they are done with for
+/// any stage, so each held layer counts as the widest.
+pub(super) fn plan_with(layer_bytes: &[usize], strides: &[usize]) -> Plan {
+    let n = layer_bytes.len().saturating_sub(1);
+    if strides.len() <= 1 {
+        return Plan {
+            strides: vec![1],
+            bytes: layer_bytes.iter().fold(0usize, |a, &b| a.saturating_add(b)),
+            layer_room_bytes: 0,
+            recomputed: 0,
+            recompute_passes: 0.0,
+        };
+    }
+    let widest = layer_bytes.iter().copied().max().unwrap_or(0);
+    let (layers, recomputed) = held_layers(n, strides);
     Plan {
         strides: strides.to_vec(),
         bytes: layers.saturating_mul(widest),
+        layer_room_bytes: widest,
         recomputed,
+        recompute_passes: 0.0,
     }
 }
 
@@ -223,11 +243,11 @@ pub(super) fn fastest_strides(
             s1 += 1;
         }
     }
-    // Deeper, evenly spaced (their layers counted exactly: [`plan_with`] decides).
+    // Deeper, evenly spaced (their layers counted as [`plan_with`] counts them).
     for levels in 2..=MAX_CHECKPOINT_LEVELS {
         let strides = even_strides(n, levels);
-        let bytes = plan_with(&vec![widest_bytes; n + 1], &strides).bytes;
-        consider(strides, bytes / widest_bytes.max(1));
+        let held = held_layers(n, &strides).0;
+        consider(strides, held);
     }
     best.map(|(_, _, s)| s)
 }
