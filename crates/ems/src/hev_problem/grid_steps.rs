@@ -78,6 +78,8 @@ struct Scratch {
     templates: Vec<VehicleState>,
     /// A tube's battery points (its grid moves with the stage).
     tube_cells: Vec<SocPoint>,
+    /// The next SoCs of a run of grid points one split served.
+    socs: Vec<f64>,
 }
 
 thread_local! {
@@ -144,6 +146,7 @@ impl HevProblem<'_> {
             candidates,
             templates,
             tube_cells,
+            socs,
         } = sc;
         let cells: &[SocPoint] = if stage < self.dp_tube.len() {
             let b = self.vehicle.battery();
@@ -155,6 +158,9 @@ impl HevProblem<'_> {
         };
         templates.clear();
         templates.extend((0..slots).map(|mode| self.grid_state_in_mode(stage, 0, mode)));
+        if socs.len() < g {
+            socs.resize(g, 0.0);
+        }
         if nexts.len() < slots * g {
             // Every entry read is written first: only grown, never cleared.
             nexts.resize(slots * g, templates[0]);
@@ -271,8 +277,32 @@ impl HevProblem<'_> {
                         let keep_nexts = engine + 1 < engines;
                         let mut over = self.vehicle.split_over(prep, &mut split, &template);
                         let mut run_start = j;
-                        for (jj, cell) in cells.iter().enumerate().take(end).skip(j) {
-                            let (next, fuel_g) = over.step(cell);
+                        let mut jj = j;
+                        while jj < end {
+                            // The points the split serves, their battery part in one loop.
+                            if let Some(run) = over.step_served(&cells[jj..end], socs) {
+                                let cost = self.cost_of(run.fuel_g);
+                                let to_mode = next_mode(&run.next);
+                                for (k, &soc) in socs[..run.count].iter().enumerate() {
+                                    let next = VehicleState { soc, ..run.next };
+                                    if keep_nexts {
+                                        nexts[mode * g + jj + k] = next;
+                                    }
+                                    let outside = if self.in_tube(stage + 1, soc) {
+                                        0.0
+                                    } else {
+                                        INFEASIBLE_PENALTY
+                                    };
+                                    out[mode * g + jj + k] = GridStep {
+                                        cost: cost + outside,
+                                        position: self.grid_position(stage + 1, &next),
+                                        mode: to_mode,
+                                    };
+                                }
+                                jj += run.count;
+                                continue;
+                            }
+                            let (next, fuel_g) = over.step(&cells[jj]);
                             let sp = over.split();
                             if sp.splits_made() != splits[split_ix].splits_made() {
                                 if run_start < jj {
@@ -296,6 +326,7 @@ impl HevProblem<'_> {
                                 position: self.grid_position(stage + 1, &next),
                                 mode: next_mode(&next),
                             };
+                            jj += 1;
                         }
                         push_run(runs, runs_from, run_start, end, Some(split_ix));
                     }

@@ -242,6 +242,18 @@ impl SplitAcrossSoc {
     }
 }
 
+/// What the steps of a run of SoCs that one split served share
+/// ([`SplitOverSoc::step_served`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServedRun {
+    /// How many points were stepped.
+    pub count: usize,
+    /// The next state of each, but for its SoC (this one is the first point's).
+    pub next: VehicleState,
+    /// Fuel of each step, g.
+    pub fuel_g: f64,
+}
+
 /// How a state's step follows from another's that differs only in the engine's clock
 /// ([`Vehicle::clock_restep`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -361,6 +373,65 @@ impl SplitOverSoc<'_> {
             flags | m.eval_flags,
             engine,
         )
+    }
+
+    /// [`Self::step`] of the leading points of `points` (at most `socs.len()` of them) that
+    /// the split made so far serves, with their next SoCs written to `socs`: every other
+    /// output of those steps is the same, given once. None where no split serves the first
+    /// point, or where the steps are not all alike but for the SoC (a segment that ends in a
+    /// stop, whose dwell depends on the SoC; a state whose entry speed is not the
+    /// preparation's): step that point with [`Self::step`], which makes the split anew.
+    ///
+    /// Each SoC is exactly what [`Self::step`] gives: the same split, engine outcome and
+    /// battery arithmetic, in a loop that does nothing else, so that consecutive points' long
+    /// divisions overlap instead of waiting on the rest of a step.
+    #[inline(always)]
+    pub fn step_served(&mut self, points: &[SocPoint], socs: &mut [f64]) -> Option<ServedRun> {
+        let v = self.vehicle;
+        let but_soc = self.but_soc?;
+        if self.prep.dwell > 0.0 {
+            return None;
+        }
+        let split = &*self.split;
+        let m = split.made.as_ref()?;
+        if !*self
+            .may_serve
+            .get_or_insert_with(|| split.may_serve(&self.state, &but_soc))
+        {
+            return None;
+        }
+        let points = &points[..points.len().min(socs.len())];
+        // A SoC inside [0, 1] is its own sanitised SoC and sets no flag.
+        let count = points
+            .iter()
+            .take_while(|p| {
+                (0.0..=1.0).contains(&p.cell.soc) && m.asks.admitted_at(v, p, m.ev.time_s)
+            })
+            .count();
+        if count == 0 {
+            return None;
+        }
+        let engine = *self
+            .engine
+            .get_or_insert_with(|| v.engine_outcome(&but_soc, &m.ev));
+        for (soc, p) in socs.iter_mut().zip(&points[..count]) {
+            *soc = v
+                .drive_flows(p.cell.soc, &p.cell, &m.ev, engine.start_energy_j)
+                .soc
+                .clamp(0.0, 1.0);
+        }
+        let g = &m.ev.chosen;
+        Some(ServedRun {
+            count,
+            next: VehicleState {
+                speed_mps: m.ev.v1,
+                soc: socs[0],
+                gear: g.gear,
+                engine_on: engine.engine_on,
+                engine_state_s: engine.engine_state_s.min(ENGINE_STATE_CAP_S),
+            },
+            fuel_g: g.fuel_rate * m.ev.time_s + engine.start_fuel_g,
+        })
     }
 
     /// The split as it stepped the last SoC.
@@ -543,6 +614,7 @@ impl Vehicle {
 mod tests {
     use super::*;
     use crate::operating_points::reference_points;
+    use crate::step_types::Segment;
 
     /// The reuse is real: one split made at SoC 60 % serves the whole inside of the SoC window
     /// at every reference point, and boosting at SoC_min (the gate says no) is not served.
@@ -617,6 +689,89 @@ mod tests {
             }
         }
         assert!(remade > 0, "no split was made anew");
+    }
+
+    /// The points a split serves, stepped as a run, are stepped as alone: at every reference
+    /// point and demand, with the engine on and off, after a stop-start crank, for a state
+    /// whose entry speed is not the preparation's (never a run) and on a segment that ends in a
+    /// stop (never a run: the dwell depends on the SoC), across SoCs that cross the window's
+    /// edges and fall outside [0, 1].
+    #[test]
+    fn a_run_of_served_socs_is_stepped_as_alone() {
+        let v = Vehicle::ioniq().unwrap();
+        let points: Vec<SocPoint> = (-3..=63)
+            .map(|k| v.battery.soc_point(k as f64 / 60.0))
+            .collect();
+        let (mut in_runs, mut runs, mut cranked) = (0, 0, 0);
+        for p in reference_points() {
+            for dwell_s in [0.0, 20.0] {
+                let segment = Segment {
+                    dwell_s,
+                    ..p.segment
+                };
+                let prep = v.prepare(p.state.speed_mps, &segment);
+                for demand in [-1.0, -0.3, 0.0, 0.5, 1.0] {
+                    for (on, clock, speed) in [
+                        (true, ENGINE_STATE_CAP_S, 0.0),
+                        (false, ENGINE_STATE_CAP_S, 0.0),
+                        (false, 0.3, 0.0),
+                        (true, ENGINE_STATE_CAP_S, 1.0),
+                    ] {
+                        let state = VehicleState {
+                            engine_on: on,
+                            engine_state_s: clock,
+                            speed_mps: p.state.speed_mps + speed,
+                            ..p.state
+                        };
+                        let mut split = SplitAcrossSoc::new(demand);
+                        let mut over = v.split_over(&prep, &mut split, &state);
+                        let mut socs = vec![f64::NAN; points.len()];
+                        let mut j = 0;
+                        while j < points.len() {
+                            let stepped: Vec<(VehicleState, f64)> = match over
+                                .step_served(&points[j..], &mut socs)
+                            {
+                                Some(run) => {
+                                    assert!(dwell_s == 0.0 && speed == 0.0, "{}", p.name);
+                                    runs += 1;
+                                    in_runs += run.count;
+                                    socs[..run.count]
+                                        .iter()
+                                        .map(|&soc| (VehicleState { soc, ..run.next }, run.fuel_g))
+                                        .collect()
+                                }
+                                None => vec![over.step(&points[j])],
+                            };
+                            for (k, got) in stepped.iter().enumerate() {
+                                let at = VehicleState {
+                                    soc: points[j + k].cell.soc,
+                                    ..state
+                                };
+                                let plain = v.step(&at, demand, &segment);
+                                if stepped.len() > 1 && plain.diag.engine_started {
+                                    cranked += 1;
+                                }
+                                assert_eq!(
+                                    *got,
+                                    (plain.next, plain.fuel_g),
+                                    "{} dwell {dwell_s} demand {demand} on {on} clock {clock} SoC {}",
+                                    p.name,
+                                    at.soc
+                                );
+                            }
+                            j += stepped.len();
+                        }
+                    }
+                }
+            }
+        }
+        // Most of the points that may be (no stop, the preparation's speed: 4 020) are stepped
+        // in runs, and the runs are long.
+        assert!(
+            in_runs > 3_000 && in_runs > 10 * runs,
+            "{in_runs} points in {runs} runs"
+        );
+        assert!(cranked > 0, "no run started the engine");
     }
 
     /// A settled engine's split serves a recent one's clock exactly where the rule was not

@@ -37,7 +37,7 @@ use crate::dynamics::RoadForces;
 use crate::step_types::*;
 use crate::vehicle::Vehicle;
 
-pub use across_soc::{ClockRestep, SplitAcrossSoc, SplitOverSoc};
+pub use across_soc::{ClockRestep, ServedRun, SplitAcrossSoc, SplitOverSoc};
 use gear::EvalPre;
 
 /// Lowest mean speed at which a segment is traversed, m/s (the distance domain cannot stand still).
@@ -167,6 +167,14 @@ struct EngineOutcome {
     start_energy_j: f64,
     /// The engine's clock at the end of the drive (before a dwell), s.
     engine_state_s: f64,
+}
+
+/// The battery's part of a drive ([`Vehicle::drive_flows`]).
+struct DriveFlows {
+    flow: crate::battery::BatteryFlow,
+    crank: Option<crate::battery::BatteryFlow>,
+    /// SoC at the end of the drive, before any dwell.
+    soc: f64,
 }
 
 /// The distance domain cannot stand still: the segment's mean speed is at least the floor.
@@ -441,6 +449,37 @@ impl Vehicle {
         }
     }
 
+    /// The battery's flows over the drive of `ev` from SoC `soc` at `cell` (the engine's crank,
+    /// of `start_energy_j`, its own short draw after it) and the SoC they leave, before any
+    /// dwell: all of a step's battery part that a step without a dwell needs for its next state.
+    #[inline(always)]
+    fn drive_flows(
+        &self,
+        soc: f64,
+        cell: &crate::battery::CellPoint,
+        ev: &gear::Eval,
+        start_energy_j: f64,
+    ) -> DriveFlows {
+        let bat = &self.battery;
+        let flow = bat.flow_at(cell, ev.chosen.elec_power + self.accessory_load_w);
+        let soc = bat.next_soc(soc, &flow, ev.time_s);
+        if start_energy_j > 0.0 {
+            // The crank is its own short draw, whatever the segment's length.
+            let crank = bat.flow_at(cell, start_energy_j / CRANK_TIME_S);
+            DriveFlows {
+                flow,
+                crank: Some(crank),
+                soc: bat.next_soc(soc, &crank, CRANK_TIME_S),
+            }
+        } else {
+            DriveFlows {
+                flow,
+                crank: None,
+                soc,
+            }
+        }
+    }
+
     /// [`Self::conclude`] from the SoC `soc` (sanitised) with the engine's outcome known.
     #[inline(always)]
     fn conclude_with(
@@ -467,18 +506,18 @@ impl Vehicle {
         } = engine;
         let mut engine_state_s = engine_state_s;
         let aux = self.accessory_load_w;
-        let flow = bat.flow_at(cell, g.elec_power + aux);
-        let mut next_soc = bat.next_soc(soc, &flow, ev.time_s);
+        let DriveFlows {
+            flow,
+            crank,
+            soc: mut next_soc,
+        } = self.drive_flows(soc, cell, ev, start_energy);
         let loss_w = |f: &crate::battery::BatteryFlow| f.joule_loss_w + f.coulomb_loss_w;
         let (mut chemical_j, mut terminal_j, mut loss_j) = (
             flow.chemical_power_w * ev.time_s,
             flow.terminal_power_w * ev.time_s,
             loss_w(&flow) * ev.time_s,
         );
-        if start_energy > 0.0 {
-            // The crank is its own short draw, whatever the segment's length.
-            let crank = bat.flow_at(cell, start_energy / CRANK_TIME_S);
-            next_soc = bat.next_soc(next_soc, &crank, CRANK_TIME_S);
+        if let Some(crank) = crank {
             chemical_j += crank.chemical_power_w * CRANK_TIME_S;
             terminal_j += crank.terminal_power_w * CRANK_TIME_S;
             loss_j += loss_w(&crank) * CRANK_TIME_S;
