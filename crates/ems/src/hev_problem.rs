@@ -150,11 +150,17 @@ pub struct HevProblem<'a> {
     /// Per stage, the SoC range DP's grid spans instead of the whole window (empty: none; see
     /// [`Self::with_dp_tube`]).
     dp_tube: Vec<(f64, f64)>,
+    /// The tube's identity (0: none), so that a thread's grid steps look its battery points
+    /// up once per stage ([`Self::tube_key`]), not once per demand.
+    dp_tube_id: u64,
     /// Per segment, the step prepared for the entry speed the plan reaches when nothing limits
     /// it (empty: not prepared). Candidates entering at that speed skip the demand-independent
     /// work; others are stepped afresh, with the same result.
     prepared: Preparation,
 }
+
+/// What a tube's grid points at one stage are made of ([`HevProblem::tube_key`]).
+type TubeKey = (u64, usize, usize, u64, u64);
 
 /// A problem's prepared steps and, per step, its identity in the threads' split memos
 /// ([`crate::split_memo`]). A controller hands it from one replan's problem to the next
@@ -214,6 +220,7 @@ impl<'a> HevProblem<'a> {
             dp_grid: 0,
             dp_cells: Vec::new(),
             dp_tube: Vec::new(),
+            dp_tube_id: 0,
             prepared: Preparation::default(),
         }
     }
@@ -348,7 +355,23 @@ impl<'a> HevProblem<'a> {
             tube.iter()
                 .map(|&(a, b)| (a.max(lo), b.min(hi).max(a.max(lo)))),
         );
+        self.dp_tube_id = crate::split_memo::next_preparation();
         self
+    }
+
+    /// What DP's grid points at `stage` of a tube are made of: the tube's identity (its
+    /// problem's clones share it, and the vehicle), the stage, the points and the range; None
+    /// where the stage has no tube.
+    #[inline]
+    fn tube_key(&self, stage: usize) -> Option<TubeKey> {
+        let &(lo, hi) = self.dp_tube.get(stage)?;
+        Some((
+            self.dp_tube_id,
+            stage,
+            self.dp_grid,
+            lo.to_bits(),
+            hi.to_bits(),
+        ))
     }
 
     /// Whether `soc` lies in DP's tube at `stage` (always, where there is no tube).

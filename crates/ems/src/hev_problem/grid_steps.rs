@@ -18,7 +18,7 @@ use abc_opt::{DpProblem, GridStep, SharedSteps};
 use hev_model::battery::SocPoint;
 use hev_model::{ClockRestep, PreparedSegment, SplitAcrossSoc, VehicleState};
 
-use super::{EngagedKey, HevProblem};
+use super::{EngagedKey, HevProblem, TubeKey};
 
 /// Grid points of one mode up to `end` (from the end of the mode's run before), treated alike.
 #[derive(Debug, Clone, Copy)]
@@ -76,8 +76,9 @@ struct Scratch {
     candidates: Vec<Candidate>,
     /// Per mode, its grid state but for the SoC.
     templates: Vec<VehicleState>,
-    /// A tube's battery points (its grid moves with the stage).
+    /// A tube's battery points (its grid moves with the stage), and what they were made of.
     tube_cells: Vec<SocPoint>,
+    tube_cells_of: Option<TubeKey>,
     /// The next SoCs of a run of grid points one split served.
     socs: Vec<f64>,
 }
@@ -146,12 +147,17 @@ impl HevProblem<'_> {
             candidates,
             templates,
             tube_cells,
+            tube_cells_of,
             socs,
         } = sc;
-        let cells: &[SocPoint] = if stage < self.dp_tube.len() {
-            let b = self.vehicle.battery();
-            tube_cells.clear();
-            tube_cells.extend((0..g).map(|j| b.soc_point(self.grid_soc(stage, j))));
+        let cells: &[SocPoint] = if let Some(key) = self.tube_key(stage) {
+            // Every demand of the stage steps the same points: looked up at its first.
+            if *tube_cells_of != Some(key) {
+                let b = self.vehicle.battery();
+                tube_cells.clear();
+                tube_cells.extend((0..g).map(|j| b.soc_point(self.grid_soc(stage, j))));
+                *tube_cells_of = Some(key);
+            }
             tube_cells
         } else {
             &self.dp_cells
