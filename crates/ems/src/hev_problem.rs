@@ -391,6 +391,13 @@ impl<'a> HevProblem<'a> {
             .unwrap_or_else(|| self.dp_soc_range())
     }
 
+    /// Where `soc` lies on DP's grid spanning `range` ([`Self::dp_range_at`]), in grid points
+    /// ([`DpProblem::grid_position`]).
+    #[inline]
+    fn position_in(&self, (lo, hi): (f64, f64), soc: f64) -> f64 {
+        (soc - lo) / (hi - lo) * (self.dp_grid - 1) as f64
+    }
+
     /// The SoC of DP grid point `j` at `stage`.
     #[inline]
     fn grid_soc(&self, stage: usize, j: usize) -> f64 {
@@ -599,8 +606,7 @@ impl DpProblem for HevProblem<'_> {
         }
     }
     fn grid_position(&self, stage: usize, s: &VehicleState) -> f64 {
-        let (lo, hi) = self.dp_range_at(stage);
-        (s.soc - lo) / (hi - lo) * (self.dp_grid - 1) as f64
+        self.position_in(self.dp_range_at(stage), s.soc)
     }
     fn mode_of(&self, stage: usize, s: &VehicleState) -> usize {
         self.join_mode(

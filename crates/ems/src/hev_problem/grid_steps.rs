@@ -289,19 +289,19 @@ impl HevProblem<'_> {
                             if let Some(run) = over.step_served(&cells[jj..end], socs) {
                                 let cost = self.cost_of(run.fuel_g);
                                 let to_mode = next_mode(&run.next);
+                                let range = self.dp_range_at(stage + 1);
+                                let tube = self.dp_tube.get(stage + 1).copied();
+                                let at = mode * g + jj;
                                 for (k, &soc) in socs[..run.count].iter().enumerate() {
-                                    let next = VehicleState { soc, ..run.next };
                                     if keep_nexts {
-                                        nexts[mode * g + jj + k] = next;
+                                        nexts[at + k] = VehicleState { soc, ..run.next };
                                     }
-                                    let outside = if self.in_tube(stage + 1, soc) {
-                                        0.0
-                                    } else {
-                                        INFEASIBLE_PENALTY
-                                    };
-                                    out[mode * g + jj + k] = GridStep {
-                                        cost: cost + outside,
-                                        position: self.grid_position(stage + 1, &next),
+                                    // As [`Self::in_tube`] and [`DpProblem::grid_position`].
+                                    let inside =
+                                        tube.is_none_or(|(lo, hi)| (lo..=hi).contains(&soc));
+                                    out[at + k] = GridStep {
+                                        cost: cost + if inside { 0.0 } else { INFEASIBLE_PENALTY },
+                                        position: self.position_in(range, soc),
                                         mode: to_mode,
                                     };
                                 }
