@@ -78,10 +78,12 @@ pub trait DpProblem: Problem {
     /// into `out` (mode `m`'s grid points at `out[m * grid_len..][..grid_len]`; modes not in use
     /// are left as they are), and in `shared` (cleared first) the runs of grid points whose
     /// transitions repeat an earlier mode's, point for point ([`SharedSteps`]): the backward
-    /// pass copies that mode's values there instead of interpolating them again. Default:
+    /// pass copies that mode's values there instead of interpolating them again, so a run's
+    /// points may be left as they are in `out` (no need to copy the steps it repeats). Default:
     /// [`Problem::transition`] from each [`Self::grid_state_in_mode`], nothing shared. A problem
     /// whose transitions share work across grid points or modes overrides it; it must give what
-    /// the default gives in `out`, and name a run in `shared` only where the steps are equal.
+    /// the default gives in `out` at every point no run names, and name a run in `shared` only
+    /// where the steps are equal, in the order [`SharedSteps`] gives.
     fn grid_steps(
         &self,
         stage: usize,
@@ -96,8 +98,8 @@ pub trait DpProblem: Problem {
 
 /// Grid points `start..end` of mode `mode` whose transitions are mode `from`'s, point for
 /// point ([`DpProblem::grid_steps`]). Listed by mode, then by point; `from` is an earlier mode
-/// in use. A run out of that order, or naming a later mode, is not used (its points are
-/// interpolated as any other).
+/// in use. A run out of that order, or naming a later mode, breaks the contract: its points
+/// are then interpolated from `out` as any other, so they must have been written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SharedSteps {
     pub mode: usize,

@@ -83,17 +83,18 @@ fn check_problem(p: HevProblem<'_>) -> Checked {
             p.grid_steps(stage, lat.value(k), &mut shared, &mut runs);
             grid_steps_one_by_one(&p, stage, lat.value(k), &mut alone);
             for &mode in &in_use {
-                let rows = |v: &[GridStep]| v[mode * g..][..g].to_vec();
-                assert_eq!(
-                    rows(&shared),
-                    rows(&alone),
-                    "stage {stage} mode {mode} level {k}"
-                );
-                outside += rows(&shared)
-                    .iter()
-                    .filter(|s| s.cost >= abc_opt::problem::INFEASIBLE_PENALTY)
-                    .count();
-                checked += g;
+                // The points a shared run names need not be written (checked below against
+                // the mode they repeat).
+                let named = |j: usize| {
+                    runs.iter()
+                        .any(|r| r.mode == mode && (r.start..r.end).contains(&j))
+                };
+                for j in (0..g).filter(|&j| !named(j)) {
+                    let (s, a) = (shared[mode * g + j], alone[mode * g + j]);
+                    assert_eq!(s, a, "stage {stage} mode {mode} level {k} point {j}");
+                    outside += usize::from(s.cost >= abc_opt::problem::INFEASIBLE_PENALTY);
+                    checked += 1;
+                }
             }
             for (n, r) in runs.iter().enumerate() {
                 let at = format!("stage {stage} level {k}: {r:?}");

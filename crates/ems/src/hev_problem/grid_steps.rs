@@ -254,7 +254,8 @@ impl HevProblem<'_> {
                 }
                 match treatment {
                     Treatment::Copy(b) => {
-                        out.copy_within(b * g + j..b * g + end, mode * g + j);
+                        // Named as shared, the points are valued as mode b's and their steps
+                        // are not read: not copied. (No later mode builds on a copied run.)
                         match shared.last_mut() {
                             Some(r) if r.mode == mode && r.from == b && r.end == j => r.end = end,
                             _ => shared.push(SharedSteps {
