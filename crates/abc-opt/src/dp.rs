@@ -189,7 +189,7 @@ pub enum DpError {
         limit: usize,
         levels: usize,
     },
-    #[error("grid needs at least 2 points, has {0}")]
+    #[error("grid needs at least 2 points and at most 2^31 - 1, has {0}")]
     Grid(usize),
 }
 
@@ -210,8 +210,9 @@ fn interp(row: &[f64], x: f64) -> f64 {
     let g = row.len();
     let x = x.clamp(0.0, (g - 1) as f64);
     // x ≥ 0 (or NaN, which casts to 0 as its floor would): the cast is the floor, without a
-    // call into libm where the target has no rounding instruction.
-    let i = (x as usize).min(g - 2);
+    // call into libm where the target has no rounding instruction. Through i32 (the solver
+    // refuses larger grids): one conversion instruction, where x86-64 has none to u64.
+    let i = (x as i32 as usize).min(g - 2);
     let f = x - i as f64;
     row[i] + f * (row[i + 1] - row[i])
 }
@@ -367,7 +368,8 @@ impl DynamicProgramming {
         let n = p.stages();
         let lat = *p.lattice();
         let mut shape = Layout::of(p);
-        if shape.grid < 2 {
+        // The interpolation's floor goes through i32 ([`interp`]).
+        if shape.grid < 2 || shape.grid > i32::MAX as usize {
             return Err(DpError::Grid(shape.grid));
         }
         let plan = self.plan(p);
