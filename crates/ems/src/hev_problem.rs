@@ -150,17 +150,43 @@ pub struct HevProblem<'a> {
     /// Per stage, the SoC range DP's grid spans instead of the whole window (empty: none; see
     /// [`Self::with_dp_tube`]).
     dp_tube: Vec<(f64, f64)>,
-    /// The tube's identity (0: none), so that a thread's grid steps look its battery points
-    /// up once per stage ([`Self::tube_key`]), not once per demand.
-    dp_tube_id: u64,
+    /// The identity of DP's grid as [`Self::with_dp`] and [`Self::with_dp_tube`] last made it
+    /// (its problem's clones share it), so that a thread's grid steps look a tube's battery
+    /// points up once per stage ([`Self::tube_key`]), not once per demand.
+    dp_grid_id: u64,
     /// Per segment, the step prepared for the entry speed the plan reaches when nothing limits
     /// it (empty: not prepared). Candidates entering at that speed skip the demand-independent
     /// work; others are stepped afresh, with the same result.
     prepared: Preparation,
 }
 
-/// What a tube's grid points at one stage are made of ([`HevProblem::tube_key`]).
-type TubeKey = (u64, usize, usize, u64, u64);
+/// A tube's grid points at one stage: the grid's identity and the stage
+/// ([`HevProblem::tube_key`]).
+pub(super) type TubeKey = (u64, usize);
+
+/// DP's grid at one stage, read once for every step into it: the SoC range it spans and
+/// whether that range is a tube (a step leaving it is infeasible).
+#[derive(Debug, Clone, Copy)]
+struct GridAt {
+    lo: f64,
+    hi: f64,
+    tube: bool,
+    points: usize,
+}
+
+impl GridAt {
+    /// Whether a step may end at `soc` ([`Problem::transition`]'s feasibility).
+    #[inline]
+    fn holds(&self, soc: f64) -> bool {
+        !self.tube || (self.lo..=self.hi).contains(&soc)
+    }
+
+    /// Where `soc` lies on the grid, in grid points ([`DpProblem::grid_position`]).
+    #[inline]
+    fn position(&self, soc: f64) -> f64 {
+        (soc - self.lo) / (self.hi - self.lo) * (self.points - 1) as f64
+    }
+}
 
 /// A problem's prepared steps and, per step, its identity in the threads' split memos
 /// ([`crate::split_memo`]). A controller hands it from one replan's problem to the next
@@ -220,7 +246,7 @@ impl<'a> HevProblem<'a> {
             dp_grid: 0,
             dp_cells: Vec::new(),
             dp_tube: Vec::new(),
-            dp_tube_id: 0,
+            dp_grid_id: 0,
             prepared: Preparation::default(),
         }
     }
@@ -340,6 +366,7 @@ impl<'a> HevProblem<'a> {
         self.dp_cells = (0..self.dp_grid)
             .map(|j| battery.soc_point(lo + (hi - lo) * j as f64 / last))
             .collect();
+        self.dp_grid_id = crate::split_memo::next_preparation();
         self
     }
 
@@ -355,47 +382,30 @@ impl<'a> HevProblem<'a> {
             tube.iter()
                 .map(|&(a, b)| (a.max(lo), b.min(hi).max(a.max(lo)))),
         );
-        self.dp_tube_id = crate::split_memo::next_preparation();
+        self.dp_grid_id = crate::split_memo::next_preparation();
         self
     }
 
-    /// What DP's grid points at `stage` of a tube are made of: the tube's identity (its
-    /// problem's clones share it, and the vehicle), the stage, the points and the range; None
-    /// where the stage has no tube.
+    /// What a tube's grid points at `stage` are made of (None where the stage has no tube):
+    /// the grid's identity, which every change of the grid renews, and the stage.
     #[inline]
     fn tube_key(&self, stage: usize) -> Option<TubeKey> {
-        let &(lo, hi) = self.dp_tube.get(stage)?;
-        Some((
-            self.dp_tube_id,
-            stage,
-            self.dp_grid,
-            lo.to_bits(),
-            hi.to_bits(),
-        ))
+        (stage < self.dp_tube.len()).then_some((self.dp_grid_id, stage))
     }
 
-    /// Whether `soc` lies in DP's tube at `stage` (always, where there is no tube).
+    /// DP's grid at `stage`: its tube there, else the whole window.
     #[inline]
-    fn in_tube(&self, stage: usize, soc: f64) -> bool {
-        self.dp_tube
-            .get(stage)
-            .is_none_or(|&(lo, hi)| (lo..=hi).contains(&soc))
-    }
-
-    /// The SoC range DP's grid spans at `stage`.
-    #[inline]
-    fn dp_range_at(&self, stage: usize) -> (f64, f64) {
-        self.dp_tube
-            .get(stage)
-            .copied()
-            .unwrap_or_else(|| self.dp_soc_range())
-    }
-
-    /// Where `soc` lies on DP's grid spanning `range` ([`Self::dp_range_at`]), in grid points
-    /// ([`DpProblem::grid_position`]).
-    #[inline]
-    fn position_in(&self, (lo, hi): (f64, f64), soc: f64) -> f64 {
-        (soc - lo) / (hi - lo) * (self.dp_grid - 1) as f64
+    fn grid_at(&self, stage: usize) -> GridAt {
+        let (tube, (lo, hi)) = match self.dp_tube.get(stage) {
+            Some(&range) => (true, range),
+            None => (false, self.dp_soc_range()),
+        };
+        GridAt {
+            lo,
+            hi,
+            tube,
+            points: self.dp_grid,
+        }
     }
 
     /// The SoC of DP grid point `j` at `stage`.
@@ -485,7 +495,7 @@ impl Problem for HevProblem<'_> {
         Transition {
             next,
             cost: self.cost_of(fuel_g),
-            feasible: self.in_tube(stage + 1, next.soc),
+            feasible: self.grid_at(stage + 1).holds(next.soc),
         }
     }
     fn terminal_cost(&self, state: &VehicleState) -> f64 {
@@ -606,7 +616,7 @@ impl DpProblem for HevProblem<'_> {
         }
     }
     fn grid_position(&self, stage: usize, s: &VehicleState) -> f64 {
-        self.position_in(self.dp_range_at(stage), s.soc)
+        self.grid_at(stage).position(s.soc)
     }
     fn mode_of(&self, stage: usize, s: &VehicleState) -> usize {
         self.join_mode(

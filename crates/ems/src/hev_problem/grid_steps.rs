@@ -162,6 +162,21 @@ impl HevProblem<'_> {
         } else {
             &self.dp_cells
         };
+        // Every step ends on the next stage's grid, the same for all.
+        let into = self.grid_at(stage + 1);
+        // A step of `cost` (the objective's) to `soc` in `mode`; leaving a tube is infeasible.
+        let step_into = move |cost: f64, soc: f64, mode: usize| {
+            let outside = if into.holds(soc) {
+                0.0
+            } else {
+                INFEASIBLE_PENALTY
+            };
+            GridStep {
+                cost: cost + outside,
+                position: into.position(soc),
+                mode,
+            }
+        };
         templates.clear();
         templates.extend((0..slots).map(|mode| self.grid_state_in_mode(stage, 0, mode)));
         if socs.len() < g {
@@ -290,21 +305,14 @@ impl HevProblem<'_> {
                             if let Some(run) = over.step_served(&cells[jj..end], socs) {
                                 let cost = self.cost_of(run.fuel_g);
                                 let to_mode = next_mode(&run.next);
-                                let range = self.dp_range_at(stage + 1);
-                                let tube = self.dp_tube.get(stage + 1).copied();
-                                let at = mode * g + jj;
-                                for (k, &soc) in socs[..run.count].iter().enumerate() {
-                                    if keep_nexts {
-                                        nexts[at + k] = VehicleState { soc, ..run.next };
+                                let (at, served) = (mode * g + jj, &socs[..run.count]);
+                                for (o, &soc) in out[at..].iter_mut().zip(served) {
+                                    *o = step_into(cost, soc, to_mode);
+                                }
+                                if keep_nexts {
+                                    for (n, &soc) in nexts[at..].iter_mut().zip(served) {
+                                        *n = VehicleState { soc, ..run.next };
                                     }
-                                    // As [`Self::in_tube`] and [`DpProblem::grid_position`].
-                                    let inside =
-                                        tube.is_none_or(|(lo, hi)| (lo..=hi).contains(&soc));
-                                    out[at + k] = GridStep {
-                                        cost: cost + if inside { 0.0 } else { INFEASIBLE_PENALTY },
-                                        position: self.position_in(range, soc),
-                                        mode: to_mode,
-                                    };
                                 }
                                 jj += run.count;
                                 continue;
@@ -322,17 +330,8 @@ impl HevProblem<'_> {
                             if keep_nexts {
                                 nexts[mode * g + jj] = next;
                             }
-                            // Leaving the tube is infeasible, as in [`Problem::transition`].
-                            let outside = if self.in_tube(stage + 1, next.soc) {
-                                0.0
-                            } else {
-                                INFEASIBLE_PENALTY
-                            };
-                            out[mode * g + jj] = GridStep {
-                                cost: self.cost_of(fuel_g) + outside,
-                                position: self.grid_position(stage + 1, &next),
-                                mode: next_mode(&next),
-                            };
+                            let cost = self.cost_of(fuel_g);
+                            out[mode * g + jj] = step_into(cost, next.soc, next_mode(&next));
                             jj += 1;
                         }
                         push_run(runs, runs_from, run_start, end, Some(split_ix));
