@@ -15,10 +15,11 @@
 //! those alone (the first stages of a 160-segment horizon a few of 101 levels), and the rows of
 //! the others, which no path reads, are +∞.
 //!
-//! Memory: one value layer is modes × L_prev × G values of 8 bytes (L_prev: the number of levels
+//! Memory: one value layer is modes × L_prev × G values of 4 bytes (L_prev: the number of levels
 //! when a slew limit applies, else 1; G: the grid size; a stage's layer stops at its last mode in
-//! use). When all N + 1 layers fit in `full_table_bytes` they are kept. Otherwise the backward
-//! pass keeps only every K-th layer, and the forward pass recomputes the K layers of each block
+//! use), each an f32 from the stage's least value ([`Layer`]); everything computed is f64. When
+//! all N + 1 layers fit in `full_table_bytes` they are kept. Otherwise the backward pass keeps
+//! only every K-th layer, and the forward pass recomputes the K layers of each block
 //! from its checkpoint just before driving through it — the same values, so the same plan. With
 //! K ≈ √N that is ≈ 2√N layers of memory and one more backward pass of time; where even that
 //! exceeds `memory_limit_bytes` (an 805 km route with many modes), the checkpoints nest: each
@@ -46,7 +47,63 @@ use plan::{even_strides, fastest_strides, plan_with, Plan, RecomputeCost};
 pub use plan::{CheckpointStrides, MAX_CHECKPOINT_LEVELS};
 
 /// Bytes of one value in a layer.
-const VALUE_BYTES: usize = std::mem::size_of::<f64>();
+const VALUE_BYTES: usize = std::mem::size_of::<f32>();
+
+/// One stage's value layer, J = `offset` + `values`: the offset is the least finite cost-to-go
+/// the stage computed, so each f32 holds only the rest (the spread of a layer's values, a few
+/// hundred grams on a real trip, not the whole cost-to-go, 25 kg on an 805 km one). That keeps a
+/// value within 2^-24 of the spread of where it would be in f64, far inside the grid's own
+/// interpolation error, at half the memory: twice the layers fit, and a long route recomputes
+/// less.
+#[derive(Debug, Clone, Default)]
+struct Layer {
+    offset: f64,
+    values: Vec<f32>,
+}
+
+impl Layer {
+    /// A layer of `values` computed in f64.
+    fn of(values: &[f64]) -> Self {
+        let offset = least_finite(values.iter().copied());
+        Layer {
+            offset,
+            values: values.iter().map(|&v| (v - offset) as f32).collect(),
+        }
+    }
+}
+
+/// Grid points the window minimum takes at a time (on the stack, in f64).
+const WINDOW_BLOCK: usize = 64;
+
+/// The least of `row` that is not NaN (∞ for none), in independent lanes: one chain of
+/// compares would wait on itself, and lanes of [`least`] are what `minpd` computes.
+#[inline]
+fn least_of(row: &[f64]) -> f64 {
+    let mut lanes = [f64::INFINITY; 8];
+    let mut blocks = row.chunks_exact(8);
+    for b in &mut blocks {
+        for (o, v) in lanes.iter_mut().zip(b) {
+            *o = least(*o, *v);
+        }
+    }
+    let tail = blocks
+        .remainder()
+        .iter()
+        .fold(f64::INFINITY, |o, &v| least(o, v));
+    lanes.into_iter().fold(tail, least)
+}
+
+/// The least finite value of `values`, 0 when there is none (the offset of a layer).
+fn least_finite(values: impl Iterator<Item = f64>) -> f64 {
+    let m = values
+        .filter(|v| v.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    if m.is_finite() {
+        m
+    } else {
+        0.0
+    }
+}
 
 /// What DP needs beyond [`Problem`].
 pub trait DpProblem: Problem {
@@ -206,7 +263,7 @@ fn least(o: f64, v: f64) -> f64 {
 }
 
 #[inline]
-fn interp(row: &[f64], x: f64) -> f64 {
+fn interp(row: &[f32], x: f64) -> f64 {
     let g = row.len();
     let x = x.clamp(0.0, (g - 1) as f64);
     // x ≥ 0 (or NaN, which casts to 0 as its floor would): the cast is the floor, without a
@@ -214,7 +271,8 @@ fn interp(row: &[f64], x: f64) -> f64 {
     // refuses larger grids): one conversion instruction, where x86-64 has none to u64.
     let i = (x as i32 as usize).min(g - 2);
     let f = x - i as f64;
-    row[i] + f * (row[i + 1] - row[i])
+    let (a, b) = (f64::from(row[i]), f64::from(row[i + 1]));
+    a + f * (b - a)
 }
 
 /// Shape of one value layer: J[mode][prev][x].
@@ -253,7 +311,7 @@ impl Layout {
     /// The row over x of (mode, control u) in a layer of the next stage (None: a mode past the
     /// layer's last one in use).
     #[inline]
-    fn row<'a>(&self, layer: &'a [f64], mode: usize, u: usize) -> Option<&'a [f64]> {
+    fn row<'a>(&self, layer: &'a [f32], mode: usize, u: usize) -> Option<&'a [f32]> {
         let prev = if self.prev > 1 { u } else { 0 };
         layer
             .get((mode * self.prev + prev) * self.grid..)?
@@ -261,9 +319,9 @@ impl Layout {
     }
     /// The interpolated cost-to-go of (mode, u) at x in a layer of the next stage.
     #[inline]
-    fn value(&self, layer: &[f64], mode: usize, u: usize, x: f64) -> f64 {
-        self.row(layer, mode, u)
-            .map_or(f64::INFINITY, |r| interp(r, x))
+    fn value(&self, layer: &Layer, mode: usize, u: usize, x: f64) -> f64 {
+        self.row(&layer.values, mode, u)
+            .map_or(f64::INFINITY, |r| layer.offset + interp(r, x))
     }
 }
 
@@ -399,14 +457,14 @@ impl DynamicProgramming {
             }
         }
         terminal.truncate(shape.stage_layer_len(p, n));
-        terminal.shrink_to_fit();
+        let terminal = Layer::of(&terminal);
         let keep = |i: usize| i.is_multiple_of(plan.strides[0]) || i == n;
-        let mut kept: std::collections::BTreeMap<usize, Vec<f64>> = Default::default();
+        let mut kept: std::collections::BTreeMap<usize, Layer> = Default::default();
         let mut next = terminal;
         let mut q = Vec::new();
         let start = lat.initial_level.map(|level| Anchor { level, stage: 0 });
         // Layers no longer needed, reused for the next ones (no allocation, no page faults).
-        let mut spare: Vec<Vec<f64>> = Vec::new();
+        let mut spare: Vec<Layer> = Vec::new();
         for i in (0..n).rev() {
             let mut cur = spare.pop().unwrap_or_default();
             backward_stage(
@@ -435,7 +493,7 @@ impl DynamicProgramming {
         for i in 0..n {
             // A block recomputed now is read only by paths from this stage's previous control.
             let from = prev.map(|level| Anchor { level, stage: i });
-            let mut recompute = |k: usize, later: &[f64], layer: &mut Vec<f64>| {
+            let mut recompute = |k: usize, later: &Layer, layer: &mut Layer| {
                 backward_stage(p, &lat, shape, k, later, from, &mut evals, &mut q, layer);
                 done += 1;
                 progress(done, total);
@@ -488,25 +546,25 @@ struct Sweep {
     /// The block `(start, end]` of the level above that was swept.
     block: Option<(usize, usize)>,
     /// (stage, layer), stages descending.
-    layers: Vec<(usize, Vec<f64>)>,
+    layers: Vec<(usize, Layer)>,
 }
 
 impl Sweep {
-    fn get(&self, stage: usize) -> Option<&[f64]> {
+    fn get(&self, stage: usize) -> Option<&Layer> {
         self.layers
             .iter()
             .find(|(k, _)| *k == stage)
-            .map(|(_, l)| &l[..])
+            .map(|(_, l)| l)
     }
 }
 
 /// Computes J_k into its third argument from J_{k+1} (the second): one backward stage.
-type Recompute<'a> = dyn FnMut(usize, &[f64], &mut Vec<f64>) + 'a;
+type Recompute<'a> = dyn FnMut(usize, &Layer, &mut Layer) + 'a;
 
 /// The forward pass' recomputed layers: one swept block per checkpoint level below level 0.
 struct Sweeps {
     levels: Vec<Sweep>,
-    spare: Vec<Vec<f64>>,
+    spare: Vec<Layer>,
 }
 
 impl Sweeps {
@@ -517,9 +575,9 @@ impl Sweeps {
         t: usize,
         n: usize,
         strides: &[usize],
-        kept: &'a std::collections::BTreeMap<usize, Vec<f64>>,
+        kept: &'a std::collections::BTreeMap<usize, Layer>,
         recompute: &mut Recompute<'_>,
-    ) -> &'a [f64] {
+    ) -> &'a Layer {
         if let Some(l) = kept.get(&t) {
             return l;
         }
@@ -550,7 +608,7 @@ impl Sweeps {
         a: usize,
         e: usize,
         stride: usize,
-        kept: &std::collections::BTreeMap<usize, Vec<f64>>,
+        kept: &std::collections::BTreeMap<usize, Layer>,
         recompute: &mut Recompute<'_>,
     ) {
         for level in &mut self.levels[l..] {
@@ -561,15 +619,14 @@ impl Sweeps {
         let (upper, lower) = self.levels.split_at_mut(l);
         let end = kept
             .get(&e)
-            .map(|v| &v[..])
             .or_else(|| upper.iter().find_map(|u| u.get(e)))
             .expect("a block's end is kept by a level above");
         let here = &mut lower[0];
         let keeps = |k: usize| (k - a).is_multiple_of(stride);
-        let mut later: Option<Vec<f64>> = None;
+        let mut later: Option<Layer> = None;
         for k in (a + 1..e).rev() {
             let mut layer = self.spare.pop().unwrap_or_default();
-            recompute(k, later.as_deref().unwrap_or(end), &mut layer);
+            recompute(k, later.as_ref().unwrap_or(end), &mut layer);
             // J_{k+1} is done with: kept by this level, or spare.
             if let Some(v) = later.replace(layer) {
                 if keeps(k + 1) {
@@ -603,18 +660,20 @@ struct Anchor {
 /// every mode's grid (one [`DpProblem::grid_steps`] call); then J_i[mode][prev][x] = the least q
 /// over the slew window of prev, into `cur` (every value written). With an anchor, only the
 /// controls and previous controls its paths can have at stage i are valued (the other rows: ∞,
-/// never read by them). `q` is scratch space, reused across stages.
+/// never read by them). `q` is scratch space, reused across stages, in f64 and without J_{i+1}'s
+/// offset, which is added to the layer's: J_i's offset is J_{i+1}'s plus the least q, and only
+/// what is above it is stored in f32 ([`Layer`]).
 #[allow(clippy::too_many_arguments)]
 fn backward_stage<P: DpProblem>(
     p: &P,
     lat: &crate::lattice::Lattice,
     shape: Layout,
     i: usize,
-    next: &[f64],
+    next: &Layer,
     from: Option<Anchor>,
     evals: &mut u64,
     q: &mut Vec<f64>,
-    cur: &mut Vec<f64>,
+    cur: &mut Layer,
 ) {
     let g = shape.grid;
     let in_use: Vec<bool> = (0..shape.modes).map(|m| p.mode_in_use(i, m)).collect();
@@ -624,10 +683,12 @@ fn backward_stage<P: DpProblem>(
     let prev_range = levels_applied_before(lat, from, i);
     q.resize(shape.levels * shape.modes * g, 0.0);
     let rows_per_level = shape.modes * g;
-    q[u_lo * rows_per_level..(u_hi + 1) * rows_per_level]
+    // The least q of the modes in use, which J_i's values are stored above; each level finds
+    // its own while its rows are at hand.
+    let least_q = q[u_lo * rows_per_level..(u_hi + 1) * rows_per_level]
         .par_chunks_mut(rows_per_level)
         .enumerate()
-        .for_each_init(
+        .map_init(
             || (vec![GridStep::default(); shape.modes * g], Vec::new()),
             |(steps, shared), (k, rows)| {
                 let u = u_lo + k;
@@ -644,14 +705,14 @@ fn backward_stage<P: DpProblem>(
                     let (done, rest) = rows.split_at_mut(m * g);
                     let row = &mut rest[..g];
                     // Most grid points of a mode go to one next mode: its row is looked up once.
-                    let mut to: Option<(usize, Option<&[f64]>)> = None;
+                    let mut to: Option<(usize, Option<&[f32]>)> = None;
                     let mut value = |qx: &mut [f64], st: &[GridStep]| {
                         for (qx, st) in qx.iter_mut().zip(st) {
                             let mode = st.mode.min(shape.modes - 1);
                             let next_row = match to {
                                 Some((m, r)) if m == mode => r,
                                 _ => {
-                                    let r = shape.row(next, mode, u);
+                                    let r = shape.row(&next.values, mode, u);
                                     to = Some((mode, r));
                                     r
                                 }
@@ -679,23 +740,38 @@ fn backward_stage<P: DpProblem>(
                     }
                     value(&mut row[x..], &st[x..]);
                 }
+                rows.chunks(g)
+                    .zip(&in_use)
+                    .filter(|(_, &used)| used)
+                    .map(|(row, _)| least_of(row))
+                    .fold(f64::INFINITY, least)
             },
-        );
+        )
+        .reduce(|| f64::INFINITY, least);
+    // (+ 0.0: a −0 is +0, whichever thread's minimum came first.)
+    let offset = if least_q.is_finite() {
+        least_q + 0.0
+    } else {
+        0.0
+    };
+    // Every value of J_i stands on J_{i+1}'s offset.
+    cur.offset = next.offset + offset;
     let q = &q[..];
     // The stage's size; a layer is made big enough for any stage, so that checkpoints reuse
     // the layers they are done with (no allocation, and no heap left in pieces of every
     // stage's size).
     let len = shape.stage_layer_len(p, i);
-    if cur.capacity() < len {
-        *cur = Vec::with_capacity(len.max(shape.capacity));
+    let values = &mut cur.values;
+    if values.capacity() < len {
+        *values = Vec::with_capacity(len.max(shape.capacity));
     }
     // Every value is written below: a reused layer keeps its old values until then.
-    cur.resize(len, f64::INFINITY);
-    cur.par_chunks_mut(g).enumerate().for_each(|(mp, out)| {
+    values.resize(len, f32::INFINITY);
+    values.par_chunks_mut(g).enumerate().for_each(|(mp, out)| {
         let (m, prev) = (mp / shape.prev, mp % shape.prev);
         let (lo, hi) = if shape.prev > 1 {
             if !(prev_range.0..=prev_range.1).contains(&prev) {
-                out.fill(f64::INFINITY);
+                out.fill(f32::INFINITY);
                 return;
             }
             lat.window(Some(prev))
@@ -703,18 +779,24 @@ fn backward_stage<P: DpProblem>(
             (u_lo, u_hi)
         };
         if !in_use[m] {
-            out.fill(f64::INFINITY);
+            out.fill(f32::INFINITY);
             return;
         }
-        // The least over the rows from ∞ (a NaN stays out).
-        let first = &q[(lo * shape.modes + m) * g..][..g];
-        for (o, v) in out.iter_mut().zip(first) {
-            *o = least(f64::INFINITY, *v);
-        }
-        for u in lo + 1..=hi {
-            let row = &q[(u * shape.modes + m) * g..][..g];
-            for (o, v) in out.iter_mut().zip(row) {
-                *o = least(*o, *v);
+        // The least over the rows from ∞ (a NaN stays out), in f64 a block of points at a
+        // time, then stored from the offset.
+        let rows =
+            |x: usize, n: usize| (lo..=hi).map(move |u| &q[(u * shape.modes + m) * g + x..][..n]);
+        for (k, out) in out.chunks_mut(WINDOW_BLOCK).enumerate() {
+            let x = k * WINDOW_BLOCK;
+            let mut block = [f64::INFINITY; WINDOW_BLOCK];
+            let block = &mut block[..out.len()];
+            for row in rows(x, out.len()) {
+                for (o, v) in block.iter_mut().zip(row) {
+                    *o = least(*o, *v);
+                }
+            }
+            for (o, v) in out.iter_mut().zip(block.iter()) {
+                *o = (v - offset) as f32;
             }
         }
     });
@@ -825,7 +907,8 @@ mod tests {
         let next: Vec<f64> = (0..shape.layer_len())
             .map(|k| ((k % 11) as f64 - 5.0).powi(2) + (k / 11) as f64 * 0.3)
             .collect();
-        let (mut q, mut cur, mut evals) = (Vec::new(), Vec::new(), 0);
+        let next = Layer::of(&next);
+        let (mut q, mut cur, mut evals) = (Vec::new(), Layer::default(), 0);
         backward_stage(
             p,
             p.lattice(),
@@ -837,7 +920,10 @@ mod tests {
             &mut q,
             &mut cur,
         );
-        cur
+        cur.values
+            .iter()
+            .map(|&v| cur.offset + f64::from(v))
+            .collect()
     }
 
     #[test]

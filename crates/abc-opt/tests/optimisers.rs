@@ -3,8 +3,8 @@
 use abc_opt::dp::CheckpointStrides;
 use abc_opt::synthetic::{BoostClimb, ChargeBudget};
 use abc_opt::{
-    evaluate, exhaustive_search, Abc, AbcConfig, DynamicProgramming, Problem, ThesisAbc,
-    ThesisAbcConfig,
+    evaluate, exhaustive_search, Abc, AbcConfig, DpProblem, DynamicProgramming, Lattice, Problem,
+    ThesisAbc, ThesisAbcConfig, Transition,
 };
 
 /// DP's solution of `p`, checked against exhaustive search: the same cost, admissible paths
@@ -51,6 +51,66 @@ fn dp_from_an_initial_level_finds_the_optimum_computing_only_reachable_controls(
     }
 }
 
+/// A charge budget whose every stage costs `base` more: a cost-to-go many orders of magnitude
+/// above the differences that decide the plan.
+struct Heavy {
+    inner: ChargeBudget,
+    base: f64,
+}
+
+impl Problem for Heavy {
+    type State = i32;
+    fn stages(&self) -> usize {
+        self.inner.stages()
+    }
+    fn initial_state(&self) -> i32 {
+        self.inner.initial_state()
+    }
+    fn lattice(&self) -> &Lattice {
+        self.inner.lattice()
+    }
+    fn transition(&self, stage: usize, state: &i32, u: f64) -> Transition<i32> {
+        let mut t = self.inner.transition(stage, state, u);
+        t.cost += self.base;
+        t
+    }
+    fn terminal_cost(&self, state: &i32) -> f64 {
+        self.inner.terminal_cost(state)
+    }
+}
+
+impl DpProblem for Heavy {
+    fn grid_len(&self) -> usize {
+        self.inner.grid_len()
+    }
+    fn grid_state(&self, stage: usize, j: usize) -> i32 {
+        self.inner.grid_state(stage, j)
+    }
+    fn grid_position(&self, stage: usize, s: &i32) -> f64 {
+        self.inner.grid_position(stage, s)
+    }
+}
+
+/// DP keeps its value layers in f32 from each stage's least value: a cost-to-go of 10^8 (where
+/// an f32 alone resolves only steps of 8) still decides as finely as exhaustive search, and as
+/// the plain problem does.
+#[test]
+fn dp_decides_exactly_under_a_cost_to_go_far_above_its_spread() {
+    for (seed, slew) in [(5, None), (6, Some(1)), (7, Some(2))] {
+        let inner = ChargeBudget::random(8, 5, slew, seed);
+        let plain = DynamicProgramming::default().solve(&inner).unwrap();
+        let heavy = Heavy {
+            inner,
+            base: 1.25e7,
+        };
+        let ex = exhaustive_search(&heavy, 1 << 24).unwrap();
+        let dp = DynamicProgramming::default().solve(&heavy).unwrap();
+        assert_eq!(dp.levels, ex.levels, "seed {seed}");
+        assert_eq!(dp.levels, plain.levels, "seed {seed}");
+        assert!((dp.cost - ex.cost).abs() < 1e-6, "seed {seed}");
+    }
+}
+
 #[test]
 fn exhaustive_counts_every_tree_node_and_refuses_huge_spaces() {
     let p = ChargeBudget::random(6, 4, None, 9);
@@ -70,9 +130,10 @@ fn dp_refuses_a_table_beyond_its_memory_bound() {
     };
     let e = dp.solve(&p).unwrap_err().to_string();
     assert!(e.contains("bytes"), "{e}");
+    // 51 layers of 21 previous levels × 7 grid points, an f32 each.
     assert_eq!(
         DynamicProgramming::default().table_bytes(&p),
-        51 * 21 * 7 * 8
+        51 * 21 * 7 * 4
     );
 }
 
