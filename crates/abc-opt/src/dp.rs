@@ -61,15 +61,31 @@ struct Layer {
     values: Vec<f32>,
 }
 
-impl Layer {
-    /// A layer of `values` computed in f64.
-    fn of(values: &[f64]) -> Self {
-        let offset = least_finite(values.iter().copied());
-        Layer {
-            offset,
-            values: values.iter().map(|&v| (v - offset) as f32).collect(),
+/// The terminal layer of `p` (stage `n`): each mode's terminal costs once in f64, the same for
+/// every previous control. (Built without an f64 copy of the whole layer: freeing one that
+/// large early would make glibc serve every later layer from its heap, which keeps freed
+/// layers, instead of mapping each.)
+fn terminal_layer<P: DpProblem>(p: &P, shape: Layout, n: usize) -> Layer {
+    let costs: Vec<f64> = (0..shape.modes)
+        .flat_map(|m| {
+            (0..shape.grid).map(move |x| {
+                if p.mode_in_use(n, m) {
+                    p.terminal_cost(&p.grid_state_in_mode(n, x, m))
+                } else {
+                    f64::INFINITY
+                }
+            })
+        })
+        .collect();
+    let offset = least_finite(costs.iter().copied());
+    let mut values = Vec::with_capacity(shape.stage_layer_len(p, n));
+    for row in costs.chunks(shape.grid) {
+        for _ in 0..shape.prev {
+            values.extend(row.iter().map(|&v| (v - offset) as f32));
         }
     }
+    values.truncate(shape.stage_layer_len(p, n));
+    Layer { offset, values }
 }
 
 /// Grid points the window minimum takes at a time (on the stack, in f64).
@@ -299,9 +315,6 @@ impl Layout {
             capacity: 0,
         }
     }
-    fn layer_len(&self) -> usize {
-        self.modes * self.prev * self.grid
-    }
     /// The length of stage `i`'s layer: up to its last mode in use (the modes after it are not
     /// stored; their cost-to-go is infinite).
     fn stage_layer_len<P: DpProblem>(&self, p: &P, i: usize) -> usize {
@@ -443,21 +456,7 @@ impl DynamicProgramming {
         let mut done = 0;
         let mut evals: u64 = 0;
         // Backward pass: keep level 0's layers (multiples of its stride, and the last one).
-        let mut terminal = vec![0.0f64; shape.layer_len()];
-        for m in 0..shape.modes {
-            for x in 0..shape.grid {
-                let v = if p.mode_in_use(n, m) {
-                    p.terminal_cost(&p.grid_state_in_mode(n, x, m))
-                } else {
-                    f64::INFINITY
-                };
-                for prev in 0..shape.prev {
-                    terminal[(m * shape.prev + prev) * shape.grid + x] = v;
-                }
-            }
-        }
-        terminal.truncate(shape.stage_layer_len(p, n));
-        let terminal = Layer::of(&terminal);
+        let terminal = terminal_layer(p, shape, n);
         let keep = |i: usize| i.is_multiple_of(plan.strides[0]) || i == n;
         let mut kept: std::collections::BTreeMap<usize, Layer> = Default::default();
         let mut next = terminal;
@@ -904,10 +903,14 @@ mod tests {
     /// One backward stage of `p` from a next layer that differs by mode and point.
     fn stage_values(p: &TwoModes) -> Vec<f64> {
         let shape = Layout::of(p);
-        let next: Vec<f64> = (0..shape.layer_len())
+        let next: Vec<f64> = (0..shape.modes * shape.prev * shape.grid)
             .map(|k| ((k % 11) as f64 - 5.0).powi(2) + (k / 11) as f64 * 0.3)
             .collect();
-        let next = Layer::of(&next);
+        let offset = least_finite(next.iter().copied());
+        let next = Layer {
+            offset,
+            values: next.iter().map(|&v| (v - offset) as f32).collect(),
+        };
         let (mut q, mut cur, mut evals) = (Vec::new(), Layer::default(), 0);
         backward_stage(
             p,
