@@ -77,14 +77,18 @@ fn terminal_layer<P: DpProblem>(p: &P, shape: Layout, n: usize) -> Layer {
             })
         })
         .collect();
-    let offset = least_finite(costs.iter().copied());
-    let mut values = Vec::with_capacity(shape.stage_layer_len(p, n));
-    for row in costs.chunks(shape.grid) {
+    let offset = offset_above(least_of(&costs));
+    let len = shape.stage_layer_len(p, n);
+    let mut values = Vec::with_capacity(len);
+    // The modes a layer stores (up to its last in use), each row once per previous control.
+    for row in costs
+        .chunks(shape.grid)
+        .take(len / (shape.prev * shape.grid))
+    {
         for _ in 0..shape.prev {
             values.extend(row.iter().map(|&v| (v - offset) as f32));
         }
     }
-    values.truncate(shape.stage_layer_len(p, n));
     Layer { offset, values }
 }
 
@@ -109,13 +113,11 @@ fn least_of(row: &[f64]) -> f64 {
     lanes.into_iter().fold(tail, least)
 }
 
-/// The least finite value of `values`, 0 when there is none (the offset of a layer).
-fn least_finite(values: impl Iterator<Item = f64>) -> f64 {
-    let m = values
-        .filter(|v| v.is_finite())
-        .fold(f64::INFINITY, f64::min);
-    if m.is_finite() {
-        m
+/// The offset of a layer whose least value is `least` ([`least_of`]): that value (+0 for a −0,
+/// whichever thread's minimum came first), 0 when none is finite.
+fn offset_above(least: f64) -> f64 {
+    if least.is_finite() {
+        least + 0.0
     } else {
         0.0
     }
@@ -747,12 +749,7 @@ fn backward_stage<P: DpProblem>(
             },
         )
         .reduce(|| f64::INFINITY, least);
-    // (+ 0.0: a −0 is +0, whichever thread's minimum came first.)
-    let offset = if least_q.is_finite() {
-        least_q + 0.0
-    } else {
-        0.0
-    };
+    let offset = offset_above(least_q);
     // Every value of J_i stands on J_{i+1}'s offset.
     cur.offset = next.offset + offset;
     let q = &q[..];
@@ -906,7 +903,7 @@ mod tests {
         let next: Vec<f64> = (0..shape.modes * shape.prev * shape.grid)
             .map(|k| ((k % 11) as f64 - 5.0).powi(2) + (k / 11) as f64 * 0.3)
             .collect();
-        let offset = least_finite(next.iter().copied());
+        let offset = offset_above(least_of(&next));
         let next = Layer {
             offset,
             values: next.iter().map(|&v| (v - offset) as f32).collect(),
