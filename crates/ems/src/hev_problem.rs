@@ -532,10 +532,11 @@ impl Problem for HevProblem<'_> {
     }
 }
 
-/// How far below SoC_min the DP grid reaches, fraction. The motor never discharges below
-/// SoC_min, but the accessory load does (an engine-only segment at SoC_min ends below it); a grid
-/// that stopped at SoC_min would value those states as SoC_min itself — optimistic — and its
-/// policy would not charge back. 2 %-points cover 40 km of engine-only driving at 300 W.
+/// How far below SoC_min the DP grid reaches, fraction. Neither the motor nor the accessories
+/// discharge below SoC_min (at the floor the motor generates the accessories' load), but an
+/// engine's crank does (≈ 0.024 %-points a start at the floor, on the real car); a grid that
+/// stopped at SoC_min would value those states as SoC_min itself — optimistic. 2 %-points
+/// cover some 80 starts at the floor; until 2026-12-23 they covered the accessories' drain.
 pub const DP_GRID_BELOW_SOC_MIN: f64 = 0.02;
 
 impl HevProblem<'_> {

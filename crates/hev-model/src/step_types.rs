@@ -150,8 +150,11 @@ impl Clipped {
     pub const SPEED_FLOOR: Clipped = Clipped(1 << 9);
     /// The motor demand was cut to the traction request (more would not be used in EV).
     pub const DEMAND_ABOVE_REQUEST: Clipped = Clipped(1 << 10);
+    /// At SoC_min the motor generated the accessories' load the battery could not carry (the
+    /// engine drove it, or the wheels when braking or coasting).
+    pub const ACCESSORY_GENERATION: Clipped = Clipped(1 << 11);
 
-    const NAMES: [&'static str; 11] = [
+    const NAMES: [&'static str; 12] = [
         "bad_input",
         "traction_limit",
         "brake_limit",
@@ -163,6 +166,7 @@ impl Clipped {
         "no_gear_in_window",
         "speed_floor",
         "demand_above_request",
+        "accessory_generation",
     ];
 
     pub fn contains(self, other: Clipped) -> bool {

@@ -185,3 +185,70 @@ fn too_steep_for_the_powertrain_loses_speed_and_says_so() {
         "delivered force matches the speed change"
     );
 }
+
+/// At SoC_min the accessories (300 W on the real car) are generated, not drawn: climbing on
+/// the engine alone, the motor generates their load and the SoC stays at the floor; coasting
+/// down a descent, the engine clutches in to drive the generator and the car coasts as freely
+/// as above the floor. Above the floor's thin band the same steps draw it from the battery as
+/// before.
+#[test]
+fn at_soc_min_the_motor_generates_the_accessories_load() {
+    let v = Vehicle::ioniq().expect("shipped real-car profile loads");
+    let (aux_w, soc_min) = (v.accessory_load_w(), v.battery().soc_min);
+    assert!(aux_w > 0.0);
+    let climb = Segment {
+        length_m: 50.0,
+        grade: 0.04,
+        target_speed_mps: kmh_to_mps(60.0),
+        max_speed_mps: kmh_to_mps(60.0),
+        coast: false,
+        dwell_s: 0.0,
+    };
+    let descent = Segment {
+        grade: -0.08,
+        max_speed_mps: kmh_to_mps(90.0),
+        coast: true,
+        ..climb
+    };
+    // The engine running and settled: no crank (which draws regardless) in these steps.
+    let at = |soc: f64| VehicleState {
+        engine_on: true,
+        engine_state_s: 60.0,
+        ..VehicleState::new(kmh_to_mps(60.0), soc, 4)
+    };
+    let clipped = |o: &hev_model::StepOutput| {
+        o.diag
+            .clipped
+            .contains(hev_model::Clipped::ACCESSORY_GENERATION)
+    };
+
+    let o = v.step(&at(soc_min), 0.0, &climb);
+    assert_eq!(o.mode, Mode::Generation);
+    assert!(clipped(&o));
+    assert!(o.next.soc >= soc_min, "{}", o.next.soc);
+    // The motor delivers the accessories' load at its terminals, a hair more.
+    let delivered = -o.diag.motor_electrical_power_w;
+    assert!(
+        delivered >= aux_w && delivered < aux_w * 1.001,
+        "{delivered}"
+    );
+    close(o.next.speed_mps, kmh_to_mps(60.0), 1e-9);
+    let above = v.step(&at(soc_min + 0.05), 0.0, &climb);
+    assert_eq!(above.mode, Mode::EngineOnly);
+    assert!(!clipped(&above) && above.next.soc < soc_min + 0.05);
+    assert!(o.fuel_g > above.fuel_g, "generating costs fuel");
+
+    let o = v.step(&at(soc_min), 0.0, &descent);
+    let free = v.step(&at(soc_min + 0.05), 0.0, &descent);
+    assert_eq!(free.mode, Mode::Coasting);
+    assert!(clipped(&o) && o.next.soc >= soc_min, "{o:?}");
+    assert_eq!(o.mode, Mode::Generation);
+    assert_eq!(o.next.speed_mps, free.next.speed_mps);
+    assert!(o.fuel_g > 0.0 && free.fuel_g == 0.0);
+    assert!(-o.diag.motor_electrical_power_w >= aux_w);
+
+    // Left below the floor (by a crank), the accessories take it no lower.
+    let below = soc_min - 0.0002;
+    let o = v.step(&at(below), 0.0, &climb);
+    assert!(clipped(&o) && o.next.soc >= below, "{}", o.next.soc);
+}

@@ -57,27 +57,35 @@ fn check(state: VehicleState, demand: f64, seg: Segment) -> Result<(), TestCaseE
     } else {
         b.soc_min
     };
-    // The motor never takes the SoC out of its window; the accessories and an engine start draw
-    // regardless (the controllers must recharge), so only their charge may go below SoC_min.
+    // Neither the motor nor the accessories take the SoC below SoC_min, nor lower where it
+    // already is (at the floor the motor generates their load); only an engine's crank draws
+    // regardless.
     let start_j = match (d.engine_started, v.engine().stop_start) {
         (true, Some(ss)) => ss.start_energy_j,
         _ => 0.0,
     };
-    // (1.5: the Rint losses of these draws, up to a third at an empty cell).
-    let aux_soc = 1.5 * (d.accessory_energy_j + start_j)
+    // (1.5: the Rint losses of the draw, up to a third at an empty cell).
+    let crank_soc = 1.5 * start_j
         / (b.coulombic_efficiency
             * b.capacity_c()
             * b.tables.ocv_v.eval(0.0).min(b.tables.ocv_v.eval(soc0)))
         + 1e-12;
     if soc0 >= b.soc_min && soc0 <= b.soc_max {
         prop_assert!(
-            o.next.soc >= b.soc_min - aux_soc && o.next.soc <= b.soc_max + 1e-12,
-            "left SoC window: {} -> {}",
+            o.next.soc >= b.soc_min - crank_soc && o.next.soc <= b.soc_max + 1e-12,
+            "left SoC window: {} -> {} ({:?})",
             soc0,
-            o.next.soc
+            o.next.soc,
+            o
         );
     } else if soc0 < b.soc_min {
-        prop_assert!(o.next.soc >= soc0 - aux_soc, "discharged below SoC_min");
+        prop_assert!(
+            o.next.soc >= soc0 - crank_soc,
+            "discharged below SoC_min: {} -> {} ({:?})",
+            soc0,
+            o.next.soc,
+            o
+        );
     } else {
         prop_assert!(o.next.soc <= soc0 + 1e-12, "charged above SoC_max");
     }

@@ -74,6 +74,9 @@ struct Asks {
     boost: Option<bool>,
     /// Whether the motor was allowed to charge (None: not asked).
     generation: Option<bool>,
+    /// The accessories' load the battery could not carry, W, as bits (None: not asked): the
+    /// generator's torque depends on its exact value.
+    accessory_deficit: Option<u64>,
     /// Whether a fuel rate depended on the minimum on-time (a declutched engine idling). Always
     /// so when the chosen gear is declutched: then the rule also decides whether the engine
     /// stops, and a split that did not ask it has the engine running.
@@ -97,6 +100,9 @@ impl SplitAsks for Asks {
     fn generation(&mut self, allowed: bool) {
         self.generation = Some(allowed);
     }
+    fn accessory_deficit(&mut self, w: f64) {
+        self.accessory_deficit = Some(w.to_bits());
+    }
     fn idle_rule(&mut self) {
         self.idle_rule = true;
     }
@@ -117,9 +123,14 @@ impl Asks {
     /// never asked about charging does not compute the charge limit).
     fn admitted_at(&self, v: &Vehicle, at: &SocPoint, time_s: f64) -> bool {
         let (cell, l) = (&at.cell, &at.limits);
-        if self.boost.is_some() || self.discharge.asked() {
-            let (limit_w, boost_ok) = v.discharge_gate(cell, l, time_s);
-            if !(self.boost.is_none_or(|a| a == boost_ok) && self.discharge.admitted_by(limit_w)) {
+        if self.boost.is_some() || self.discharge.asked() || self.accessory_deficit.is_some() {
+            let d = v.discharge_gate(cell, l, time_s);
+            if !(self.boost.is_none_or(|a| a == d.boost_ok)
+                && self.discharge.admitted_by(d.limit_w)
+                && self
+                    .accessory_deficit
+                    .is_none_or(|w| w == d.accessory_deficit_w.to_bits()))
+            {
                 return false;
             }
         }

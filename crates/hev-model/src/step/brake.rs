@@ -44,7 +44,31 @@ impl Vehicle {
                 flags |= Clipped::SOC_MAX_CHARGE;
             }
         }
-        let regen_force = t_m * ratio / (eta * self.wheel_radius_m);
+        // At SoC_min the motor generates what of the accessories' load the battery cannot
+        // carry: the engine, clutched in, drives it beyond what the braking gives, so that the
+        // car brakes (or coasts) as asked. Where the engine cannot, the wheels give it and the
+        // car slows more than asked.
+        let t_acc = self.accessory_generation_torque(pre.motor, gate, t_mmax, asks);
+        let (mut t_e, mut w_e, mut clutch) = (0.0, 0.0, Clutch::Open);
+        let mut t_braking = t_m;
+        if t_acc < t_m {
+            flags |= Clipped::ACCESSORY_GENERATION;
+            let eng = &self.engine;
+            let w = self.engine_speed_rad_s(w_in);
+            let need = t_m - t_acc;
+            if w <= eng.max_speed_rad_s && need <= eng.max_torque.eval(w).max(0.0) {
+                (t_e, w_e) = (need, w);
+                clutch = if w_in >= self.input_speed_min_rad_s {
+                    Clutch::Locked
+                } else {
+                    Clutch::Slipping
+                };
+            } else {
+                t_braking = t_acc;
+            }
+            t_m = t_acc;
+        }
+        let regen_force = t_braking * ratio / (eta * self.wheel_radius_m);
         let brake = (regen_force - force).clamp(0.0, self.max_brake_force_n);
         let wheel_force = regen_force - brake;
         let (eff, p_elec) = self.motor_power_memo(pre.motor, t_m, &memo);
@@ -58,10 +82,14 @@ impl Vehicle {
             gear: g as u8 + 1,
             feasible: wheel_force <= force + 1e-9 * force.abs().max(1.0),
             input_speed: w_in,
-            engine_speed: 0.0,
-            engine_torque: 0.0,
-            clutch: Clutch::Open,
-            fuel_rate: self.declutched_fuel_rate(rule, asks),
+            engine_speed: w_e,
+            engine_torque: t_e,
+            clutch,
+            fuel_rate: if t_e > 0.0 {
+                self.engine.fuel_map.eval(w_e, t_e).max(0.0)
+            } else {
+                self.declutched_fuel_rate(rule, asks)
+            },
             motor_torque: t_m,
             motor_eff: eff,
             elec_power: p_elec,

@@ -36,6 +36,9 @@ impl Vehicle {
         let mut flags = Clipped::NONE;
         let mut memo = MotorMemo::default();
         let (boost_ok, gen_ok) = (gate.boost_ok, gate.gen_ok);
+        // At SoC_min the motor generates what of the accessories' load the battery cannot
+        // carry, whatever the demand: the engine drives it on top of the traction.
+        let t_acc = self.accessory_generation_torque(pre.motor, gate, t_mmax, asks);
 
         let (mut t_m, mut t_e);
         if demand >= 0.0 {
@@ -93,6 +96,12 @@ impl Vehicle {
                     flags |= Clipped::ENGINE_BELOW_MIN_TORQUE;
                 }
             }
+            if t_acc < 0.0 {
+                // No boost was allowed (t_m is 0): the motor generates instead.
+                t_m = t_acc;
+                t_e = t_req - t_m;
+                flags |= Clipped::ACCESSORY_GENERATION;
+            }
             if t_e > t_wot {
                 t_e = t_wot;
             }
@@ -112,11 +121,16 @@ impl Vehicle {
                 &mut memo,
                 asks,
             );
+            if t_acc < t_m {
+                t_m = t_acc;
+                flags |= Clipped::ACCESSORY_GENERATION;
+            }
             t_e = t_req - t_m;
             if t_e > t_wot {
                 flags |= Clipped::GENERATION_LIMIT;
                 t_e = t_wot;
-                t_m = (t_req - t_wot).min(0.0);
+                // Never less than the accessories need: the traction falls short instead.
+                t_m = (t_req - t_wot).min(0.0).min(t_acc);
             }
         }
         t_e = t_e.max(0.0);

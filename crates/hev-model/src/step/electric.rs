@@ -12,6 +12,21 @@ pub(super) struct BatteryGate {
     pub(super) boost_ok: bool,
     /// The motor may charge (SoC below SoC_max, some power left).
     pub(super) gen_ok: bool,
+    /// What of the accessories' load the battery cannot carry over the segment without going
+    /// below SoC_min, W (all of it at or below SoC_min, 0 above a thin band over it): the motor
+    /// must generate it ([`Vehicle::accessory_generation_torque`]).
+    pub(super) accessory_deficit_w: f64,
+}
+
+/// The gate's discharge side ([`Vehicle::discharge_gate`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct DischargeGate {
+    /// What the motor may draw, W.
+    pub(super) limit_w: f64,
+    /// Whether it may discharge at all.
+    pub(super) boost_ok: bool,
+    /// [`BatteryGate::accessory_deficit_w`].
+    pub(super) accessory_deficit_w: f64,
 }
 
 /// The questions a split asks of the battery's gate and of the engine's stop/start rule, and the
@@ -26,6 +41,8 @@ pub(super) trait SplitAsks {
     fn boost(&mut self, _allowed: bool) {}
     /// The split branched on whether the motor may charge.
     fn generation(&mut self, _allowed: bool) {}
+    /// The split generated (if > 0) the accessories' power the battery could not carry, W.
+    fn accessory_deficit(&mut self, _w: f64) {}
     /// A gear's fuel rate depended on whether a declutched engine idles (the minimum on-time).
     fn idle_rule(&mut self) {}
     /// A gear's EV fill was decided by the minimum off-time alone.
@@ -81,30 +98,37 @@ impl Vehicle {
     #[inline]
     pub(super) fn battery_gate(&self, cell: &CellPoint, time_s: f64) -> BatteryGate {
         let l = self.battery.cell_limits(cell);
-        let (discharge_w, boost_ok) = self.discharge_gate(cell, &l, time_s);
+        let d = self.discharge_gate(cell, &l, time_s);
         let (charge_w, gen_ok) = self.charge_gate(cell, &l, time_s);
         BatteryGate {
             limits: PowerLimits {
-                discharge_w,
+                discharge_w: d.limit_w,
                 charge_w,
             },
-            boost_ok,
+            boost_ok: d.boost_ok,
             gen_ok,
+            accessory_deficit_w: d.accessory_deficit_w,
         }
     }
 
-    /// The gate's discharge side: what the motor may draw, W, and whether it may discharge at
-    /// all. The accessories come first: the motor gets what the battery can give beyond them.
+    /// The gate's discharge side. The accessories come first: the motor gets what the battery
+    /// can give beyond them, and where the battery cannot give them all without going below
+    /// SoC_min, the rest is the motor's to generate.
     #[inline]
     pub(super) fn discharge_gate(
         &self,
         cell: &CellPoint,
         l: &CellLimits,
         time_s: f64,
-    ) -> (f64, bool) {
+    ) -> DischargeGate {
         let bat = &self.battery;
-        let w = (bat.discharge_limit_w(cell, l, time_s) - self.accessory_load_w).max(0.0);
-        (w, cell.soc > bat.soc_min && w > 0.0)
+        let room_w = bat.discharge_limit_w(cell, l, time_s) - self.accessory_load_w;
+        let limit_w = room_w.max(0.0);
+        DischargeGate {
+            limit_w,
+            boost_ok: cell.soc > bat.soc_min && limit_w > 0.0,
+            accessory_deficit_w: (-room_w).max(0.0),
+        }
     }
 
     /// The gate's charge side: what the motor may feed in, W, and whether it may charge at all
@@ -151,6 +175,41 @@ impl Vehicle {
         } else {
             self.motor_power(m, t)
         }
+    }
+
+    /// The generator torque (≤ 0, at most `t_max` in magnitude) that delivers the gate's
+    /// accessory deficit at the motor's terminals, at least as much of it as asked, so that the
+    /// accessories never take the battery below SoC_min (nor lower where it already is); 0
+    /// without a deficit or with the shaft standing.
+    #[inline]
+    pub(super) fn accessory_generation_torque<A: SplitAsks>(
+        &self,
+        m: MotorSpeed,
+        gate: &BatteryGate,
+        t_max: f64,
+        asks: &mut A,
+    ) -> f64 {
+        let need_w = gate.accessory_deficit_w;
+        asks.accessory_deficit(need_w);
+        if need_w <= 0.0 || m.w <= 0.0 || t_max <= 0.0 {
+            return 0.0;
+        }
+        // |P_elec| = |T|·w·η(w, T): a fixed point in T from the lossless torque, then scaled up
+        // until the output is at least what is needed (η rises with the torque here, so a few
+        // rounds settle it; the last hair keeps the SoC off the wrong side of the floor).
+        let mut t = (need_w / m.w).min(t_max);
+        for _ in 0..3 {
+            let eff = self.motor.efficiency.eval_located(m.cell, -t);
+            t = (need_w / (m.w * eff)).min(t_max);
+        }
+        for _ in 0..4 {
+            let delivered_w = -self.motor_power(m, -t).1;
+            if delivered_w >= need_w || t >= t_max {
+                break;
+            }
+            t = (t * (need_w / delivered_w) * (1.0 + 1e-9)).min(t_max);
+        }
+        -t
     }
 
     /// Torque of at most |t| in the motor's `use_` direction (the other sign is cut to 0) whose
