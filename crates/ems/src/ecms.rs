@@ -172,10 +172,12 @@ struct Tuned {
 
 /// λ (fixed, or λ₀ of a feedback law: `of` says which) for a route, charge-balanced:
 /// closed-loop runs over a log-spaced scan of λ in [0.05, 20], each bracket whose end SoC
-/// straddles the target refined by bisection; of the λ that end within ±0.25 %-points of the
-/// target, the one with the least fuel. The end SoC is not monotone in λ once the engine stops
-/// and starts, so a bisection over the whole range alone can miss the balanced λ. Where no λ
-/// balances the trip, the one that comes closest.
+/// straddles the target, or a level half the band above or below it, refined by bisection; of
+/// the λ that end within ±0.25 %-points of the target, the one with the least fuel. The end SoC
+/// is not monotone in λ once the engine stops and starts, so a bisection over the whole range
+/// alone can miss the balanced λ. The off-target levels find the edge of a floor: where SoC_min
+/// is the target, no λ ends below it, and the least fuel is at the largest λ that still spends
+/// down to it. Where no λ balances the trip, the one that comes closest.
 fn tune(
     vehicle: &Vehicle,
     route: &ehorizon::Route,
@@ -204,24 +206,26 @@ fn tune(
         let (d, f) = run(l)?;
         tried.push((l, d, f));
     }
-    // Refine every bracket where the end SoC crosses the target.
-    for k in 0..SCAN - 1 {
-        let ((mut a, da, _), (mut b, _, _)) = (tried[k], tried[k + 1]);
-        if (da < 0.0) == (tried[k + 1].1 < 0.0) {
-            continue;
-        }
-        let below_at_a = da < 0.0;
-        for _ in 0..12 {
-            let m = 0.5 * (a + b);
-            let (d, f) = run(m)?;
-            tried.push((m, d, f));
-            if d.abs() <= BALANCED / 4.0 {
-                break;
+    // Refine every bracket where the end SoC crosses the target or a level half the band off it.
+    for level in [0.0, BALANCED / 2.0, -BALANCED / 2.0] {
+        for k in 0..SCAN - 1 {
+            let ((mut a, da, _), (mut b, db, _)) = (tried[k], tried[k + 1]);
+            let below_at_a = da < level;
+            if below_at_a == (db < level) {
+                continue;
             }
-            if (d < 0.0) == below_at_a {
-                a = m;
-            } else {
-                b = m;
+            for _ in 0..12 {
+                let m = 0.5 * (a + b);
+                let (d, f) = run(m)?;
+                tried.push((m, d, f));
+                if (d - level).abs() <= BALANCED / 4.0 {
+                    break;
+                }
+                if (d < level) == below_at_a {
+                    a = m;
+                } else {
+                    b = m;
+                }
             }
         }
     }

@@ -240,3 +240,43 @@ fn tuned_ecms_balances_the_ascent_where_no_fixed_lambda_does() {
     let tuned = end_soc(e);
     assert!((tuned - 0.6).abs() <= 0.0025, "tuned ECMS ends at {tuned}");
 }
+
+#[test]
+fn tuned_ecms_finds_the_edge_of_a_floor_at_the_target() {
+    // The real car's valley with SoC_min at the initial 60 %: no λ ends below the target, so
+    // there is no crossing to bisect; the least fuel in the band is at the edge where the
+    // controller stops spending down to the floor. The tuning must find it about as well as a
+    // fine scan of fixed λ does (before it did not: 194.2 g against 180.9 g).
+    use ems::ecms::{tune_equivalence, Ecms, Equivalence};
+    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.6, 0.8).unwrap();
+    let route = Scenario::Valley.route(&ScenarioParams::default()).unwrap();
+    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
+    let cfg = LoopConfig {
+        soc_init: 0.6,
+        ..Default::default()
+    };
+    let lattice = DemandLattice::default();
+    let run = |e: Equivalence| {
+        let mut c = Ecms::new(vehicle.clone(), e, lattice);
+        run_closed_loop(&vehicle, &route, &speed, &mut c, &cfg)
+            .unwrap()
+            .summary
+    };
+    let best_scanned = (0..120)
+        .map(|k| run(Equivalence::Fixed(0.05 * 400f64.powf(k as f64 / 119.0))))
+        .filter(|s| (s.soc_end - 0.6).abs() <= 0.0025)
+        .map(|s| s.fuel_corrected_g)
+        .fold(f64::INFINITY, f64::min);
+    let (e, _) = tune_equivalence(&vehicle, &route, &speed, &cfg, lattice).unwrap();
+    let tuned = run(e);
+    assert!(
+        (tuned.soc_end - 0.6).abs() <= 0.0025,
+        "tuned ECMS ends at {}",
+        tuned.soc_end
+    );
+    assert!(
+        tuned.fuel_corrected_g <= best_scanned * 1.005,
+        "tuned {} g against {best_scanned} g on a fine scan",
+        tuned.fuel_corrected_g
+    );
+}
