@@ -362,9 +362,9 @@ impl<'a> HevProblem<'a> {
         self.dp_grid = grid.max(2);
         let (lo, hi) = self.dp_soc_range();
         let last = (self.dp_grid - 1) as f64;
-        let battery = self.vehicle.battery();
+        let vehicle = &self.vehicle;
         self.dp_cells = (0..self.dp_grid)
-            .map(|j| battery.soc_point(lo + (hi - lo) * j as f64 / last))
+            .map(|j| vehicle.soc_point(lo + (hi - lo) * j as f64 / last))
             .collect();
         self.dp_grid_id = crate::split_memo::next_preparation();
         self

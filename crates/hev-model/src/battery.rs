@@ -53,6 +53,12 @@ pub struct CellPoint {
 pub struct SocPoint {
     pub cell: CellPoint,
     pub limits: CellLimits,
+    /// The longest segment, s, over which [`BatteryModel::discharge_limit_w`] at this point is
+    /// sure to carry the load it was made for (the vehicle's accessories,
+    /// [`crate::Vehicle::soc_point`]), with a margin for rounding; 0 where the point's other
+    /// limits might not carry it, it is at or below SoC_min, or no load was given. It lets a
+    /// split that found no accessory deficit know the same of this point without its gate.
+    pub(crate) load_window_s: f64,
 }
 
 /// The parts of the power limits that depend on the SoC alone ([`BatteryModel::cell_limits`]):
@@ -60,7 +66,7 @@ pub struct SocPoint {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CellLimits {
     /// Charge above SoC_min, C (may be negative).
-    above_min_c: f64,
+    pub(crate) above_min_c: f64,
     /// Charge room below SoC_max, C (may be negative).
     below_max_c: f64,
     /// Matched-load discharge current V_oc/(2R), A.
@@ -100,14 +106,51 @@ impl BatteryModel {
         }
     }
 
-    /// The cell point at `soc` and its limits' SoC-only parts.
+    /// The cell point at `soc` and its limits' SoC-only parts (with no load to carry: a split
+    /// at it always consults the gate; [`crate::Vehicle::soc_point`] gives the vehicle's).
     #[inline]
     pub fn soc_point(&self, soc: f64) -> SocPoint {
         let cell = self.point(soc);
         SocPoint {
             cell,
             limits: self.cell_limits(&cell),
+            load_window_s: 0.0,
         }
+    }
+
+    /// [`Self::soc_point`] with [`SocPoint::load_window_s`] for `load_w`.
+    #[inline]
+    pub(crate) fn soc_point_carrying(&self, soc: f64, load_w: f64) -> SocPoint {
+        let cell = self.point(soc);
+        let limits = self.cell_limits(&cell);
+        let i_a = self.window_current_carrying(&cell, &limits, load_w);
+        // The SoC window's current is above_min·η/t: at least i_a up to this time.
+        let window_s = limits.above_min_c * self.coulombic_efficiency / i_a * (1.0 - 1e-9);
+        SocPoint {
+            cell,
+            limits,
+            load_window_s: if window_s > 0.0 { window_s } else { 0.0 },
+        }
+    }
+
+    /// A SoC-window current, A, from which the discharge limit at the point carries `load_w`:
+    /// the smaller root of R·I² − V_oc·I + P = 0 for P a hair above `load_w`, where the point's
+    /// current limits reach it (∞ where they might not).
+    fn window_current_carrying(&self, c: &CellPoint, l: &CellLimits, load_w: f64) -> f64 {
+        let (voc, r) = (c.ocv_v, c.r_discharge_ohm);
+        let p_need = load_w * (1.0 + 1e-6) + 1e-6;
+        let i_cap = self
+            .max_current_a
+            .min(l.matched_current_a)
+            .min(l.voltage_discharge_a);
+        let p_cap = (voc * i_cap - r * i_cap * i_cap).min(self.max_discharge_power_w);
+        let disc = voc * voc - 4.0 * r * p_need;
+        if !(p_cap >= p_need && disc >= 0.0 && voc > 0.0) {
+            return f64::INFINITY;
+        }
+        // The cancellation-free form of (V_oc − √disc) / 2R; P rises with I up to the matched
+        // current, so at least this current (or i_cap) gives at least P.
+        2.0 * p_need / (voc + disc.sqrt()) * (1.0 + 1e-6)
     }
 
     /// The SoC-only parts of the power limits at `c`.

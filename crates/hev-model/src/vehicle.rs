@@ -108,6 +108,13 @@ impl Vehicle {
     pub fn battery(&self) -> &BatteryModel {
         &self.battery
     }
+    /// The battery's cell point at `soc` with its limits' SoC-only parts, for a planner that
+    /// steps many segments from the same SoCs ([`Vehicle::step_with_split`], DP's grid); it
+    /// knows this vehicle's accessory load, so use it with this vehicle only.
+    #[inline]
+    pub fn soc_point(&self, soc: f64) -> crate::battery::SocPoint {
+        self.battery.soc_point_carrying(soc, self.accessory_load_w)
+    }
     pub fn shift_efficiency_hysteresis(&self) -> f64 {
         self.shift_efficiency_hysteresis
     }

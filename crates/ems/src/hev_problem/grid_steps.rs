@@ -153,9 +153,9 @@ impl HevProblem<'_> {
         let cells: &[SocPoint] = if let Some(key) = self.tube_key(stage) {
             // Every demand of the stage steps the same points: looked up at its first.
             if *tube_cells_of != Some(key) {
-                let b = self.vehicle.battery();
+                let v = &self.vehicle;
                 tube_cells.clear();
-                tube_cells.extend((0..g).map(|j| b.soc_point(self.grid_soc(stage, j))));
+                tube_cells.extend((0..g).map(|j| v.soc_point(self.grid_soc(stage, j))));
                 *tube_cells_of = Some(key);
             }
             tube_cells

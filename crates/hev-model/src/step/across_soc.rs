@@ -65,8 +65,12 @@ impl LimitAsks {
     }
 }
 
+/// [`Asks::accessory_deficit_bits`] of a split that never asked (a NaN's bits, which no
+/// deficit has: it is ≥ 0).
+const NOT_ASKED: u64 = u64::MAX;
+
 /// The questions a split asked of the battery's gate, and the answers.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 struct Asks {
     discharge: LimitAsks,
     charge: LimitAsks,
@@ -74,9 +78,9 @@ struct Asks {
     boost: Option<bool>,
     /// Whether the motor was allowed to charge (None: not asked).
     generation: Option<bool>,
-    /// The accessories' load the battery could not carry, W, as bits (None: not asked): the
-    /// generator's torque depends on its exact value.
-    accessory_deficit: Option<u64>,
+    /// The accessories' load the battery could not carry, W, as bits ([`NOT_ASKED`]: not asked):
+    /// the generator's torque depends on its exact value.
+    accessory_deficit_bits: u64,
     /// Whether a fuel rate depended on the minimum on-time (a declutched engine idling). Always
     /// so when the chosen gear is declutched: then the rule also decides whether the engine
     /// stops, and a split that did not ask it has the engine running.
@@ -85,6 +89,21 @@ struct Asks {
     ev_rule: bool,
     /// Per entering gear index, the gear index the choice would take.
     choices: [u8; MAX_GEARS],
+}
+
+impl Default for Asks {
+    fn default() -> Self {
+        Asks {
+            discharge: LimitAsks::default(),
+            charge: LimitAsks::default(),
+            boost: None,
+            generation: None,
+            accessory_deficit_bits: NOT_ASKED,
+            idle_rule: false,
+            ev_rule: false,
+            choices: [0; MAX_GEARS],
+        }
+    }
 }
 
 impl SplitAsks for Asks {
@@ -101,7 +120,7 @@ impl SplitAsks for Asks {
         self.generation = Some(allowed);
     }
     fn accessory_deficit(&mut self, w: f64) {
-        self.accessory_deficit = Some(w.to_bits());
+        self.accessory_deficit_bits = w.to_bits();
     }
     fn idle_rule(&mut self) {
         self.idle_rule = true;
@@ -123,13 +142,20 @@ impl Asks {
     /// never asked about charging does not compute the charge limit).
     fn admitted_at(&self, v: &Vehicle, at: &SocPoint, time_s: f64) -> bool {
         let (cell, l) = (&at.cell, &at.limits);
-        if self.boost.is_some() || self.discharge.asked() || self.accessory_deficit.is_some() {
+        // The deficit is all of the accessories' load or nothing: a split that found none
+        // needs the gate only where the SoC window might leave them short, one that found it
+        // only above SoC_min (at or below it the window gives nothing).
+        let deficit = self.accessory_deficit_bits;
+        let deficit_needs_gate = match deficit {
+            NOT_ASKED => false,
+            0 => time_s.max(1e-9) > at.load_window_s,
+            _ => l.above_min_c > 0.0,
+        };
+        if self.boost.is_some() || self.discharge.asked() || deficit_needs_gate {
             let d = v.discharge_gate(cell, l, time_s);
             if !(self.boost.is_none_or(|a| a == d.boost_ok)
                 && self.discharge.admitted_by(d.limit_w)
-                && self
-                    .accessory_deficit
-                    .is_none_or(|w| w == d.accessory_deficit_w.to_bits()))
+                && (deficit == NOT_ASKED || deficit == d.accessory_deficit_w.to_bits()))
             {
                 return false;
             }
@@ -353,6 +379,7 @@ impl SplitOverSoc<'_> {
         let at = match at {
             Some(p) if p.cell.soc.to_bits() == soc.to_bits() => p,
             _ => {
+                // Used once: the gate is cheaper than the point's load window.
                 own = v.battery.soc_point(soc);
                 &own
             }
@@ -642,7 +669,7 @@ mod tests {
                 let at = VehicleState { soc, ..p.state };
                 let inputs = v.step_inputs(&prep, &at, p.demand);
                 assert!(
-                    split.serves(&v, &at, &inputs, &v.battery.soc_point(soc)),
+                    split.serves(&v, &at, &inputs, &v.soc_point(soc)),
                     "{} at SoC {soc}",
                     p.name
                 );
@@ -657,7 +684,7 @@ mod tests {
             ..climb.state
         };
         let inputs = v.step_inputs(&prep, &at, climb.demand);
-        assert!(!split.serves(&v, &at, &inputs, &v.battery.soc_point(soc_min)));
+        assert!(!split.serves(&v, &at, &inputs, &v.soc_point(soc_min)));
     }
 
     /// Stepping one state over many SoCs gives each SoC's plain step: across the whole SoC
@@ -676,9 +703,8 @@ mod tests {
                         speed_mps: p.state.speed_mps + speed,
                         ..p.state
                     };
-                    let points: Vec<SocPoint> = (0..=60)
-                        .map(|k| v.battery.soc_point(k as f64 / 60.0))
-                        .collect();
+                    let points: Vec<SocPoint> =
+                        (0..=60).map(|k| v.soc_point(k as f64 / 60.0)).collect();
                     let mut split = SplitAcrossSoc::new(demand);
                     let mut over = v.split_over(&prep, &mut split, &state);
                     for pt in &points {
@@ -702,6 +728,93 @@ mod tests {
         assert!(remade > 0, "no split was made anew");
     }
 
+    /// Where the SoC window alone decides whether the battery carries the accessories (a thin
+    /// band above SoC_min, wider on slow segments), a split that found no deficit serves only
+    /// the points that have none: stepped over SoCs log-spaced from 1e-12 to 1e-2 above and below
+    /// SoC_min and from 1e-12 to 1e-1 of the band's width either side of its edge, every point
+    /// as alone, at every reference point and demand, also on a segment driven at walking pace.
+    #[test]
+    fn a_split_crosses_the_band_where_the_accessories_start_to_need_the_motor() {
+        let v = Vehicle::ioniq().unwrap();
+        let soc_min = v.battery.soc_min;
+        let offsets: Vec<f64> = (0..=40)
+            .map(|k| 10f64.powf(-12.0 + k as f64 / 4.0))
+            .collect();
+        let around = |at: f64, width: f64| -> Vec<f64> {
+            offsets
+                .iter()
+                .filter(|&&d| d <= 0.1)
+                .flat_map(|d| [at + d * width, at - d * width])
+                .collect()
+        };
+        let mut with_deficit = 0;
+        for p in reference_points() {
+            for pace_mps in [None, Some(1.5)] {
+                let state = VehicleState {
+                    speed_mps: pace_mps.unwrap_or(p.state.speed_mps),
+                    ..p.state
+                };
+                let segment = Segment {
+                    target_speed_mps: pace_mps.unwrap_or(p.segment.target_speed_mps),
+                    ..p.segment
+                };
+                let prep = v.prepare(state.speed_mps, &segment);
+                for demand in [-1.0, -0.3, 0.0, 0.5, 1.0] {
+                    let short = |soc: f64| {
+                        let at = VehicleState { soc, ..state };
+                        let o = v.step(&at, demand, &segment);
+                        o.diag.clipped.contains(Clipped::ACCESSORY_GENERATION)
+                    };
+                    // The band's edge, by bisection, where the step has one.
+                    let mut socs: Vec<f64> = around(soc_min, 1.0);
+                    let (mut lo, mut hi) = (soc_min, soc_min + 0.05);
+                    if short(lo) && !short(hi) {
+                        for _ in 0..80 {
+                            let m = 0.5 * (lo + hi);
+                            if short(m) {
+                                lo = m;
+                            } else {
+                                hi = m;
+                            }
+                        }
+                        socs.extend(around(hi, hi - soc_min));
+                    }
+                    socs.sort_by(|a, b| b.total_cmp(a));
+                    let down: Vec<SocPoint> = socs.iter().map(|&s| v.soc_point(s)).collect();
+                    let up: Vec<SocPoint> = down.iter().rev().copied().collect();
+                    // Both ways: a split made without a deficit meets points with one, and one
+                    // made with it meets points without.
+                    for pt in [&down, &up].into_iter().flat_map(|points| {
+                        let mut split = SplitAcrossSoc::new(demand);
+                        let mut over = v.split_over(&prep, &mut split, &state);
+                        points
+                            .iter()
+                            .map(move |pt| (pt, over.step(pt)))
+                            .collect::<Vec<_>>()
+                    }) {
+                        let (pt, stepped) = pt;
+                        let at = VehicleState {
+                            soc: pt.cell.soc,
+                            ..state
+                        };
+                        let plain = v.step(&at, demand, &segment);
+                        if plain.diag.clipped.contains(Clipped::ACCESSORY_GENERATION) {
+                            with_deficit += 1;
+                        }
+                        assert_eq!(
+                            stepped,
+                            (plain.next, plain.fuel_g),
+                            "{} pace {pace_mps:?} demand {demand} SoC_min + {:e}",
+                            p.name,
+                            pt.cell.soc - soc_min
+                        );
+                    }
+                }
+            }
+        }
+        assert!(with_deficit > 0, "no point had an accessory deficit");
+    }
+
     /// The points a split serves, stepped as a run, are stepped as alone: at every reference
     /// point and demand, with the engine on and off, after a stop-start crank, for a state
     /// whose entry speed is not the preparation's (never a run) and on a segment that ends in a
@@ -710,9 +823,7 @@ mod tests {
     #[test]
     fn a_run_of_served_socs_is_stepped_as_alone() {
         let v = Vehicle::ioniq().unwrap();
-        let points: Vec<SocPoint> = (-3..=63)
-            .map(|k| v.battery.soc_point(k as f64 / 60.0))
-            .collect();
+        let points: Vec<SocPoint> = (-3..=63).map(|k| v.soc_point(k as f64 / 60.0)).collect();
         let (mut in_runs, mut runs, mut cranked) = (0, 0, 0);
         for p in reference_points() {
             for dwell_s in [0.0, 20.0] {

@@ -12,9 +12,11 @@ pub(super) struct BatteryGate {
     pub(super) boost_ok: bool,
     /// The motor may charge (SoC below SoC_max, some power left).
     pub(super) gen_ok: bool,
-    /// What of the accessories' load the battery cannot carry over the segment without going
-    /// below SoC_min, W (all of it at or below SoC_min, 0 above a thin band over it): the motor
-    /// must generate it ([`Vehicle::accessory_generation_torque`]).
+    /// The accessories' load, W, where the battery cannot carry all of it over the segment
+    /// without going below SoC_min (at or below SoC_min, and in a thin band above it), else 0:
+    /// the motor must generate it ([`Vehicle::accessory_generation_torque`]). All of it rather
+    /// than the shortfall: the battery then keeps the few joules it could have given in the band,
+    /// and the step is the same at every SoC of the band (a planner's split serves them all).
     pub(super) accessory_deficit_w: f64,
 }
 
@@ -113,7 +115,7 @@ impl Vehicle {
 
     /// The gate's discharge side. The accessories come first: the motor gets what the battery
     /// can give beyond them, and where the battery cannot give them all without going below
-    /// SoC_min, the rest is the motor's to generate.
+    /// SoC_min, the motor generates them.
     #[inline]
     pub(super) fn discharge_gate(
         &self,
@@ -127,7 +129,11 @@ impl Vehicle {
         DischargeGate {
             limit_w,
             boost_ok: cell.soc > bat.soc_min && limit_w > 0.0,
-            accessory_deficit_w: (-room_w).max(0.0),
+            accessory_deficit_w: if room_w < 0.0 {
+                self.accessory_load_w
+            } else {
+                0.0
+            },
         }
     }
 
@@ -181,7 +187,7 @@ impl Vehicle {
     /// accessory deficit at the motor's terminals, at least as much of it as asked, so that the
     /// accessories never take the battery below SoC_min (nor lower where it already is); 0
     /// without a deficit or with the shaft standing.
-    #[inline]
+    #[inline(always)]
     pub(super) fn accessory_generation_torque<A: SplitAsks>(
         &self,
         m: MotorSpeed,
@@ -194,6 +200,12 @@ impl Vehicle {
         if need_w <= 0.0 || m.w <= 0.0 || t_max <= 0.0 {
             return 0.0;
         }
+        self.generator_torque_delivering(m, need_w, t_max)
+    }
+
+    /// [`Self::accessory_generation_torque`]'s solve, out of the common path's way.
+    #[inline(never)]
+    fn generator_torque_delivering(&self, m: MotorSpeed, need_w: f64, t_max: f64) -> f64 {
         // |P_elec| = |T|·w·η(w, T): a fixed point in T from the lossless torque, then scaled up
         // until the output is at least what is needed (η rises with the torque here, so a few
         // rounds settle it; the last hair keeps the SoC off the wrong side of the floor).
