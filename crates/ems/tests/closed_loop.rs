@@ -208,36 +208,66 @@ fn table11_brute_force_and_the_colony_agree() {
     }
 }
 
+/// The real car on a whole 8 km scenario from SoC 60 % with SoC_min `soc_min`, driven by ECMS:
+/// the summary of a run with equivalence `e`.
+struct EcmsCase {
+    vehicle: Vehicle,
+    route: ehorizon::Route,
+    speed: SpeedPlan,
+    cfg: LoopConfig,
+    lattice: DemandLattice,
+}
+
+impl EcmsCase {
+    fn new(scenario: Scenario, soc_min: f64) -> Self {
+        let route = scenario.route(&ScenarioParams::default()).unwrap();
+        let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
+        EcmsCase {
+            vehicle: Vehicle::ioniq()
+                .unwrap()
+                .with_soc_window(soc_min, 0.8)
+                .unwrap(),
+            route,
+            speed,
+            cfg: LoopConfig {
+                soc_init: 0.6,
+                ..Default::default()
+            },
+            lattice: DemandLattice::default(),
+        }
+    }
+
+    fn run(&self, e: ems::ecms::Equivalence) -> ems::Summary {
+        let mut c = ems::ecms::Ecms::new(self.vehicle.clone(), e, self.lattice);
+        run_closed_loop(&self.vehicle, &self.route, &self.speed, &mut c, &self.cfg)
+            .unwrap()
+            .summary
+    }
+
+    fn tuned(&self) -> ems::ecms::Equivalence {
+        let c = self;
+        ems::ecms::tune_equivalence(&c.vehicle, &c.route, &c.speed, &c.cfg, c.lattice)
+            .unwrap()
+            .0
+    }
+}
+
 #[test]
 fn tuned_ecms_balances_the_ascent_where_no_fixed_lambda_does() {
     // The real car's 8 km ascent (SoC 60 %, SoC_min 40 %): with a fixed λ the end SoC jumps
     // across the target (38 % ↔ 80 % between neighbouring λ); the tuning falls back to λ₀ with
     // SoC feedback, which ends within the ±0.5 %-point band.
-    use ems::ecms::{tune_equivalence, tune_lambda, Ecms, Equivalence};
-    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.4, 0.8).unwrap();
-    let route = Scenario::Ascent.route(&ScenarioParams::default()).unwrap();
-    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
-    let cfg = LoopConfig {
-        soc_init: 0.6,
-        ..Default::default()
-    };
-    let lattice = DemandLattice::default();
-    let end_soc = |e: Equivalence| {
-        let mut c = Ecms::new(vehicle.clone(), e, lattice);
-        run_closed_loop(&vehicle, &route, &speed, &mut c, &cfg)
-            .unwrap()
-            .summary
-            .soc_end
-    };
-    let (lambda, _) = tune_lambda(&vehicle, &route, &speed, &cfg, lattice).unwrap();
-    let fixed = end_soc(Equivalence::Fixed(lambda));
+    use ems::ecms::{tune_lambda, Equivalence};
+    let c = EcmsCase::new(Scenario::Ascent, 0.4);
+    let (lambda, _) = tune_lambda(&c.vehicle, &c.route, &c.speed, &c.cfg, c.lattice).unwrap();
+    let fixed = c.run(Equivalence::Fixed(lambda)).soc_end;
     assert!(
         (fixed - 0.6).abs() > 0.005,
         "a fixed λ balances now: {fixed}"
     );
-    let (e, _) = tune_equivalence(&vehicle, &route, &speed, &cfg, lattice).unwrap();
+    let e = c.tuned();
     assert!(matches!(e, Equivalence::Tuned { .. }), "{e:?}");
-    let tuned = end_soc(e);
+    let tuned = c.run(e).soc_end;
     assert!((tuned - 0.6).abs() <= 0.0025, "tuned ECMS ends at {tuned}");
 }
 
@@ -247,28 +277,14 @@ fn tuned_ecms_finds_the_edge_of_a_floor_at_the_target() {
     // there is no crossing to bisect; the least fuel in the band is at the edge where the
     // controller stops spending down to the floor. The tuning must find it about as well as a
     // fine scan of fixed λ does (before it did not: 194.2 g against 180.9 g).
-    use ems::ecms::{tune_equivalence, Ecms, Equivalence};
-    let vehicle = Vehicle::ioniq().unwrap().with_soc_window(0.6, 0.8).unwrap();
-    let route = Scenario::Valley.route(&ScenarioParams::default()).unwrap();
-    let speed = SpeedPlan::cruise(&route, &CruiseParams::thesis_default()).unwrap();
-    let cfg = LoopConfig {
-        soc_init: 0.6,
-        ..Default::default()
-    };
-    let lattice = DemandLattice::default();
-    let run = |e: Equivalence| {
-        let mut c = Ecms::new(vehicle.clone(), e, lattice);
-        run_closed_loop(&vehicle, &route, &speed, &mut c, &cfg)
-            .unwrap()
-            .summary
-    };
+    use ems::ecms::Equivalence;
+    let c = EcmsCase::new(Scenario::Valley, 0.6);
     let best_scanned = (0..120)
-        .map(|k| run(Equivalence::Fixed(0.05 * 400f64.powf(k as f64 / 119.0))))
+        .map(|k| c.run(Equivalence::Fixed(0.05 * 400f64.powf(k as f64 / 119.0))))
         .filter(|s| (s.soc_end - 0.6).abs() <= 0.0025)
         .map(|s| s.fuel_corrected_g)
         .fold(f64::INFINITY, f64::min);
-    let (e, _) = tune_equivalence(&vehicle, &route, &speed, &cfg, lattice).unwrap();
-    let tuned = run(e);
+    let tuned = c.run(c.tuned());
     assert!(
         (tuned.soc_end - 0.6).abs() <= 0.0025,
         "tuned ECMS ends at {}",
