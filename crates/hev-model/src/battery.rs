@@ -78,6 +78,17 @@ pub struct CellLimits {
 }
 
 impl CellPoint {
+    /// Terminal current for a terminal power at this point (eq. 14 in this convention), A: the
+    /// stable form of (V_oc − √(V_oc² − 4RP)) / 2R. `power_w` must not exceed the matched-load
+    /// maximum V_oc²/(4R) (beyond it, the matched current).
+    #[inline]
+    fn current_for_power(&self, power_w: f64) -> f64 {
+        let voc = self.ocv_v;
+        let r = self.resistance(power_w > 0.0);
+        let disc = (voc * voc - 4.0 * r * power_w).max(0.0);
+        2.0 * power_w / (voc + disc.sqrt())
+    }
+
     #[inline]
     fn resistance(&self, discharging: bool) -> f64 {
         if discharging {
@@ -144,13 +155,12 @@ impl BatteryModel {
             .min(l.matched_current_a)
             .min(l.voltage_discharge_a);
         let p_cap = (voc * i_cap - r * i_cap * i_cap).min(self.max_discharge_power_w);
-        let disc = voc * voc - 4.0 * r * p_need;
-        if !(p_cap >= p_need && disc >= 0.0 && voc > 0.0) {
+        if !(p_cap >= p_need && voc > 0.0) {
             return f64::INFINITY;
         }
-        // The cancellation-free form of (V_oc − √disc) / 2R; P rises with I up to the matched
-        // current, so at least this current (or i_cap) gives at least P.
-        2.0 * p_need / (voc + disc.sqrt()) * (1.0 + 1e-6)
+        // P rises with I up to the matched current, so at least this current (or i_cap, which
+        // gives p_cap) gives at least P.
+        c.current_for_power(p_need) * (1.0 + 1e-6)
     }
 
     /// The SoC-only parts of the power limits at `c`.
@@ -171,12 +181,7 @@ impl BatteryModel {
     /// exceed the matched-load maximum V_oc²/(4R); callers respect [`Self::discharge_limit_w`].
     #[inline]
     pub fn current_for_power(&self, soc: f64, power_w: f64) -> f64 {
-        let c = self.point(soc);
-        let voc = c.ocv_v;
-        let r = c.resistance(power_w > 0.0);
-        let disc = (voc * voc - 4.0 * r * power_w).max(0.0);
-        // Stable form of (V_oc − sqrt(V_oc² − 4RP)) / 2R.
-        2.0 * power_w / (voc + disc.sqrt())
+        self.point(soc).current_for_power(power_w)
     }
 
     /// Everything about a segment at terminal power `power_w` (+ discharge).
@@ -191,8 +196,7 @@ impl BatteryModel {
         let voc = c.ocv_v;
         let discharging = power_w > 0.0;
         let r = c.resistance(discharging);
-        let disc = (voc * voc - 4.0 * r * power_w).max(0.0);
-        let i = 2.0 * power_w / (voc + disc.sqrt());
+        let i = c.current_for_power(power_w);
         let eta = self.coulombic_efficiency;
         let i_eff = if discharging { i / eta } else { i * eta };
         let joule = i * i * r;

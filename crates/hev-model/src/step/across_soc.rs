@@ -784,30 +784,27 @@ mod tests {
                     let up: Vec<SocPoint> = down.iter().rev().copied().collect();
                     // Both ways: a split made without a deficit meets points with one, and one
                     // made with it meets points without.
-                    for pt in [&down, &up].into_iter().flat_map(|points| {
+                    for points in [&down, &up] {
                         let mut split = SplitAcrossSoc::new(demand);
                         let mut over = v.split_over(&prep, &mut split, &state);
-                        points
-                            .iter()
-                            .map(move |pt| (pt, over.step(pt)))
-                            .collect::<Vec<_>>()
-                    }) {
-                        let (pt, stepped) = pt;
-                        let at = VehicleState {
-                            soc: pt.cell.soc,
-                            ..state
-                        };
-                        let plain = v.step(&at, demand, &segment);
-                        if plain.diag.clipped.contains(Clipped::ACCESSORY_GENERATION) {
-                            with_deficit += 1;
+                        for pt in points {
+                            let stepped = over.step(pt);
+                            let at = VehicleState {
+                                soc: pt.cell.soc,
+                                ..state
+                            };
+                            let plain = v.step(&at, demand, &segment);
+                            if plain.diag.clipped.contains(Clipped::ACCESSORY_GENERATION) {
+                                with_deficit += 1;
+                            }
+                            assert_eq!(
+                                stepped,
+                                (plain.next, plain.fuel_g),
+                                "{} pace {pace_mps:?} demand {demand} SoC_min + {:e}",
+                                p.name,
+                                pt.cell.soc - soc_min
+                            );
                         }
-                        assert_eq!(
-                            stepped,
-                            (plain.next, plain.fuel_g),
-                            "{} pace {pace_mps:?} demand {demand} SoC_min + {:e}",
-                            p.name,
-                            pt.cell.soc - soc_min
-                        );
                     }
                 }
             }

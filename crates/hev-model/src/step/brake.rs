@@ -44,25 +44,19 @@ impl Vehicle {
                 flags |= Clipped::SOC_MAX_CHARGE;
             }
         }
-        // At SoC_min the motor generates what of the accessories' load the battery cannot
-        // carry: the engine, clutched in, drives it beyond what the braking gives, so that the
-        // car brakes (or coasts) as asked. Where the engine cannot, the wheels give it and the
-        // car slows more than asked.
+        // Where the battery cannot carry the accessories above SoC_min the motor generates
+        // their load: the engine, clutched in, drives it beyond what the braking gives, so that
+        // the car brakes (or coasts) as asked. Where the engine cannot, the wheels give it and
+        // the car slows more than asked.
         let t_acc = self.accessory_generation_torque(pre.motor, gate, t_mmax, asks);
         let (mut t_e, mut w_e, mut clutch) = (0.0, 0.0, Clutch::Open);
         let mut t_braking = t_m;
         if t_acc < t_m {
             flags |= Clipped::ACCESSORY_GENERATION;
-            let eng = &self.engine;
             let w = self.engine_speed_rad_s(w_in);
             let need = t_m - t_acc;
-            if w <= eng.max_speed_rad_s && need <= eng.max_torque.eval(w).max(0.0) {
-                (t_e, w_e) = (need, w);
-                clutch = if w_in >= self.input_speed_min_rad_s {
-                    Clutch::Locked
-                } else {
-                    Clutch::Slipping
-                };
+            if need <= self.engine_full_load_nm(w) {
+                (t_e, w_e, clutch) = (need, w, self.engaged_clutch(w_in));
             } else {
                 t_braking = t_acc;
             }

@@ -26,18 +26,13 @@ impl Vehicle {
         let ratio = self.overall[g];
         let eta = self.driveline_eta[g];
         let (w_in, t_req, t_mmax, t_wot) = (pre.w_in, pre.t_req, pre.t_mmax, pre.t_wot);
-        let locked = w_in >= self.input_speed_min_rad_s;
         let w_e = self.engine_speed_rad_s(w_in);
-        let clutch_if_on = if locked {
-            Clutch::Locked
-        } else {
-            Clutch::Slipping
-        };
+        let clutch_if_on = self.engaged_clutch(w_in);
         let mut flags = Clipped::NONE;
         let mut memo = MotorMemo::default();
         let (boost_ok, gen_ok) = (gate.boost_ok, gate.gen_ok);
-        // At SoC_min the motor generates what of the accessories' load the battery cannot
-        // carry, whatever the demand: the engine drives it on top of the traction.
+        // Where the battery cannot carry the accessories above SoC_min the motor generates
+        // their load, whatever the demand: the engine drives it on top of the traction.
         let t_acc = self.accessory_generation_torque(pre.motor, gate, t_mmax, asks);
 
         let (mut t_m, mut t_e);
@@ -68,6 +63,7 @@ impl Vehicle {
             // can (§5.3.2.1, §5.3.4); with zero demand the engine drives alone at any torque. Below
             // the lowest gear's window the car launches electrically if it can, else the clutch slips.
             // A stopped engine held off by its minimum off-time stays off if the motor can drive.
+            let locked = clutch_if_on == Clutch::Locked;
             let ev_fill_anyway = (demand > 0.0 && t_e < eng.min_boost_torque_nm) || !locked;
             if t_e > 0.0 && !ev_fill_anyway {
                 asks.ev_rule();

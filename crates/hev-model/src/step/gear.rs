@@ -269,11 +269,29 @@ impl Vehicle {
             fuel_cell: eng.fuel_map.x_axis().locate(w_e),
             t_req,
             t_mmax: self.motor.max_torque.eval(w_in).max(0.0),
-            t_wot: if w_e <= eng.max_speed_rad_s {
-                eng.max_torque.eval(w_e).max(0.0)
-            } else {
-                0.0
-            },
+            t_wot: self.engine_full_load_nm(w_e),
+        }
+    }
+
+    /// The engine's full-load torque at engine speed `w_e`, N·m (0 above its maximum speed).
+    #[inline]
+    pub(super) fn engine_full_load_nm(&self, w_e: f64) -> f64 {
+        let eng = &self.engine;
+        if w_e <= eng.max_speed_rad_s {
+            eng.max_torque.eval(w_e).max(0.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// The clutch of an engine that drives at gearbox input speed `w_in`: locked in the gear
+    /// window, slipping below it ([`Self::engine_speed_rad_s`]).
+    #[inline]
+    pub(super) fn engaged_clutch(&self, w_in: f64) -> Clutch {
+        if w_in >= self.input_speed_min_rad_s {
+            Clutch::Locked
+        } else {
+            Clutch::Slipping
         }
     }
 
