@@ -144,6 +144,44 @@ impl BatteryModel {
         }
     }
 
+    /// [`Self::soc_point`] with a load window from [`Self::carrying_current_bound_a`]'s bound
+    /// instead of the point's own current: no square root, and never longer than the window
+    /// [`Self::soc_point_carrying`] gives. `window_s_per_c` is the coulombic efficiency over
+    /// that bound (0: no window).
+    #[inline]
+    pub(crate) fn soc_point_within(&self, soc: f64, window_s_per_c: f64) -> SocPoint {
+        let mut p = self.soc_point(soc);
+        let window_s = p.limits.above_min_c * window_s_per_c * (1.0 - 1e-9);
+        p.load_window_s = if window_s > 0.0 { window_s } else { 0.0 };
+        p
+    }
+
+    /// A SoC-window current, A, from which the discharge limit at every SoC carries `load_w`:
+    /// [`Self::window_current_carrying`] at the tables' lowest open-circuit voltage and highest
+    /// discharge resistance. Its current rises as the voltage falls and the resistance rises,
+    /// and every other limit falls, so no point needs more (∞ where one might not carry it).
+    pub(crate) fn carrying_current_bound_a(&self, load_w: f64) -> f64 {
+        let t = &self.tables;
+        let ocv = t
+            .ocv_v
+            .values()
+            .iter()
+            .fold(f64::INFINITY, |a, &b| a.min(b));
+        let r = t
+            .r_discharge_ohm
+            .values()
+            .iter()
+            .fold(0.0_f64, |a, &b| a.max(b));
+        // A hair beyond the extremes: interpolation between two nodes may round past them.
+        let worst = CellPoint {
+            soc: 0.0,
+            ocv_v: ocv * (1.0 - 1e-12),
+            r_discharge_ohm: r * (1.0 + 1e-12),
+            r_charge_ohm: r,
+        };
+        self.window_current_carrying(&worst, &self.cell_limits(&worst), load_w)
+    }
+
     /// A SoC-window current, A, from which the discharge limit at the point carries `load_w`:
     /// the smaller root of R·I² − V_oc·I + P = 0 for P a hair above `load_w`, where the point's
     /// current limits reach it (∞ where they might not).

@@ -45,6 +45,11 @@ pub struct Vehicle {
     pub(crate) overall: [f64; MAX_GEARS],
     /// Per gear: η_G·η_FD. Derived at load.
     pub(crate) driveline_eta: [f64; MAX_GEARS],
+    /// Coulombic efficiency over a current that carries the accessories at every SoC
+    /// ([`BatteryModel::carrying_current_bound_a`]), s/C: charge above SoC_min times this is a
+    /// segment time over which the battery surely carries them (0: no such current). Derived
+    /// at load.
+    pub(crate) accessory_window_s_per_c: f64,
 }
 
 /// Read access to the validated parameters: a vehicle changes only through its constructors and
@@ -114,6 +119,15 @@ impl Vehicle {
     #[inline]
     pub fn soc_point(&self, soc: f64) -> crate::battery::SocPoint {
         self.battery.soc_point_carrying(soc, self.accessory_load_w)
+    }
+
+    /// [`Self::soc_point`] for a point used once (a planner's step at a SoC of its own): its
+    /// load window from one bound for all SoCs, cheaper to find and shorter than the point's
+    /// own, which spares most steps far from SoC_min the battery's gate.
+    #[inline]
+    pub fn soc_point_once(&self, soc: f64) -> crate::battery::SocPoint {
+        self.battery
+            .soc_point_within(soc, self.accessory_window_s_per_c)
     }
     pub fn shift_efficiency_hysteresis(&self) -> f64 {
         self.shift_efficiency_hysteresis
@@ -595,8 +609,10 @@ impl Vehicle {
             speed_factor: [0.0; MAX_GEARS],
             overall: [0.0; MAX_GEARS],
             driveline_eta: [0.0; MAX_GEARS],
+            accessory_window_s_per_c: 0.0,
         };
         v.derive_gear_factors();
+        v.derive_accessory_window();
         Ok(v)
     }
 
@@ -607,6 +623,14 @@ impl Vehicle {
             self.speed_factor[g] = self.overall[g] / self.wheel_radius_m;
             self.driveline_eta[g] = self.gear_efficiencies[g] * self.final_drive_efficiency;
         }
+    }
+
+    /// Derives [`Self::accessory_window_s_per_c`] from the battery and the accessories (at
+    /// construction; a SoC window of its own does not enter it).
+    fn derive_accessory_window(&mut self) {
+        let i_a = self.battery.carrying_current_bound_a(self.accessory_load_w);
+        let k = self.battery.coulombic_efficiency / i_a;
+        self.accessory_window_s_per_c = if k.is_finite() && k > 0.0 { k } else { 0.0 };
     }
 
     /// The source tree's copy of the default vehicle file (the real car), for tools that

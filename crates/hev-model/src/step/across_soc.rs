@@ -379,8 +379,9 @@ impl SplitOverSoc<'_> {
         let at = match at {
             Some(p) if p.cell.soc.to_bits() == soc.to_bits() => p,
             _ => {
-                // Used once: the gate is cheaper than the point's load window.
-                own = v.battery.soc_point(soc);
+                // Used once: the gate is cheaper than the point's own load window, and the
+                // vehicle-wide one cheaper still.
+                own = v.soc_point_once(soc);
                 &own
             }
         };
@@ -726,6 +727,40 @@ mod tests {
             }
         }
         assert!(remade > 0, "no split was made anew");
+    }
+
+    /// A point used once takes its load window from one bound for every SoC: never longer than
+    /// the point's own window (so a split that found no deficit skips the gate only where the
+    /// gate finds none: checked at the window's end and inside it), and long enough that every
+    /// segment of up to 100 s at 5 %-points above SoC_min or more skips it, on both shipped
+    /// vehicles and another SoC window.
+    #[test]
+    fn a_point_used_once_skips_the_gate_only_where_the_battery_carries_the_accessories() {
+        let real = Vehicle::ioniq().unwrap();
+        let narrow = real.with_soc_window(0.5, 0.8).unwrap();
+        for v in [real, narrow, Vehicle::ioniq_thesis().unwrap()] {
+            let soc_min = v.battery.soc_min;
+            let near_floor = (0..=48).map(|k| soc_min + 10f64.powf(-12.0 + k as f64 / 4.0));
+            let across = (0..=1000).map(|k| k as f64 / 1000.0);
+            for soc in near_floor.chain(across) {
+                let (once, own) = (v.soc_point_once(soc), v.soc_point(soc));
+                assert!(
+                    once.load_window_s <= own.load_window_s,
+                    "{}: SoC {soc}: {} s > the point's own {} s",
+                    v.name(),
+                    once.load_window_s,
+                    own.load_window_s
+                );
+                let w = once.load_window_s;
+                for t in [w, 0.5 * w, w.min(1e-3)].into_iter().filter(|&t| t > 0.0) {
+                    let d = v.discharge_gate(&once.cell, &once.limits, t);
+                    assert_eq!(d.accessory_deficit_w, 0.0, "{}: SoC {soc}, {t} s", v.name());
+                }
+                if soc >= soc_min + 0.05 {
+                    assert!(w >= 100.0, "{}: SoC {soc}: window {w} s", v.name());
+                }
+            }
+        }
     }
 
     /// Where the SoC window alone decides whether the battery carries the accessories (a thin
