@@ -254,6 +254,49 @@ impl BatteryModel {
         }
     }
 
+    /// [`Self::next_soc`] of each of `socs` (in place) at the flow of terminal power `power_w`
+    /// from the point beside it, over `time_s`, exactly: a grid's points in one loop of
+    /// nothing else, so that their square roots and divisions go two at a time.
+    /// Where the CPU has AVX2 they go four at a time: the same IEEE operations in the same
+    /// order, so the same bits.
+    #[inline]
+    pub(crate) fn next_socs_at(
+        &self,
+        points: &[SocPoint],
+        power_w: f64,
+        time_s: f64,
+        socs: &mut [f64],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            unsafe { self.next_socs_at_avx2(points, power_w, time_s, socs) };
+            return;
+        }
+        self.next_socs_kernel(points, power_w, time_s, socs);
+    }
+
+    /// [`Self::next_socs_kernel`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn next_socs_at_avx2(&self, points: &[SocPoint], power_w: f64, time_s: f64, socs: &mut [f64]) {
+        self.next_socs_kernel(points, power_w, time_s, socs);
+    }
+
+    /// [`Self::next_socs_at`]'s loop.
+    #[inline(always)]
+    fn next_socs_kernel(&self, points: &[SocPoint], power_w: f64, time_s: f64, socs: &mut [f64]) {
+        let discharging = power_w > 0.0;
+        let eta = self.coulombic_efficiency;
+        let cap = self.capacity_c();
+        for (soc, p) in socs.iter_mut().zip(points) {
+            let c = &p.cell;
+            let i = c.current_for_power(power_w);
+            let i_eff = if discharging { i / eta } else { i * eta };
+            *soc -= i_eff * time_s / cap;
+        }
+    }
+
     /// SoC after `time_s` at the effective current of `flow`.
     #[inline]
     pub fn next_soc(&self, soc: f64, flow: &BatteryFlow, time_s: f64) -> f64 {
@@ -295,5 +338,37 @@ impl BatteryModel {
             .min(self.max_charge_power_w)
             .max(0.0);
         p_c * (1.0 - 1e-9)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::Vehicle;
+
+    /// The batch of SoCs a DP grid's served run takes is each point's own flow and SoC, bit
+    /// for bit, whether it runs four at a time (AVX2, where the CPU has it), two at a time or
+    /// one by one: discharging and charging, from every point of a grid over the whole SoC
+    /// range, and on from SoCs that are not the points' own (an engine crank after a drive).
+    #[test]
+    fn a_batch_of_socs_is_each_points_own_next_soc() {
+        let v = Vehicle::ioniq().unwrap();
+        let bat = v.battery();
+        let points: Vec<_> = (0..=401).map(|k| v.soc_point(k as f64 / 401.0)).collect();
+        for power_w in [-45e3, -3e3, -1.0, 0.0, 300.0, 2.6e3, 40e3] {
+            for time_s in [0.5, 2.57, 90.0] {
+                let from = |k: usize| points[k].cell.soc - 1e-3 * (k % 7) as f64;
+                let mut batch: Vec<f64> = (0..points.len()).map(from).collect();
+                let mut portable = batch.clone();
+                bat.next_socs_at(&points, power_w, time_s, &mut batch);
+                bat.next_socs_kernel(&points, power_w, time_s, &mut portable);
+                for (k, p) in points.iter().enumerate() {
+                    let flow = bat.flow_at(&p.cell, power_w);
+                    let own = bat.next_soc(from(k), &flow, time_s);
+                    let at = format!("point {k}, {power_w} W, {time_s} s");
+                    assert_eq!(batch[k].to_bits(), own.to_bits(), "{at}");
+                    assert_eq!(portable[k].to_bits(), own.to_bits(), "{at}");
+                }
+            }
+        }
     }
 }

@@ -453,11 +453,20 @@ impl SplitOverSoc<'_> {
         let engine = *self
             .engine
             .get_or_insert_with(|| v.engine_outcome(&but_soc, &m.ev));
-        for (soc, p) in socs.iter_mut().zip(&points[..count]) {
-            *soc = v
-                .drive_flows(p.cell.soc, &p.cell, &m.ev, engine.start_energy_j)
-                .soc
-                .clamp(0.0, 1.0);
+        // What [`Vehicle::drive_flows`] gives each point, point by point.
+        let (served, socs_out) = (&points[..count], &mut socs[..count]);
+        for (soc, p) in socs_out.iter_mut().zip(served) {
+            *soc = p.cell.soc;
+        }
+        let bat = &v.battery;
+        let drive_w = m.ev.chosen.elec_power + v.accessory_load_w;
+        bat.next_socs_at(served, drive_w, m.ev.time_s, socs_out);
+        if engine.start_energy_j > 0.0 {
+            let crank_w = engine.start_energy_j / super::CRANK_TIME_S;
+            bat.next_socs_at(served, crank_w, super::CRANK_TIME_S, socs_out);
+        }
+        for soc in socs_out.iter_mut() {
+            *soc = soc.clamp(0.0, 1.0);
         }
         let g = &m.ev.chosen;
         Some(ServedRun {
