@@ -272,7 +272,7 @@ impl<'a> HevProblem<'a> {
                     (*old, prep.ids[i + 1])
                 }
                 _ => (
-                    self.vehicle.prepare(v, seg),
+                    self.vehicle.prepare_for_planning(v, seg),
                     crate::split_memo::next_preparation(),
                 ),
             };

@@ -1,6 +1,7 @@
 //! Property tests: for any finite (and some non-finite) inputs the step is total and physical.
 
-use hev_model::{Clutch, Segment, SplitAcrossSoc, Vehicle, VehicleState};
+use hev_model::operating_points::reference_points;
+use hev_model::{Clipped, Clutch, Segment, SplitAcrossSoc, Vehicle, VehicleState};
 use proptest::prelude::*;
 use std::sync::OnceLock;
 
@@ -137,6 +138,45 @@ fn any_f64() -> impl Strategy<Value = f64> {
     ]
 }
 
+/// A planner's preparation, which works out the generator torque that carries the accessories
+/// beforehand, steps exactly as a plain step where the motor must generate them (at, just above
+/// and below SoC_min, driving, coasting and braking, at speed and at walking pace): every output
+/// bit for bit, and some of the steps generate.
+#[test]
+fn a_planners_preparation_steps_as_the_plain_step_where_the_motor_carries_the_accessories() {
+    let v = vehicle();
+    let soc_min = v.battery().soc_min;
+    let mut generating = 0;
+    for p in reference_points() {
+        for speed_mps in [p.state.speed_mps, 1.5] {
+            let state = VehicleState {
+                speed_mps,
+                ..p.state
+            };
+            let planned = v.prepare_for_planning(speed_mps, &p.segment);
+            for demand in [-1.0, -0.3, 0.0, 0.4, 1.0] {
+                for soc in [soc_min - 0.01, soc_min, soc_min + 1e-7, 0.6] {
+                    let s = VehicleState { soc, ..state };
+                    let a = v.step_prepared(&planned, &s, demand);
+                    let b = v.step(&s, demand, &p.segment);
+                    assert_eq!(
+                        format!("{a:?}"),
+                        format!("{b:?}"),
+                        "{} {demand} {soc}",
+                        p.name
+                    );
+                    generating +=
+                        usize::from(a.diag.clipped.contains(Clipped::ACCESSORY_GENERATION));
+                }
+            }
+        }
+    }
+    assert!(
+        generating >= 20,
+        "{generating} steps generated the accessories"
+    );
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(4000))]
 
@@ -161,6 +201,12 @@ proptest! {
         let a = v.step_prepared(&prep, &s3, d);
         let b = v.step(&s3, d, &seg);
         prop_assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        let planned = v.prepare_for_planning(s.speed_mps, &seg);
+        for state in [s, s2] {
+            let a = v.step_prepared(&planned, &state, d2);
+            let b = v.step(&state, d2, &seg);
+            prop_assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        }
     }
 
     /// One split carried across SoCs gives bit for bit what a plain step gives at each of them:

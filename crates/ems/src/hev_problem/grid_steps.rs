@@ -133,7 +133,9 @@ impl HevProblem<'_> {
         let prep: &PreparedSegment = match self.prepared.get(stage) {
             Some((p, _)) if p.speed_mps().to_bits() == speed.to_bits() => p,
             _ => {
-                own = self.vehicle.prepare(speed, &self.segments[stage]);
+                own = self
+                    .vehicle
+                    .prepare_for_planning(speed, &self.segments[stage]);
                 &own
             }
         };

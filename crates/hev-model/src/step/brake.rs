@@ -48,7 +48,7 @@ impl Vehicle {
         // their load: the engine, clutched in, drives it beyond what the braking gives, so that
         // the car brakes (or coasts) as asked. Where the engine cannot, the wheels give it and
         // the car slows more than asked.
-        let t_acc = self.accessory_generation_torque(pre.motor, gate, t_mmax, asks);
+        let t_acc = self.accessory_generation_torque(pre, gate, asks);
         let (mut t_e, mut w_e, mut clutch) = (0.0, 0.0, Clutch::Open);
         let mut t_braking = t_m;
         if t_acc < t_m {

@@ -33,7 +33,7 @@ impl Vehicle {
         let (boost_ok, gen_ok) = (gate.boost_ok, gate.gen_ok);
         // Where the battery cannot carry the accessories above SoC_min the motor generates
         // their load, whatever the demand: the engine drives it on top of the traction.
-        let t_acc = self.accessory_generation_torque(pre.motor, gate, t_mmax, asks);
+        let t_acc = self.accessory_generation_torque(pre, gate, asks);
 
         let (mut t_m, mut t_e);
         if demand >= 0.0 {

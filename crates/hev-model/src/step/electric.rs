@@ -1,5 +1,6 @@
 //! Motor power (eq. 7–9) and the battery's power limits on the motor.
 
+use super::gear::GearPre;
 use crate::battery::{CellLimits, CellPoint, PowerLimits};
 use crate::step_types::Clipped;
 use crate::vehicle::Vehicle;
@@ -183,27 +184,43 @@ impl Vehicle {
         }
     }
 
-    /// The generator torque (≤ 0, at most `t_max` in magnitude) that delivers the gate's
-    /// accessory deficit at the motor's terminals, at least as much of it as asked, so that the
-    /// accessories never take the battery below SoC_min (nor lower where it already is); 0
-    /// without a deficit or with the shaft standing.
+    /// The generator torque (≤ 0) in the gear of `pre` that delivers the gate's accessory
+    /// deficit at the motor's terminals ([`Self::accessory_torque_nm`]; 0 without a deficit):
+    /// the one `pre` holds when a planner's preparation worked it out.
     #[inline(always)]
     pub(super) fn accessory_generation_torque<A: SplitAsks>(
         &self,
-        m: MotorSpeed,
+        pre: &GearPre,
         gate: &BatteryGate,
-        t_max: f64,
         asks: &mut A,
     ) -> f64 {
         let need_w = gate.accessory_deficit_w;
         asks.accessory_deficit(need_w);
-        if need_w <= 0.0 || m.w <= 0.0 || t_max <= 0.0 {
+        if need_w <= 0.0 {
+            return 0.0;
+        }
+        // A deficit is always the whole load, which is what a preparation works out.
+        debug_assert_eq!(need_w.to_bits(), self.accessory_load_w.to_bits());
+        if pre.t_acc_nm.is_nan() {
+            self.accessory_torque_nm(pre.motor, need_w, pre.t_mmax)
+        } else {
+            pre.t_acc_nm
+        }
+    }
+
+    /// The generator torque (≤ 0, at most `t_max` in magnitude) that delivers `need_w` W at the
+    /// motor's terminals at speed `m`, at least as much as asked, so that the accessories never
+    /// take the battery below SoC_min (nor lower where it already is); 0 with the shaft
+    /// standing.
+    #[inline]
+    pub(super) fn accessory_torque_nm(&self, m: MotorSpeed, need_w: f64, t_max: f64) -> f64 {
+        if m.w <= 0.0 || t_max <= 0.0 {
             return 0.0;
         }
         self.generator_torque_delivering(m, need_w, t_max)
     }
 
-    /// [`Self::accessory_generation_torque`]'s solve, out of the common path's way.
+    /// [`Self::accessory_torque_nm`]'s solve, out of the common path's way.
     #[inline(never)]
     fn generator_torque_delivering(&self, m: MotorSpeed, need_w: f64, t_max: f64) -> f64 {
         // |P_elec| = |T|·w·η(w, T): a fixed point in T from the lossless torque, then scaled up

@@ -43,6 +43,10 @@ pub(super) struct GearPre {
     pub(super) t_mmax: f64,
     /// Engine full-load torque at the engine speed (0 above its top speed), N·m.
     pub(super) t_wot: f64,
+    /// The generator torque that delivers the whole accessory load (≤ 0), N·m
+    /// ([`Vehicle::accessory_torque_nm`]), where a planner's preparation worked it out
+    /// ([`Vehicle::prepare_for_planning`]); NaN where it did not (then worked out when needed).
+    pub(super) t_acc_nm: f64,
 }
 
 /// What [`Vehicle::evaluate`] knows before SoC, current gear and demand.
@@ -270,6 +274,7 @@ impl Vehicle {
             t_req,
             t_mmax: self.motor.max_torque.eval(w_in).max(0.0),
             t_wot: self.engine_full_load_nm(w_e),
+            t_acc_nm: f64::NAN,
         }
     }
 
@@ -316,6 +321,7 @@ impl Vehicle {
             motor: self.motor_speed(w_in),
             t_req: force * self.wheel_radius_m * self.driveline_eta[g] / self.overall[g],
             t_mmax: self.motor.max_torque.eval(w_in).max(0.0),
+            t_acc_nm: f64::NAN,
             ..GearPre::default()
         }
     }

@@ -301,6 +301,21 @@ impl Vehicle {
         }
     }
 
+    /// [`Self::prepare`] for a planner, which steps the segment many times: it also works out,
+    /// per candidate gear, the generator torque that carries the accessories where the battery
+    /// cannot (which [`Self::prepare`] leaves to the steps that need it). The same results.
+    pub fn prepare_for_planning(&self, speed_mps: f64, seg: &Segment) -> PreparedSegment {
+        let mut prep = self.prepare(speed_mps, seg);
+        let candidates = prep.first.candidates;
+        for (g, pre) in prep.first.gears.iter_mut().enumerate() {
+            if candidates & (1 << g) != 0 {
+                pre.t_acc_nm =
+                    self.accessory_torque_nm(pre.motor, self.accessory_load_w, pre.t_mmax);
+            }
+        }
+        prep
+    }
+
     #[inline(always)]
     fn finish_step(&self, prep: &PreparedSegment, state: &VehicleState, demand: f64) -> StepOutput {
         let inputs = self.step_inputs(prep, state, demand);
