@@ -256,9 +256,8 @@ impl BatteryModel {
 
     /// [`Self::next_soc`] of each of `socs` (in place) at the flow of terminal power `power_w`
     /// from the point beside it, over `time_s`, exactly: a grid's points in one loop of
-    /// nothing else, so that their square roots and divisions go two at a time.
-    /// Where the CPU has AVX2 they go four at a time: the same IEEE operations in the same
-    /// order, so the same bits.
+    /// nothing else, so that their square roots and divisions go two at a time (four where the
+    /// CPU has AVX2): the same IEEE operations in the same order, so the same bits.
     #[inline]
     pub(crate) fn next_socs_at(
         &self,

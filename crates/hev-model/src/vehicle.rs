@@ -129,6 +129,7 @@ impl Vehicle {
         self.battery
             .soc_point_within(soc, self.accessory_window_s_per_c)
     }
+
     pub fn shift_efficiency_hysteresis(&self) -> f64 {
         self.shift_efficiency_hysteresis
     }
