@@ -132,25 +132,19 @@ impl BatteryModel {
     /// [`Self::soc_point`] with [`SocPoint::load_window_s`] for `load_w`.
     #[inline]
     pub(crate) fn soc_point_carrying(&self, soc: f64, load_w: f64) -> SocPoint {
-        let cell = self.point(soc);
-        let limits = self.cell_limits(&cell);
-        let i_a = self.window_current_carrying(&cell, &limits, load_w);
-        // The SoC window's current is above_min·η/t: at least i_a up to this time.
-        let window_s = limits.above_min_c * self.coulombic_efficiency / i_a * (1.0 - 1e-9);
-        SocPoint {
-            cell,
-            limits,
-            load_window_s: if window_s > 0.0 { window_s } else { 0.0 },
-        }
+        let p = self.soc_point(soc);
+        let i_a = self.window_current_carrying(&p.cell, &p.limits, load_w);
+        self.soc_point_within(p, self.coulombic_efficiency / i_a)
     }
 
-    /// [`Self::soc_point`] with a load window from [`Self::carrying_current_bound_a`]'s bound
-    /// instead of the point's own current: no square root, and never longer than the window
-    /// [`Self::soc_point_carrying`] gives. `window_s_per_c` is the coulombic efficiency over
-    /// that bound (0: no window).
+    /// `p` with the load window of a SoC-window current that carries the load: its charge
+    /// above SoC_min times `window_s_per_c` (the coulombic efficiency over that current; 0: no
+    /// window), a hair less. The window's current is above_min·η/t: at least that current up
+    /// to this time. [`Self::soc_point_carrying`] takes the point's own current;
+    /// [`crate::Vehicle::soc_point_once`] one bound for all ([`Self::carrying_current_bound_a`]),
+    /// which needs no square root and gives a window never longer.
     #[inline]
-    pub(crate) fn soc_point_within(&self, soc: f64, window_s_per_c: f64) -> SocPoint {
-        let mut p = self.soc_point(soc);
+    pub(crate) fn soc_point_within(&self, mut p: SocPoint, window_s_per_c: f64) -> SocPoint {
         let window_s = p.limits.above_min_c * window_s_per_c * (1.0 - 1e-9);
         p.load_window_s = if window_s > 0.0 { window_s } else { 0.0 };
         p

@@ -126,8 +126,8 @@ impl Vehicle {
     /// own, which spares most steps far from SoC_min the battery's gate.
     #[inline]
     pub fn soc_point_once(&self, soc: f64) -> crate::battery::SocPoint {
-        self.battery
-            .soc_point_within(soc, self.accessory_window_s_per_c)
+        let bat = &self.battery;
+        bat.soc_point_within(bat.soc_point(soc), self.accessory_window_s_per_c)
     }
 
     pub fn shift_efficiency_hysteresis(&self) -> f64 {

@@ -459,10 +459,9 @@ impl SplitOverSoc<'_> {
             *soc = p.cell.soc;
         }
         let bat = &v.battery;
-        let drive_w = m.ev.chosen.elec_power + v.accessory_load_w;
-        bat.next_socs_at(served, drive_w, m.ev.time_s, socs_out);
+        bat.next_socs_at(served, v.drive_battery_w(&m.ev), m.ev.time_s, socs_out);
         if engine.start_energy_j > 0.0 {
-            let crank_w = engine.start_energy_j / super::CRANK_TIME_S;
+            let crank_w = super::crank_battery_w(engine.start_energy_j);
             bat.next_socs_at(served, crank_w, super::CRANK_TIME_S, socs_out);
         }
         for soc in socs_out.iter_mut() {

@@ -196,28 +196,25 @@ impl Vehicle {
     ) -> f64 {
         let need_w = gate.accessory_deficit_w;
         asks.accessory_deficit(need_w);
+        // A deficit is the whole load or nothing: what a preparation works out.
         if need_w <= 0.0 {
-            return 0.0;
-        }
-        // A deficit is always the whole load, which is what a preparation works out.
-        debug_assert_eq!(need_w.to_bits(), self.accessory_load_w.to_bits());
-        if pre.t_acc_nm.is_nan() {
-            self.accessory_torque_nm(pre.motor, need_w, pre.t_mmax)
+            0.0
+        } else if pre.t_acc_nm.is_nan() {
+            self.accessory_torque_nm(pre.motor, pre.t_mmax)
         } else {
             pre.t_acc_nm
         }
     }
 
-    /// The generator torque (≤ 0, at most `t_max` in magnitude) that delivers `need_w` W at the
-    /// motor's terminals at speed `m`, at least as much as asked, so that the accessories never
-    /// take the battery below SoC_min (nor lower where it already is); 0 with the shaft
-    /// standing.
+    /// The generator torque (≤ 0, at most `t_max` in magnitude) that delivers the accessories'
+    /// load at the motor's terminals at speed `m`, at least all of it, so that they never take
+    /// the battery below SoC_min (nor lower where it already is); 0 with the shaft standing.
     #[inline]
-    pub(super) fn accessory_torque_nm(&self, m: MotorSpeed, need_w: f64, t_max: f64) -> f64 {
+    pub(super) fn accessory_torque_nm(&self, m: MotorSpeed, t_max: f64) -> f64 {
         if m.w <= 0.0 || t_max <= 0.0 {
             return 0.0;
         }
-        self.generator_torque_delivering(m, need_w, t_max)
+        self.generator_torque_delivering(m, self.accessory_load_w, t_max)
     }
 
     /// [`Self::accessory_torque_nm`]'s solve, out of the common path's way.

@@ -177,6 +177,13 @@ struct DriveFlows {
     soc: f64,
 }
 
+/// The battery's terminal power during an engine crank of `start_energy_j` J, W: the crank is
+/// its own short draw of [`CRANK_TIME_S`], whatever the segment's length.
+#[inline(always)]
+fn crank_battery_w(start_energy_j: f64) -> f64 {
+    start_energy_j / CRANK_TIME_S
+}
+
 /// The distance domain cannot stand still: the segment's mean speed is at least the floor.
 #[inline]
 fn floor_end_speed(v0: f64, v1: f64, flags: &mut Clipped) -> f64 {
@@ -309,8 +316,7 @@ impl Vehicle {
         let candidates = prep.first.candidates;
         for (g, pre) in prep.first.gears.iter_mut().enumerate() {
             if candidates & (1 << g) != 0 {
-                pre.t_acc_nm =
-                    self.accessory_torque_nm(pre.motor, self.accessory_load_w, pre.t_mmax);
+                pre.t_acc_nm = self.accessory_torque_nm(pre.motor, pre.t_mmax);
             }
         }
         prep
@@ -476,11 +482,10 @@ impl Vehicle {
         start_energy_j: f64,
     ) -> DriveFlows {
         let bat = &self.battery;
-        let flow = bat.flow_at(cell, ev.chosen.elec_power + self.accessory_load_w);
+        let flow = bat.flow_at(cell, self.drive_battery_w(ev));
         let soc = bat.next_soc(soc, &flow, ev.time_s);
         if start_energy_j > 0.0 {
-            // The crank is its own short draw, whatever the segment's length.
-            let crank = bat.flow_at(cell, start_energy_j / CRANK_TIME_S);
+            let crank = bat.flow_at(cell, crank_battery_w(start_energy_j));
             DriveFlows {
                 flow,
                 crank: Some(crank),
@@ -493,6 +498,13 @@ impl Vehicle {
                 soc,
             }
         }
+    }
+
+    /// The battery's terminal power over the drive of `ev`, W (+ discharge): the motor's and
+    /// the accessories'.
+    #[inline(always)]
+    fn drive_battery_w(&self, ev: &gear::Eval) -> f64 {
+        ev.chosen.elec_power + self.accessory_load_w
     }
 
     /// [`Self::conclude`] from the SoC `soc` (sanitised) with the engine's outcome known.
