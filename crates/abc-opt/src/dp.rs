@@ -234,11 +234,30 @@ pub struct DynamicProgramming {
     /// default the memory limit: DP spends the memory it may have on not recomputing.
     pub full_table_bytes: usize,
     /// How checkpoints are spaced where the whole table is not kept: by default the least
-    /// recomputation within the memory limit (and within the whole table's size), else the
+    /// modelled time within the memory limit (and within the whole table's size), else the
     /// least memory of the fewest levels that fit.
     #[serde(default)]
     pub strides: CheckpointStrides,
+    /// What one layer costs to hold in fresh memory (the kernel maps and zeroes its pages on
+    /// first write), in stages of the first backward pass: the fastest strides weigh it against
+    /// their recomputation, and above [`SMALL_TABLE_BYTES`] a whole table that fits is kept
+    /// only where it is the faster. 0 (the default) counts memory as free: the whole table
+    /// wherever it fits, else the least recomputation. Worth setting ([`FRESH_LAYER_STAGES`])
+    /// where a process solves one large DP; repeated solves in one process (rh-dp's replans, a
+    /// benchmark's loop) find their memory held by the allocator and are faster without it.
+    #[serde(default)]
+    pub fresh_layer_stages: f64,
 }
+
+/// [`DynamicProgramming::fresh_layer_stages`] for one large solve in a process (`hevmpc`'s
+/// whole-route DP): on the 8 km hill (401 SoC points, the gear and the engine's clock as
+/// modes; docs/performance.md) a layer's fresh pages cost about a third of the stage that
+/// writes it.
+pub const FRESH_LAYER_STAGES: f64 = 0.3;
+
+/// A whole table up to this size is kept where it fits, whatever its pages cost: they cost a
+/// few milliseconds at most, and such a table may come from memory the allocator holds.
+pub const SMALL_TABLE_BYTES: usize = 32 << 20;
 
 /// DP's default memory limit, bytes: the value layers of the 805 km long-haul cycle on 401 SoC
 /// points with the gear and the engine's clock as modes (three checkpoint levels) fit it within
@@ -251,6 +270,7 @@ impl Default for DynamicProgramming {
             memory_limit_bytes: DEFAULT_MEMORY_LIMIT_BYTES,
             full_table_bytes: DEFAULT_MEMORY_LIMIT_BYTES,
             strides: CheckpointStrides::Fastest,
+            fresh_layer_stages: 0.0,
         }
     }
 }
@@ -354,6 +374,9 @@ pub struct TableStorage {
     /// counted by the controls reachable in each ([`CheckpointStrides`]; a model, not a
     /// measurement).
     pub recompute_passes: f64,
+    /// Bytes the whole table would take: above the checkpoints' where they were chosen as the
+    /// faster though it fits the limit ([`DynamicProgramming::fresh_layer_stages`]).
+    pub whole_table_bytes: usize,
 }
 
 impl DynamicProgramming {
@@ -366,7 +389,16 @@ impl DynamicProgramming {
             checkpoint_levels: plan.strides.len(),
             stride: plan.strides[0],
             recompute_passes: plan.recompute_passes,
+            whole_table_bytes: self.whole_table_bytes(p),
         }
+    }
+
+    /// Bytes all N + 1 value layers of `p` take.
+    fn whole_table_bytes<P: DpProblem>(&self, p: &P) -> usize {
+        let shape = Layout::of(p);
+        (0..=p.stages())
+            .map(|i| shape.stage_layer_len(p, i) * VALUE_BYTES)
+            .fold(0usize, |a, b| a.saturating_add(b))
     }
 
     /// Bytes the value layers of `p` take with these settings (at most).
@@ -379,10 +411,11 @@ impl DynamicProgramming {
         self.storage(p).checkpoint_levels
     }
 
-    /// The full table if it fits in `full_table_bytes` (and the memory limit); else, as
-    /// `strides` says, the checkpoints that recompute least within the memory limit and the
-    /// whole table's size, or the fewest evenly spaced levels that fit; else the deepest even
-    /// plan (which the solve refuses).
+    /// The full table if it fits in `full_table_bytes` (and the memory limit) and is small or
+    /// faster than checkpoints; else, as `strides` says, the checkpoints of the least modelled
+    /// time (recomputation and fresh pages) within the memory limit and the whole table's
+    /// size, or the fewest evenly spaced levels that fit; else the deepest even plan (which the
+    /// solve refuses).
     fn plan<P: DpProblem>(&self, p: &P) -> Plan {
         let shape = Layout::of(p);
         let n = p.stages();
@@ -392,21 +425,42 @@ impl DynamicProgramming {
         let full = plan_with(&bytes, &[1]);
         // A full table is kept only within the memory limit too (a limit below
         // `full_table_bytes` asks for checkpoints, not for a refusal).
-        if full.bytes <= self.full_table_bytes.min(self.memory_limit_bytes) {
+        let whole_allowed = full.bytes <= self.full_table_bytes.min(self.memory_limit_bytes);
+        let page_stages = self.fresh_layer_stages.max(0.0);
+        let weigh_pages = page_stages > 0.0
+            && full.bytes > SMALL_TABLE_BYTES
+            && self.strides == CheckpointStrides::Fastest;
+        if whole_allowed && !weigh_pages {
             return full;
         }
         let lat = p.lattice();
         let cost = RecomputeCost::new(n, lat.levels, lat.slew);
+        // Fresh pages in first-pass stages per byte: a layer of the mean stage's size costs
+        // `page_stages`.
+        let per_byte = if weigh_pages {
+            page_stages * (n + 1) as f64 / full.bytes as f64
+        } else {
+            0.0
+        };
         let fastest = match self.strides {
             CheckpointStrides::Fastest => {
                 let widest = bytes.iter().copied().max().unwrap_or(0);
                 let budget = self.memory_limit_bytes.min(full.bytes);
-                fastest_strides(n, widest, budget, &cost)
+                fastest_strides(n, widest, budget, &cost, per_byte * widest as f64)
                     .map(|strides| plan_with(&bytes, &strides))
                     .filter(|plan| plan.bytes <= self.memory_limit_bytes)
             }
             CheckpointStrides::Even => None,
         };
+        if whole_allowed {
+            let checkpoints_faster = fastest.as_ref().is_some_and(|c| {
+                let pages = |b: usize| per_byte * b as f64;
+                cost.of(n, &c.strides) + pages(c.bytes) < pages(full.bytes)
+            });
+            if !checkpoints_faster {
+                return full;
+            }
+        }
         let mut plan = fastest.unwrap_or_else(|| self.fewest_even_levels(&bytes));
         plan.recompute_passes = cost.of(n, &plan.strides) / n.max(1) as f64;
         plan

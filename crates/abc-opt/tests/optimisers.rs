@@ -157,6 +157,37 @@ fn a_memory_limit_below_the_whole_table_takes_checkpoints() {
     assert_eq!(a.cost, b.cost);
 }
 
+/// A whole table beyond [`abc_opt::dp::SMALL_TABLE_BYTES`] that fits the memory limit is still
+/// checkpointed where its fresh pages cost more than the recomputation (at
+/// [`abc_opt::dp::FRESH_LAYER_STAGES`], a third of a stage a layer), with the whole table's
+/// plan for a few per cent more evaluations; counting memory as free (the default) keeps the
+/// whole table.
+#[test]
+fn a_large_table_is_checkpointed_where_its_fresh_pages_cost_more_than_recomputing() {
+    // 161 layers of 101 previous levels × 1 001 charges: 65 MB.
+    let p = ChargeBudget::random_with_capacity(160, 101, Some(1), 21, 1000);
+    let paged = DynamicProgramming {
+        fresh_layer_stages: abc_opt::dp::FRESH_LAYER_STAGES,
+        ..Default::default()
+    };
+    let free = DynamicProgramming::default();
+    let (s, w) = (paged.storage(&p), free.storage(&p));
+    assert_eq!(w.checkpoint_levels, 1);
+    assert!(w.bytes > abc_opt::dp::SMALL_TABLE_BYTES && w.bytes <= paged.memory_limit_bytes);
+    assert_eq!(s.whole_table_bytes, w.bytes);
+    assert_eq!(s.checkpoint_levels, 2, "{s:?}");
+    assert!(s.bytes * 3 < w.bytes, "{s:?}");
+    let (a, b) = (free.solve(&p).unwrap(), paged.solve(&p).unwrap());
+    assert_eq!(a.levels, b.levels);
+    assert_eq!(a.cost, b.cost);
+    assert!(
+        (b.evaluations - a.evaluations) * 10 < a.evaluations,
+        "{} vs {} evaluations",
+        b.evaluations,
+        a.evaluations
+    );
+}
+
 /// On the hybrid-shaped climb (smooth, budget-constrained) the colony matches DP.
 #[test]
 fn abc_matches_dp_on_the_boost_climb() {
@@ -474,6 +505,7 @@ fn checkpoints_spaced_by_the_memory_they_may_take_recompute_less() {
             full_table_bytes: 0,
             memory_limit_bytes: limit,
             strides: CheckpointStrides::Even,
+            ..Default::default()
         };
         let least = even(usize::MAX).table_bytes(&p);
         let mut last = u64::MAX;
@@ -541,6 +573,7 @@ fn deeper_checkpoints_fit_a_tighter_memory_limit_with_the_same_plan() {
                 full_table_bytes: 0,
                 memory_limit_bytes: limit,
                 strides: CheckpointStrides::Even,
+                ..Default::default()
             };
             let mut calls = (0, 0);
             let Ok(s) = dp.solve_with_progress(&p, &mut |d, t| calls = (d, t)) else {

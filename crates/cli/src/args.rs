@@ -363,11 +363,13 @@ pub struct RunArgs {
     /// eighth of a 401-point whole-window solve (docs/results.md: tube passes).
     #[arg(long, default_value_t = ems::dp_tube::TubeRefinement::default().passes)]
     pub dp_refine: usize,
-    /// Most memory the whole-route DP's (`dp`) value layers may take, MB (2^20 bytes). Within
-    /// it DP keeps every layer; beyond it only checkpoint layers, recomputing the rest as it
-    /// drives, over the demands reachable from the one it applied: the same plan. The
-    /// checkpoints are spaced to recompute least within the limit, so more memory buys time
-    /// (the default keeps the 805 km long-haul cycle under 512 MB; docs/performance.md).
+    /// Most memory the whole-route DP's (`dp`) value layers may take, MB (2^20 bytes). Beyond
+    /// it DP keeps only checkpoint layers, recomputing the rest as it drives, over the demands
+    /// reachable from the one it applied: the same plan. The checkpoints are spaced for the
+    /// least time within the limit, so more memory buys time (the default keeps the 805 km
+    /// long-haul cycle under 512 MB; docs/performance.md). Within it DP keeps every layer, but
+    /// of a table over 32 MB only where that beats checkpoints that spare it fresh pages (the
+    /// 8 km hill: 70 of 285 MB, 12 % faster).
     #[arg(long, default_value_t = crate::settings::default_dp_memory_mb())]
     pub dp_memory_mb: usize,
 }

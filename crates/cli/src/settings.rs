@@ -50,9 +50,9 @@ const DP_REFINE_PASSES: std::ops::RangeInclusive<usize> = 0..=8;
 pub struct DpSettings {
     pub grid: DpGrid,
     pub refine: TubeRefinement,
-    /// Most bytes the value layers may take (`--dp-memory-mb`): within it DP keeps every layer,
-    /// beyond it checkpoints and recomputes (the same plan for more time), as little as the
-    /// limit allows.
+    /// Most bytes the value layers may take (`--dp-memory-mb`): beyond it DP checkpoints and
+    /// recomputes (the same plan for more time), as little as the limit allows; within it every
+    /// layer, unless checkpoints that spare a large table's fresh pages are faster.
     pub memory_limit_bytes: usize,
 }
 
@@ -67,13 +67,15 @@ impl Default for DpSettings {
 }
 
 impl DpSettings {
-    /// The DP solver these settings ask for: every layer kept when they fit the limit, else
-    /// the checkpoints that recompute least within it.
+    /// The DP solver these settings ask for: one large solve in the process, so a layer's
+    /// fresh pages are weighed ([`abc_opt::dp::FRESH_LAYER_STAGES`]) against the checkpoints'
+    /// recomputation, within the limit.
     pub fn solver(&self) -> abc_opt::DynamicProgramming {
         abc_opt::DynamicProgramming {
             memory_limit_bytes: self.memory_limit_bytes,
             full_table_bytes: self.memory_limit_bytes,
             strides: abc_opt::dp::CheckpointStrides::Fastest,
+            fresh_layer_stages: abc_opt::dp::FRESH_LAYER_STAGES,
         }
     }
 }

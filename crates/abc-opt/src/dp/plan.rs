@@ -194,14 +194,17 @@ impl RecomputeCost {
     }
 }
 
-/// The strides with the least recomputation whose layers fit in `limit_bytes` (each
-/// `widest_bytes`), over `n` stages, among two levels, three levels and the even plans of up
-/// to [`MAX_CHECKPOINT_LEVELS`] levels; None if none fits.
+/// The strides whose layers fit in `limit_bytes` (each `widest_bytes`) over `n` stages and
+/// take the least modelled time, their recomputation plus `held_layer_stages` for each layer
+/// held (its fresh pages, in the same first-pass stages), among two levels, three levels and
+/// the even plans of up to [`MAX_CHECKPOINT_LEVELS`] levels; None if none fits. With
+/// `held_layer_stages` 0 that is the least recomputation.
 pub(super) fn fastest_strides(
     n: usize,
     widest_bytes: usize,
     limit_bytes: usize,
     cost: &RecomputeCost,
+    held_layer_stages: f64,
 ) -> Option<Vec<usize>> {
     let layers = limit_bytes.checked_div(widest_bytes).unwrap_or(usize::MAX);
     // Layers level 0 keeps with stride s (the multiples of s in 0..=n, and n).
@@ -210,25 +213,34 @@ pub(super) fn fastest_strides(
     // in 1..b).
     let inner = |b: usize, s: usize| (b.min(n).saturating_sub(1)) / s;
     let mut best: Option<(f64, usize, Vec<usize>)> = None;
-    let mut consider = |strides: Vec<usize>, held: usize| {
+    let mut consider = |strides: &[usize], held: usize| {
         if held > layers {
             return;
         }
-        let t = cost.of(n, &strides);
+        let t = cost.of(n, strides) + held_layer_stages * held as f64;
         // The least time; at equal time, the fewer layers.
         let better = best
             .as_ref()
             .is_none_or(|(bt, bh, _)| t < *bt || (t == *bt && held < *bh));
         if better {
-            best = Some((t, held, strides));
+            best = Some((t, held, strides.to_vec()));
         }
     };
-    // Two levels: the shortest blocks that fit (time grows with the stride).
-    if let Some(s) = (2..=n).find(|&s| level0(s) + inner(s, 1) + in_flight(2) <= layers) {
-        consider(vec![s, 1], level0(s) + inner(s, 1) + in_flight(2));
+    // Recomputation grows with a stride and held layers fall with it (down to a least): with
+    // memory free the shortest stride that fits is the fastest, else every one is weighed.
+    let weigh_all = held_layer_stages > 0.0;
+    // Two levels.
+    for s in 2..=n {
+        let held = level0(s) + inner(s, 1) + in_flight(2);
+        if held <= layers {
+            consider(&[s, 1], held);
+            if !weigh_all {
+                break;
+            }
+        }
     }
-    // Three levels: for each level-0 stride, the shortest level-1 stride that fits. The layers
-    // held fall, then rise, with it: past its least (near √s0) it is not looked for further.
+    // Three levels: for each level-0 stride, the level-1 strides that fit. The layers held
+    // fall, then rise, with it: past their least (near √s0) it is not looked for further.
     for s0 in 3..=n {
         let Some(avail) = layers.checked_sub(level0(s0) + in_flight(3)) else {
             continue;
@@ -237,8 +249,10 @@ pub(super) fn fastest_strides(
         while s1 < s0 && s1.saturating_mul(s1) <= 4 * s0 {
             let held = inner(s0, s1) + inner(s1, 1);
             if held <= avail {
-                consider(vec![s0, s1, 1], level0(s0) + held + in_flight(3));
-                break;
+                consider(&[s0, s1, 1], level0(s0) + held + in_flight(3));
+                if !weigh_all {
+                    break;
+                }
             }
             s1 += 1;
         }
@@ -247,7 +261,7 @@ pub(super) fn fastest_strides(
     for levels in 2..=MAX_CHECKPOINT_LEVELS {
         let strides = even_strides(n, levels);
         let held = held_layers(n, &strides).0;
-        consider(strides, held);
+        consider(&strides, held);
     }
     best.map(|(_, _, s)| s)
 }
@@ -300,20 +314,54 @@ mod tests {
         let even = plan_with(&layers, &even_strides(n, 3));
         let limit = 448 << 20;
         assert!(even.bytes <= limit);
-        let fast = plan_with(&layers, &fastest_strides(n, w, limit, &cost).unwrap());
+        let fast = plan_with(&layers, &fastest_strides(n, w, limit, &cost, 0.0).unwrap());
         assert!(fast.bytes <= limit, "{fast:?}");
         assert_eq!(fast.strides.len(), 3, "{fast:?}");
         let (t_even, t_fast) = (cost.of(n, &even.strides), cost.of(n, &fast.strides));
         assert!(t_fast < 0.9 * t_even, "{t_fast} vs {t_even}: {fast:?}");
-        let roomier = fastest_strides(n, w, 1 << 30, &cost).unwrap();
+        let roomier = fastest_strides(n, w, 1 << 30, &cost, 0.0).unwrap();
         assert!(cost.of(n, &roomier) < t_fast);
         assert!(plan_with(&layers, &roomier).bytes <= 1 << 30);
         // The even plan's own bytes: nothing that recomputes more.
-        let tight = fastest_strides(n, w, even.bytes, &cost).unwrap();
+        let tight = fastest_strides(n, w, even.bytes, &cost, 0.0).unwrap();
         assert!(cost.of(n, &tight) <= t_even);
         assert!(plan_with(&layers, &tight).bytes <= even.bytes);
         // Below the deepest even plan nothing fits.
-        assert_eq!(fastest_strides(n, w, w, &cost), None);
+        assert_eq!(fastest_strides(n, w, w, &cost, 0.0), None);
+    }
+
+    /// Where each held layer costs time too (its fresh pages), the search finds the plan of
+    /// least recomputation plus layers, as trying every two- and three-level stride finds it;
+    /// on the 8 km hill's shape (160 stages, 101 levels, slew one) that is blocks of a few
+    /// stages, not the shortest that fit.
+    #[test]
+    fn weighing_held_layers_finds_the_least_modelled_time() {
+        let n = 160;
+        let cost = RecomputeCost::new(n, 101, Some(1));
+        let time =
+            |s: &[usize], per_layer: f64| cost.of(n, s) + per_layer * held_layers(n, s).0 as f64;
+        for (limit_layers, per_layer) in [(161, 0.3), (161, 1.0), (60, 0.3), (40, 0.05)] {
+            let found = fastest_strides(n, 1, limit_layers, &cost, per_layer).unwrap();
+            assert!(held_layers(n, &found).0 <= limit_layers, "{found:?}");
+            let mut best = f64::INFINITY;
+            for s0 in 2..=n {
+                for s1 in 1..s0 {
+                    let s: &[usize] = if s1 == 1 { &[s0, 1] } else { &[s0, s1, 1] };
+                    if held_layers(n, s).0 <= limit_layers {
+                        best = best.min(time(s, per_layer));
+                    }
+                }
+            }
+            let t = time(&found, per_layer);
+            assert!(
+                t <= best + 1e-9,
+                "{limit_layers} layers, {per_layer}: {found:?} {t} vs {best}"
+            );
+        }
+        let hill = fastest_strides(n, 1, 161, &cost, 0.3).unwrap();
+        assert_eq!(hill.len(), 2, "{hill:?}");
+        assert!((3..=8).contains(&hill[0]), "{hill:?}");
+        assert_eq!(fastest_strides(n, 1, 161, &cost, 0.0).unwrap(), vec![2, 1]);
     }
 
     /// The layers the search counts for a plan are the ones [`plan_with`] counts (the search
@@ -324,7 +372,7 @@ mod tests {
             let cost = RecomputeCost::new(n, 21, Some(1));
             let layers = vec![1000; n + 1];
             for limit in [8_000, 20_000, 60_000, 200_000] {
-                if let Some(s) = fastest_strides(n, 1000, limit, &cost) {
+                if let Some(s) = fastest_strides(n, 1000, limit, &cost, 0.3) {
                     let plan = plan_with(&layers, &s);
                     assert!(plan.bytes <= limit, "{n} stages, {limit}: {plan:?}");
                 }
