@@ -1,5 +1,5 @@
-//! DP's grid convergence: the four thesis scenarios solved on SoC grids of 201, 401 and 801
-//! points, with each plan's fuel at ΔSoC = 0 after driving it in the closed loop:
+//! DP's grid convergence: the four thesis scenarios solved on SoC grids of 201, 401, 801 and
+//! 1601 points, with each plan's fuel at ΔSoC = 0 after driving it in the closed loop:
 //! `cargo run --release -p ems --example dp_grid [VEHICLE]` (a shipped name or a TOML; default
 //! the real car).
 
@@ -14,8 +14,11 @@ fn main() {
         Some(v) => Vehicle::open(std::path::Path::new(&v)).unwrap(),
         None => Vehicle::ioniq().unwrap(),
     };
-    println!("| scenario | grid 201 g | grid 401 g | grid 801 g | 401 vs 801 | solve 401 s |");
-    println!("|---|---:|---:|---:|---:|---:|");
+    println!(
+        "| scenario | grid 201 g | grid 401 g | grid 801 g | grid 1601 g | 401 vs 801 | \
+         801 vs 1601 | solve 401 s |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for scenario in [
         Scenario::Hill,
         Scenario::Valley,
@@ -32,7 +35,7 @@ fn main() {
         let s0 = initial_state(&vehicle, &route, &speed, 0.6);
         let mut fuel = Vec::new();
         let mut time = 0.0;
-        for grid in [201, 401, 801] {
+        for grid in [201, 401, 801, 1601] {
             let t = std::time::Instant::now();
             let mut dp = DpController::plan(
                 &vehicle,
@@ -56,12 +59,14 @@ fn main() {
             );
         }
         println!(
-            "| {} | {:.2} | {:.2} | {:.2} | {:+.3} % | {time:.2} |",
+            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:+.3} % | {:+.3} % | {time:.2} |",
             scenario.name(),
             fuel[0],
             fuel[1],
             fuel[2],
-            (fuel[1] / fuel[2] - 1.0) * 100.0
+            fuel[3],
+            (fuel[1] / fuel[2] - 1.0) * 100.0,
+            (fuel[2] / fuel[3] - 1.0) * 100.0
         );
     }
 }
