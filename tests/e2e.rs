@@ -215,8 +215,8 @@ fn compare_runs_every_controller() {
 
 /// A memory cap on DP's value layers changes its storage, not its plan: under a cap the whole
 /// table would exceed, the drive is the uncapped one to the bit and DP says how it fit (with
-/// room for the whole table, checkpoints only as the faster, and saying so); a cap no
-/// checkpointing can meet is refused, naming the flag.
+/// room for the whole table it says nothing, whether it keeps it or checkpoints as the
+/// faster); a cap no checkpointing can meet is refused, naming the flag.
 #[test]
 fn dp_under_a_memory_cap_drives_the_same_plan() {
     let d = dir("dp-memory");
@@ -243,12 +243,7 @@ fn dp_under_a_memory_cap_drives_the_same_plan() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !err.contains("checkpoint") || err.contains("faster than the whole table"),
-        "{err}"
-    );
-    assert!(!err.contains("to fit"), "{err}");
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("checkpoint"));
     let out = run(&mut replay("40", "capped.json"));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");

@@ -179,24 +179,18 @@ pub fn build(
             })?;
             bar.finish_and_clear();
             let storage = planned.storage;
-            if storage.checkpoint_levels > 1 {
+            // Said where the limit binds (more memory would buy time); checkpoints chosen as
+            // faster than a whole table that fits are the trace's parameters' business.
+            if storage.checkpoint_levels > 1 && storage.whole_table_bytes > dp.memory_limit_bytes {
                 // In the flag's unit, MB of 2^20 bytes, so that the two compare.
-                let mb = |b: usize| b as f64 / (1u64 << 20) as f64;
-                let why = if storage.whole_table_bytes <= dp.memory_limit_bytes {
-                    format!(
-                        "faster than the whole table's {:.0} MB of fresh pages",
-                        mb(storage.whole_table_bytes)
-                    )
-                } else {
-                    format!("to fit --dp-memory-mb {}", dp.memory_limit_bytes >> 20)
-                };
                 eprintln!(
                     "dp: value layers {:.0} MB in {} checkpoint levels (every {} stages; \
-                     recomputing ≈ {:.2} backward passes' worth) {why}",
-                    mb(storage.bytes),
+                     recomputing ≈ {:.2} backward passes' worth) to fit --dp-memory-mb {}",
+                    storage.bytes as f64 / (1u64 << 20) as f64,
                     storage.checkpoint_levels,
                     storage.stride,
                     storage.recompute_passes,
+                    dp.memory_limit_bytes >> 20
                 );
             }
             // The plan's cost after the whole-window solve and after each tube pass.
