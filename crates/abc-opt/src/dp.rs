@@ -18,9 +18,10 @@
 //! Memory: one value layer is modes × L_prev × G values of 4 bytes (L_prev: the number of levels
 //! when a slew limit applies, else 1; G: the grid size; a stage's layer stops at its last mode in
 //! use), each an f32 from the stage's least value ([`Layer`]); everything computed is f64. When
-//! all N + 1 layers fit in `full_table_bytes` they are kept. Otherwise the backward pass keeps
-//! only every K-th layer, and the forward pass recomputes the K layers of each block
-//! from its checkpoint just before driving through it — the same values, so the same plan. With
+//! all N + 1 layers fit in `full_table_bytes` they are kept (unless their fresh pages are
+//! priced, [`DynamicProgramming::fresh_layer_stages`], and checkpoints come out faster).
+//! Otherwise the backward pass keeps only every K-th layer, and the forward pass recomputes the
+//! K layers of each block from its checkpoint just before driving through it — the same values, so the same plan. With
 //! K ≈ √N that is ≈ 2√N layers of memory and one more backward pass of time; where even that
 //! exceeds `memory_limit_bytes` (an 805 km route with many modes), the checkpoints nest: each
 //! level sweeps one block of the level above at a time, up to [`MAX_CHECKPOINT_LEVELS`]; beyond
