@@ -17,7 +17,7 @@
 //!
 //! Memory: one value layer is modes × L_prev × G values of 4 bytes (L_prev: the number of levels
 //! when a slew limit applies, else 1; G: the grid size; a stage's layer stops at its last mode in
-//! use), each an f32 from the stage's least value ([`Layer`]); everything computed is f64. When
+//! use), each an f32 from the stage's least value (`Layer`); everything computed is f64. When
 //! all N + 1 layers fit in `full_table_bytes` they are kept (unless their fresh pages are
 //! priced, [`DynamicProgramming::fresh_layer_stages`], and checkpoints come out faster).
 //! Otherwise the backward pass keeps only every K-th layer, and the forward pass recomputes the

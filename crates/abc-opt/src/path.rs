@@ -12,7 +12,7 @@ pub struct Path<S> {
     pub cumulative: Vec<f64>,
     /// Cumulative count of infeasible stages, N+1 entries.
     pub infeasible: Vec<u32>,
-    /// cumulative[N] + terminal cost.
+    /// cumulative\[N\] + terminal cost.
     pub total: f64,
 }
 
