@@ -21,11 +21,11 @@
 //! all N + 1 layers fit in `full_table_bytes` they are kept (unless their fresh pages are
 //! priced, [`DynamicProgramming::fresh_layer_stages`], and checkpoints come out faster).
 //! Otherwise the backward pass keeps only every K-th layer, and the forward pass recomputes the
-//! K layers of each block from its checkpoint just before driving through it — the same values, so the same plan. With
-//! K ≈ √N that is ≈ 2√N layers of memory and one more backward pass of time; where even that
-//! exceeds `memory_limit_bytes` (an 805 km route with many modes), the checkpoints nest: each
-//! level sweeps one block of the level above at a time, up to [`MAX_CHECKPOINT_LEVELS`]; beyond
-//! that DP refuses. A block is recomputed when the forward pass reaches its start, where the
+//! K layers of each block from its checkpoint just before driving through it — the same
+//! values, so the same plan. With K ≈ √N that is ≈ 2√N layers of memory and one more backward
+//! pass of time; where even that exceeds `memory_limit_bytes` (an 805 km route with many
+//! modes), the checkpoints nest: each level sweeps one block of the level above at a time, up
+//! to [`MAX_CHECKPOINT_LEVELS`]; beyond that DP refuses. A block is recomputed when the forward pass reaches its start, where the
 //! control applied before it is known: with a slew limit only the controls reachable from that
 //! one are valued (as from an initial level), 2k + 1 slews' worth k stages into the block, so a
 //! block much shorter than levels / slew stages costs a fraction of its stages. So shorter
@@ -390,16 +390,8 @@ impl DynamicProgramming {
             checkpoint_levels: plan.strides.len(),
             stride: plan.strides[0],
             recompute_passes: plan.recompute_passes,
-            whole_table_bytes: self.whole_table_bytes(p),
+            whole_table_bytes: plan.whole_bytes,
         }
-    }
-
-    /// Bytes all N + 1 value layers of `p` take.
-    fn whole_table_bytes<P: DpProblem>(&self, p: &P) -> usize {
-        let shape = Layout::of(p);
-        (0..=p.stages())
-            .map(|i| shape.stage_layer_len(p, i) * VALUE_BYTES)
-            .fold(0usize, |a, b| a.saturating_add(b))
     }
 
     /// Bytes the value layers of `p` take with these settings (at most).

@@ -369,7 +369,7 @@ pub struct RunArgs {
     /// least time within the limit, so more memory buys time (the default keeps the 805 km
     /// long-haul cycle under 512 MB; docs/performance.md). Within it DP keeps every layer, but
     /// of a table over 32 MB only where that beats checkpoints that spare it fresh pages (the
-    /// 8 km hill: 70 of 285 MB, 12 % faster).
+    /// 8 km hill: 70 of 285 MB, about 10 % faster).
     #[arg(long, default_value_t = crate::settings::default_dp_memory_mb())]
     pub dp_memory_mb: usize,
 }

@@ -38,6 +38,8 @@ pub(super) struct Plan {
     pub recomputed: usize,
     /// What that recomputation costs, in backward passes ([`RecomputeCost`]; a model).
     pub recompute_passes: f64,
+    /// Bytes all N + 1 layers take, each at its stage's size (the full table's `bytes`).
+    pub whole_bytes: usize,
 }
 
 /// Most checkpoint levels DP uses before it refuses (each level costs one more backward pass of
@@ -128,13 +130,15 @@ fn held_layers(n: usize, strides: &[usize]) -> (usize, usize) {
 /// any stage, so each held layer counts as the widest.
 pub(super) fn plan_with(layer_bytes: &[usize], strides: &[usize]) -> Plan {
     let n = layer_bytes.len().saturating_sub(1);
+    let whole_bytes = layer_bytes.iter().fold(0usize, |a, &b| a.saturating_add(b));
     if strides.len() <= 1 {
         return Plan {
             strides: vec![1],
-            bytes: layer_bytes.iter().fold(0usize, |a, &b| a.saturating_add(b)),
+            bytes: whole_bytes,
             layer_room_bytes: 0,
             recomputed: 0,
             recompute_passes: 0.0,
+            whole_bytes,
         };
     }
     let widest = layer_bytes.iter().copied().max().unwrap_or(0);
@@ -145,6 +149,7 @@ pub(super) fn plan_with(layer_bytes: &[usize], strides: &[usize]) -> Plan {
         layer_room_bytes: widest,
         recomputed,
         recompute_passes: 0.0,
+        whole_bytes,
     }
 }
 
