@@ -17,11 +17,36 @@ fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn dir(name: &str) -> PathBuf {
+/// A test's scratch folder: removed when the test passes, kept for a look when it fails.
+/// (Left behind, the installed-binary test alone would leave a binary's copy per run.)
+struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+fn dir(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("hevmpc-e2e-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
 }
 
 fn run(cmd: &mut Command) -> Output {
@@ -787,7 +812,7 @@ fn live_mode_over_stdin_and_udp_matches_replay() {
 
 /// A short hill route in its own directory, replayed with seed 3 (summary in `route.json`), and
 /// the live input that feeds `hevmpc run` the replay's states, with the commands it must give.
-fn live_fixture(name: &str) -> (PathBuf, PathBuf, Vec<String>, Vec<f64>) {
+fn live_fixture(name: &str) -> (Scratch, PathBuf, Vec<String>, Vec<f64>) {
     let d = dir(name);
     let route = short_route(&d, "hill");
     let trace = d.join("trace.mcap");
@@ -1143,13 +1168,13 @@ fn shipped_data_lists_and_exports_without_overwriting() {
         "{list}"
     );
     assert!(list.contains("controllers/rule-based.toml"), "{list}");
-    ok(bin().args(["data", "export"]).arg(&d));
+    ok(bin().args(["data", "export"]).arg(&*d));
     let toml = d.join("vehicles/ioniq-hybrid-2020-thesis/vehicle.toml");
     std::fs::write(&toml, "edited").unwrap();
-    let err = fails(bin().args(["data", "export"]).arg(&d));
+    let err = fails(bin().args(["data", "export"]).arg(&*d));
     assert!(err.contains("--force") && err.contains("exists"), "{err}");
     assert_eq!(std::fs::read_to_string(&toml).unwrap(), "edited");
-    ok(bin().args(["data", "export", "--force"]).arg(&d));
+    ok(bin().args(["data", "export", "--force"]).arg(&*d));
     assert_eq!(
         std::fs::read_to_string(&toml).unwrap(),
         std::fs::read_to_string(
