@@ -146,7 +146,8 @@ pub fn tune_equivalence(
     Ok((closest.expect("tried").equivalence, runs))
 }
 
-/// The fixed λ for a route: [`tune`] over fixed equivalences. Returns λ and the runs it took.
+/// The fixed λ for a route: the charge-balanced scan and bisection that [`tune_equivalence`]
+/// starts with, over fixed equivalences only. Returns λ and the runs it took.
 pub fn tune_lambda(
     vehicle: &Vehicle,
     route: &ehorizon::Route,

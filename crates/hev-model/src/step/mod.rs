@@ -22,10 +22,10 @@
 //!
 //! No allocation, no I/O, never panics, finite outputs for any input.
 //!
-//! The step is split by concern: [`gear`] (candidate gears and the choice among them), [`drive`]
-//! (the torque split when the wheels need traction), [`brake`] (regeneration and friction),
-//! [`electric`] (motor power and the battery's limits) and [`across_soc`] (one split reused over
-//! many SoCs). This file holds the entry points.
+//! The step is split by concern into private modules: `gear` (candidate gears and the choice
+//! among them), `drive` (the torque split when the wheels need traction), `brake` (regeneration
+//! and friction), `electric` (motor power and the battery's limits) and `across_soc` (one split
+//! reused over many SoCs). This file holds the entry points.
 
 mod across_soc;
 mod brake;
