@@ -5,7 +5,8 @@
 use criterion::{black_box, criterion_group, Criterion};
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 use ems::dp_controller::{DpController, DEFAULT_DP_GRID};
-use ems::hev_problem::{route_segments, DemandLattice};
+use ems::gear_modes::DpGear;
+use ems::hev_problem::{route_segments, DemandLattice, DpGrid};
 use ems::receding_abc::{RecedingAbc, RecedingAbcConfig};
 use ems::{initial_state, run_closed_loop, Controller, LoopConfig, ReplanSnapshot};
 use hev_model::Vehicle;
@@ -50,23 +51,27 @@ fn bench(c: &mut Criterion) {
     });
     let segs = route_segments(&route, &speed);
     let s0 = initial_state(&v, &route, &speed, 0.7);
-    g.bench_function("dp_8km_default_grid", |b| {
-        b.iter(|| {
-            black_box(
-                DpController::plan(
-                    &v,
-                    segs.clone(),
-                    s0,
-                    0.7,
-                    DemandLattice::default(),
-                    ems::hev_problem::DpGrid::soc(DEFAULT_DP_GRID),
+    // The default DP carries the gear (a bound on the model); the nominal run's gear takes
+    // about a third of the modes but is not a strict bound (`ems::gear_modes::DpGear`).
+    for (name, gear) in [
+        ("dp_8km_default_grid", DpGear::Carried),
+        ("dp_8km_default_grid_nominal_gear", DpGear::Nominal),
+    ] {
+        let grid = DpGrid {
+            gear,
+            ..DpGrid::soc(DEFAULT_DP_GRID)
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                black_box(
+                    DpController::plan(&v, segs.clone(), s0, 0.7, DemandLattice::default(), grid)
+                        .unwrap()
+                        .solution
+                        .cost,
                 )
-                .unwrap()
-                .solution
-                .cost,
-            )
-        })
-    });
+            })
+        });
+    }
     let (tv, troute, tspeed) = ems::table11::problem(&v);
     let p = ems::table11::hev_problem(&tv, &troute, &tspeed);
     g.bench_function("table11_brute_force_6pow8", |b| {
