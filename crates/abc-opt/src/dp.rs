@@ -25,14 +25,15 @@
 //! values, so the same plan. With K ≈ √N that is ≈ 2√N layers of memory and one more backward
 //! pass of time; where even that exceeds `memory_limit_bytes` (an 805 km route with many
 //! modes), the checkpoints nest: each level sweeps one block of the level above at a time, up
-//! to [`MAX_CHECKPOINT_LEVELS`]; beyond that DP refuses. A block is recomputed when the forward pass reaches its start, where the
-//! control applied before it is known: with a slew limit only the controls reachable from that
-//! one are valued (as from an initial level), 2k + 1 slews' worth k stages into the block, so a
-//! block much shorter than levels / slew stages costs a fraction of its stages. So shorter
-//! blocks, which take more checkpoints, recompute less: by default the strides are those that
-//! recompute least within the memory limit ([`CheckpointStrides::Fastest`]), else the fewest
-//! evenly spaced levels that fit, strides N^((L−1)/L), …, N^(1/L), 1 (the least memory of L
-//! levels, [`CheckpointStrides::Even`]).
+//! to [`MAX_CHECKPOINT_LEVELS`]; beyond that DP refuses. A block is recomputed when the forward
+//! pass reaches its start, where the control applied before it is known: with a slew limit only
+//! the controls reachable from that one are valued (as from an initial level), 2k + 1 slews'
+//! worth k stages into the block, so a block much shorter than levels / slew stages costs a
+//! fraction of its stages. So shorter blocks, which take more checkpoints, recompute less: by
+//! default the strides are those of the least modelled time within the memory limit (the
+//! recomputation, plus the held layers' fresh pages where they are priced;
+//! [`CheckpointStrides::Fastest`]), else the fewest evenly spaced levels that fit, strides
+//! N^((L−1)/L), …, N^(1/L), 1 (the least memory of L levels, [`CheckpointStrides::Even`]).
 
 use std::time::Instant;
 

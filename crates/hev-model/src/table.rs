@@ -93,8 +93,8 @@ impl Axis {
         self.points[self.points.len() - 1]
     }
 
-    /// Cell index `i` and fraction `f` in [0, 1] so that x ≈ p\[i\] + f·(p\[i+1\] − p\[i\]), clamped.
-    /// NaN maps to the first point.
+    /// Cell index `i` and fraction `f` in [0, 1] so that
+    /// x ≈ p\[i\] + f·(p\[i+1\] − p\[i\]), clamped. NaN maps to the first point.
     #[inline(always)]
     pub fn locate(&self, x: f64) -> (usize, f64) {
         let p = &self.points[..];

@@ -28,7 +28,7 @@ pub(super) struct GearEval {
 }
 
 /// Per-gear quantities of a split that do not depend on SoC or demand.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 pub(super) struct GearPre {
     /// Gearbox input (motor) speed, rad/s.
     pub(super) w_in: f64,
@@ -47,6 +47,22 @@ pub(super) struct GearPre {
     /// ([`Vehicle::accessory_torque_nm`]), where a planner's preparation worked it out
     /// ([`Vehicle::prepare_for_planning`]); NaN where it did not (then worked out when needed).
     pub(super) t_acc_nm: f64,
+}
+
+impl Default for GearPre {
+    /// Zeros, and the accessories' torque not worked out (NaN): only
+    /// [`Vehicle::prepare_for_planning`] sets it.
+    fn default() -> Self {
+        GearPre {
+            w_in: 0.0,
+            motor: MotorSpeed::default(),
+            fuel_cell: (0, 0.0),
+            t_req: 0.0,
+            t_mmax: 0.0,
+            t_wot: 0.0,
+            t_acc_nm: f64::NAN,
+        }
+    }
 }
 
 /// What [`Vehicle::evaluate`] knows before SoC, current gear and demand.
@@ -274,7 +290,7 @@ impl Vehicle {
             t_req,
             t_mmax: self.motor.max_torque.eval(w_in).max(0.0),
             t_wot: self.engine_full_load_nm(w_e),
-            t_acc_nm: f64::NAN,
+            ..GearPre::default()
         }
     }
 
@@ -321,7 +337,6 @@ impl Vehicle {
             motor: self.motor_speed(w_in),
             t_req: force * self.wheel_radius_m * self.driveline_eta[g] / self.overall[g],
             t_mmax: self.motor.max_torque.eval(w_in).max(0.0),
-            t_acc_nm: f64::NAN,
             ..GearPre::default()
         }
     }
