@@ -16,7 +16,7 @@ use std::cell::RefCell;
 use abc_opt::problem::INFEASIBLE_PENALTY;
 use abc_opt::{DpProblem, GridStep, SharedSteps};
 use hev_model::battery::SocPoint;
-use hev_model::{ClockRestep, PreparedSegment, SplitAcrossSoc, VehicleState};
+use hev_model::{ClockRestep, PreparedSegment, SocGate, SplitAcrossSoc, VehicleState};
 
 use super::{EngagedKey, HevProblem, TubeKey};
 
@@ -81,7 +81,16 @@ struct Scratch {
     tube_cells_of: Option<TubeKey>,
     /// The next SoCs of a run of grid points one split served.
     socs: Vec<f64>,
+    /// The battery's gate at each grid point over the stage's time, and what it was made for:
+    /// every demand and mode of a stage (and every stage of the same time on the same grid)
+    /// asks the same points' gates.
+    gates: Vec<SocGate>,
+    gates_of: Option<GatesKey>,
 }
+
+/// What a stage's gates are made of: the grid's identity, the tube's stage (None: the whole
+/// window's points) and the segment's time, as bits.
+type GatesKey = (u64, Option<usize>, u64);
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
@@ -151,6 +160,8 @@ impl HevProblem<'_> {
             tube_cells,
             tube_cells_of,
             socs,
+            gates,
+            gates_of,
         } = sc;
         let cells: &[SocPoint] = if let Some(key) = self.tube_key(stage) {
             // Every demand of the stage steps the same points: looked up at its first.
@@ -164,6 +175,18 @@ impl HevProblem<'_> {
         } else {
             &self.dp_cells
         };
+        let gates_key = (
+            self.dp_grid_id,
+            self.tube_key(stage).map(|(_, stage)| stage),
+            prep.aimed_time_s().to_bits(),
+        );
+        if *gates_of != Some(gates_key) {
+            let time_s = prep.aimed_time_s();
+            gates.clear();
+            gates.extend(cells.iter().map(|p| self.vehicle.soc_gate(p, time_s)));
+            *gates_of = Some(gates_key);
+        }
+        let gates: &[SocGate] = gates;
         // Every step ends on the next stage's grid, the same for all.
         let into = self.grid_at(stage + 1);
         // A step of `cost` (the objective's) to `soc` in `mode`; leaving a tube is infeasible.
@@ -304,7 +327,9 @@ impl HevProblem<'_> {
                         let mut jj = j;
                         while jj < end {
                             // The points the split serves, their battery part in one loop.
-                            if let Some(run) = over.step_served(&cells[jj..end], socs) {
+                            if let Some(run) =
+                                over.step_served_gated(&cells[jj..end], &gates[jj..end], socs)
+                            {
                                 let cost = self.cost_of(run.fuel_g);
                                 let to_mode = next_mode(&run.next);
                                 let (at, served) = (mode * g + jj, &socs[..run.count]);

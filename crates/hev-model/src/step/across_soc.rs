@@ -16,7 +16,7 @@
 //! (its gate then depends on the corrected time), the SoC is split afresh, and that split serves
 //! the SoCs after it.
 
-use super::electric::SplitAsks;
+use super::electric::{DischargeGate, SplitAsks};
 use super::gear::Eval;
 use super::{EngineOutcome, EngineRule};
 use super::{PreparedSegment, StepInputs};
@@ -140,8 +140,28 @@ impl Asks {
     /// Whether the battery's gate at `cell` over `time_s` answers every recorded question as the
     /// split's own gate did. Only the sides the split asked about are looked at (a split that
     /// never asked about charging does not compute the charge limit).
+    #[inline(always)]
     fn admitted_at(&self, v: &Vehicle, at: &SocPoint, time_s: f64) -> bool {
         let (cell, l) = (&at.cell, &at.limits);
+        self.admitted_by_gate(
+            at,
+            time_s,
+            || v.discharge_gate(cell, l, time_s),
+            || v.charge_gate(cell, l, time_s),
+        )
+    }
+
+    /// [`Self::admitted_at`] with the gate's sides given by `discharge` and `charge` (each
+    /// asked only where the split asked that side): worked out here, or read from a
+    /// [`SocGate`] worked out once for many splits.
+    #[inline(always)]
+    fn admitted_by_gate(
+        &self,
+        at: &SocPoint,
+        time_s: f64,
+        discharge: impl FnOnce() -> DischargeGate,
+        charge: impl FnOnce() -> (f64, bool),
+    ) -> bool {
         // The deficit is all of the accessories' load or nothing: a split that found none
         // needs the gate only where the SoC window might leave them short, one that found it
         // only above SoC_min (at or below it the window gives nothing).
@@ -149,10 +169,10 @@ impl Asks {
         let deficit_needs_gate = match deficit {
             NOT_ASKED => false,
             0 => time_s.max(1e-9) > at.load_window_s,
-            _ => l.above_min_c > 0.0,
+            _ => at.limits.above_min_c > 0.0,
         };
         if self.boost.is_some() || self.discharge.asked() || deficit_needs_gate {
-            let d = v.discharge_gate(cell, l, time_s);
+            let d = discharge();
             if !(self.boost.is_none_or(|a| a == d.boost_ok)
                 && self.discharge.admitted_by(d.limit_w)
                 && (deficit == NOT_ASKED || deficit == d.accessory_deficit_w.to_bits()))
@@ -161,7 +181,7 @@ impl Asks {
             }
         }
         if self.generation.is_some() || self.charge.asked() {
-            let (limit_w, gen_ok) = v.charge_gate(cell, l, time_s);
+            let (limit_w, gen_ok) = charge();
             if !(self.generation.is_none_or(|a| a == gen_ok) && self.charge.admitted_by(limit_w)) {
                 return false;
             }
@@ -169,10 +189,49 @@ impl Asks {
         true
     }
 
+    /// [`Self::admitted_at`] from `gate`, the gate at `at` worked out beforehand, where it was
+    /// made for `at`'s SoC and `time_s` (else worked out here): the same answer either way.
+    #[inline(always)]
+    fn admitted_at_gate(&self, v: &Vehicle, at: &SocPoint, gate: &SocGate, time_s: f64) -> bool {
+        if gate.soc_bits != at.cell.soc.to_bits() || gate.time_bits != time_s.to_bits() {
+            return self.admitted_at(v, at, time_s);
+        }
+        self.admitted_by_gate(at, time_s, || gate.discharge, || gate.charge)
+    }
+
     /// Whether `rule` answers every rule question as `made_with` did.
     fn rule_admitted(&self, made_with: EngineRule, rule: EngineRule) -> bool {
         (!self.idle_rule || made_with.idle_declutched == rule.idle_declutched)
             && (!self.ev_rule || made_with.prefer_ev == rule.prefer_ev)
+    }
+}
+
+/// The battery's gate at one SoC point over one segment's time, both sides: what every split
+/// reused at that point asks of it ([`Vehicle::soc_gate`]). A planner that reuses many splits
+/// at the same points over the same segment (DP's grid: every demand and mode of a stage)
+/// works it out once per point ([`SplitOverSoc::step_served_gated`]).
+#[derive(Debug, Clone, Copy)]
+pub struct SocGate {
+    /// The point's SoC and the segment's time it was made for, as bits.
+    soc_bits: u64,
+    time_bits: u64,
+    discharge: DischargeGate,
+    /// The charge limit, W, and whether the motor may charge.
+    charge: (f64, bool),
+}
+
+impl Vehicle {
+    /// The battery's gate at `at` over a segment of `time_s` s (a prepared segment's
+    /// [`PreparedSegment::aimed_time_s`]).
+    #[inline]
+    pub fn soc_gate(&self, at: &SocPoint, time_s: f64) -> SocGate {
+        let (cell, l) = (&at.cell, &at.limits);
+        SocGate {
+            soc_bits: cell.soc.to_bits(),
+            time_bits: time_s.to_bits(),
+            discharge: self.discharge_gate(cell, l, time_s),
+            charge: self.charge_gate(cell, l, time_s),
+        }
     }
 }
 
@@ -426,6 +485,31 @@ impl SplitOverSoc<'_> {
     /// divisions overlap instead of waiting on the rest of a step.
     #[inline(always)]
     pub fn step_served(&mut self, points: &[SocPoint], socs: &mut [f64]) -> Option<ServedRun> {
+        self.step_served_with(points, &[], socs)
+    }
+
+    /// [`Self::step_served`] with `gates[k]` the battery's gate at `points[k]` worked out
+    /// beforehand ([`Vehicle::soc_gate`], for the preparation's
+    /// [`PreparedSegment::aimed_time_s`]): exactly the same run, without working the gate out
+    /// at each point. A gate made for another SoC or time, or a point without one, is worked
+    /// out afresh.
+    #[inline(always)]
+    pub fn step_served_gated(
+        &mut self,
+        points: &[SocPoint],
+        gates: &[SocGate],
+        socs: &mut [f64],
+    ) -> Option<ServedRun> {
+        self.step_served_with(points, gates, socs)
+    }
+
+    #[inline(always)]
+    fn step_served_with(
+        &mut self,
+        points: &[SocPoint],
+        gates: &[SocGate],
+        socs: &mut [f64],
+    ) -> Option<ServedRun> {
         let v = self.vehicle;
         let but_soc = self.but_soc?;
         if self.prep.dwell > 0.0 {
@@ -441,12 +525,23 @@ impl SplitOverSoc<'_> {
         }
         let points = &points[..points.len().min(socs.len())];
         // A SoC inside [0, 1] is its own sanitised SoC and sets no flag.
-        let count = points
-            .iter()
-            .take_while(|p| {
-                (0.0..=1.0).contains(&p.cell.soc) && m.asks.admitted_at(v, p, m.ev.time_s)
-            })
-            .count();
+        let time_s = m.ev.time_s;
+        let count = if gates.len() >= points.len() {
+            points
+                .iter()
+                .zip(gates)
+                .take_while(|(p, g)| {
+                    (0.0..=1.0).contains(&p.cell.soc) && m.asks.admitted_at_gate(v, p, g, time_s)
+                })
+                .count()
+        } else {
+            points
+                .iter()
+                .take_while(|p| {
+                    (0.0..=1.0).contains(&p.cell.soc) && m.asks.admitted_at(v, p, time_s)
+                })
+                .count()
+        };
         if count == 0 {
             return None;
         }
@@ -859,11 +954,35 @@ mod tests {
     /// point and demand, with the engine on and off, after a stop-start crank, for a state
     /// whose entry speed is not the preparation's (never a run) and on a segment that ends in a
     /// stop (never a run: the dwell depends on the SoC), across SoCs that cross the window's
-    /// edges and fall outside [0, 1].
+    /// edges and fall outside [0, 1]. The same runs with the battery's gates worked out
+    /// beforehand ([`SplitOverSoc::step_served_gated`]), and with gates made for another
+    /// segment time or other SoCs (not used: worked out afresh).
     #[test]
     fn a_run_of_served_socs_is_stepped_as_alone() {
         let v = Vehicle::ioniq().unwrap();
         let points: Vec<SocPoint> = (-3..=63).map(|k| v.soc_point(k as f64 / 60.0)).collect();
+        let counts: Vec<(usize, usize, usize)> = ["none", "own", "other time", "other SoCs"]
+            .into_iter()
+            .map(|gates| served_runs_checked(&v, &points, gates))
+            .collect();
+        assert!(
+            counts.iter().all(|c| *c == counts[0]),
+            "gates change the runs: {counts:?}"
+        );
+        let (in_runs, runs, cranked) = counts[0];
+        // Most of the points that may be (no stop, the preparation's speed: 4 020) are stepped
+        // in runs, and the runs are long.
+        assert!(
+            in_runs > 3_000 && in_runs > 10 * runs,
+            "{in_runs} points in {runs} runs"
+        );
+        assert!(cranked > 0, "no run started the engine");
+    }
+
+    /// [`a_run_of_served_socs_is_stepped_as_alone`] with `gates` ("none", the preparation's
+    /// "own", made for an "other time" or "other SoCs"): points in runs, runs, runs that
+    /// cranked the engine.
+    fn served_runs_checked(v: &Vehicle, points: &[SocPoint], gates: &str) -> (usize, usize, usize) {
         let (mut in_runs, mut runs, mut cranked) = (0, 0, 0);
         for p in reference_points() {
             for dwell_s in [0.0, 20.0] {
@@ -872,6 +991,16 @@ mod tests {
                     ..p.segment
                 };
                 let prep = v.prepare(p.state.speed_mps, &segment);
+                let time_s = prep.aimed_time_s();
+                let gated: Vec<SocGate> = match gates {
+                    "none" => Vec::new(),
+                    "own" => points.iter().map(|q| v.soc_gate(q, time_s)).collect(),
+                    "other time" => points.iter().map(|q| v.soc_gate(q, 2.0 * time_s)).collect(),
+                    _ => points
+                        .iter()
+                        .map(|q| v.soc_gate(&v.soc_point(q.cell.soc + 0.01), time_s))
+                        .collect(),
+                };
                 for demand in [-1.0, -0.3, 0.0, 0.5, 1.0] {
                     for (on, clock, speed) in [
                         (true, ENGINE_STATE_CAP_S, 0.0),
@@ -890,9 +1019,12 @@ mod tests {
                         let mut socs = vec![f64::NAN; points.len()];
                         let mut j = 0;
                         while j < points.len() {
-                            let stepped: Vec<(VehicleState, f64)> = match over
-                                .step_served(&points[j..], &mut socs)
-                            {
+                            let run = if gated.is_empty() {
+                                over.step_served(&points[j..], &mut socs)
+                            } else {
+                                over.step_served_gated(&points[j..], &gated[j..], &mut socs)
+                            };
+                            let stepped: Vec<(VehicleState, f64)> = match run {
                                 Some(run) => {
                                     assert!(dwell_s == 0.0 && speed == 0.0, "{}", p.name);
                                     runs += 1;
@@ -927,13 +1059,7 @@ mod tests {
                 }
             }
         }
-        // Most of the points that may be (no stop, the preparation's speed: 4 020) are stepped
-        // in runs, and the runs are long.
-        assert!(
-            in_runs > 3_000 && in_runs > 10 * runs,
-            "{in_runs} points in {runs} runs"
-        );
-        assert!(cranked > 0, "no run started the engine");
+        (in_runs, runs, cranked)
     }
 
     /// A settled engine's split serves a recent one's clock exactly where the rule was not

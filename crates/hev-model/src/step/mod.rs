@@ -37,7 +37,7 @@ use crate::dynamics::RoadForces;
 use crate::step_types::*;
 use crate::vehicle::Vehicle;
 
-pub use across_soc::{ClockRestep, ServedRun, SplitAcrossSoc, SplitOverSoc};
+pub use across_soc::{ClockRestep, ServedRun, SocGate, SplitAcrossSoc, SplitOverSoc};
 use gear::EvalPre;
 
 /// Lowest mean speed at which a segment is traversed, m/s (the distance domain cannot stand still).
@@ -98,6 +98,13 @@ impl PreparedSegment {
     pub fn is_preparation_of(&self, speed_mps: f64, seg: &Segment) -> bool {
         self.speed_mps.to_bits() == speed_mps.to_bits()
             && segment_bits(&self.segment) == segment_bits(seg)
+    }
+
+    /// The time the segment takes at its aimed end speed, s (before any dwell): what the
+    /// battery's gate of a step that reaches that speed is worked out for
+    /// ([`Vehicle::soc_gate`]).
+    pub fn aimed_time_s(&self) -> f64 {
+        self.first.time_s
     }
 
     /// End speed the segment aims for, m/s (the next segment's entry speed unless the powertrain
