@@ -193,18 +193,11 @@ impl Vehicle {
                 feasible |= 1 << g;
             }
         }
-        let (chosen, inhibit) = self.choose_gear(
-            &evals[..n],
-            candidates,
-            feasible,
-            current_gear,
-            required > 0.0,
-        );
+        // The best gear does not depend on the entering gear: found once for every choice.
+        let best = best_gear(&evals[..n], candidates, feasible, required > 0.0);
+        let (chosen, inhibit) = self.choose_gear(&evals[..n], feasible, best, current_gear);
         if asks.wants_gear_choices() {
-            let choose = |g: usize| {
-                self.choose_gear(&evals[..n], candidates, feasible, g + 1, required > 0.0)
-                    .0
-            };
+            let choose = |g: usize| self.choose_gear(&evals[..n], feasible, best, g + 1).0;
             // Every entering gear that is not a candidate leads to the same choice.
             let mut other = None;
             for g in 0..n {
@@ -227,39 +220,19 @@ impl Vehicle {
         }
     }
 
-    /// Best feasible gear with shift inhibit; if none is feasible, the candidate delivering most.
+    /// The gear entered in `current_gear` (1-based) ends in: the `best` feasible gear
+    /// ([`best_gear`]) with shift inhibit; if none is feasible, `best` (the candidate
+    /// delivering most).
     pub(super) fn choose_gear(
         &self,
         evals: &[GearEval],
-        candidates: u8,
         feasible: u8,
+        best: usize,
         current_gear: usize,
-        driving: bool,
     ) -> (usize, ShiftInhibit) {
-        let n = evals.len();
-        if feasible == 0 {
-            let mut best = usize::MAX;
-            for g in (0..n).filter(|g| candidates & (1 << g) != 0) {
-                let better = best == usize::MAX
-                    || if driving {
-                        evals[g].wheel_force > evals[best].wheel_force
-                    } else {
-                        evals[g].wheel_force < evals[best].wheel_force
-                    };
-                if better {
-                    best = g;
-                }
-            }
-            return (best, ShiftInhibit::None);
-        }
-        let mut opt = usize::MAX;
-        for g in (0..n).filter(|g| feasible & (1 << g) != 0) {
-            if opt == usize::MAX || evals[g].efficiency > evals[opt].efficiency {
-                opt = g;
-            }
-        }
+        let opt = best;
         let cur = current_gear - 1;
-        if cur == opt || feasible & (1 << cur) == 0 {
+        if feasible == 0 || cur == opt || feasible & (1 << cur) == 0 {
             return (opt, ShiftInhibit::None);
         }
         let h = self.shift_efficiency_hysteresis;
@@ -340,4 +313,33 @@ impl Vehicle {
             ..GearPre::default()
         }
     }
+}
+
+/// The gear index a choice starts from, whatever gear the car enters in: the feasible gear of
+/// the best driveline efficiency (the first of equals), or where none is feasible the candidate
+/// delivering most (the most traction when `driving`, else the most braking).
+fn best_gear(evals: &[GearEval], candidates: u8, feasible: u8, driving: bool) -> usize {
+    let n = evals.len();
+    if feasible == 0 {
+        let mut best = usize::MAX;
+        for g in (0..n).filter(|g| candidates & (1 << g) != 0) {
+            let better = best == usize::MAX
+                || if driving {
+                    evals[g].wheel_force > evals[best].wheel_force
+                } else {
+                    evals[g].wheel_force < evals[best].wheel_force
+                };
+            if better {
+                best = g;
+            }
+        }
+        return best;
+    }
+    let mut opt = usize::MAX;
+    for g in (0..n).filter(|g| feasible & (1 << g) != 0) {
+        if opt == usize::MAX || evals[g].efficiency > evals[opt].efficiency {
+            opt = g;
+        }
+    }
+    opt
 }
