@@ -222,7 +222,7 @@ pub struct SocGate {
 
 impl Vehicle {
     /// The battery's gate at `at` over a segment of `time_s` s (a prepared segment's
-    /// [`PreparedSegment::aimed_time_s`]).
+    /// [`PreparedSegment::aimed_time_s`]), for this vehicle's splits.
     #[inline]
     pub fn soc_gate(&self, at: &SocPoint, time_s: f64) -> SocGate {
         let (cell, l) = (&at.cell, &at.limits);
@@ -491,8 +491,8 @@ impl SplitOverSoc<'_> {
     /// [`Self::step_served`] with `gates[k]` the battery's gate at `points[k]` worked out
     /// beforehand ([`Vehicle::soc_gate`], for the preparation's
     /// [`PreparedSegment::aimed_time_s`]): exactly the same run, without working the gate out
-    /// at each point. A gate made for another SoC or time, or a point without one, is worked
-    /// out afresh.
+    /// at each point. A gate made for another SoC or time is worked out afresh, and fewer gates
+    /// than points are not read at all; the gates must come from this vehicle.
     #[inline(always)]
     pub fn step_served_gated(
         &mut self,
