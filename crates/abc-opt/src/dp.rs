@@ -305,13 +305,27 @@ fn least(o: f64, v: f64) -> f64 {
 #[inline]
 fn interp(row: &[f32], x: f64) -> f64 {
     let g = row.len();
+    // Every row is a grid's, and the solver refuses grids of fewer than 2 points.
+    debug_assert!(g >= 2, "a row of {g} points");
     let x = x.clamp(0.0, (g - 1) as f64);
-    // x ≥ 0 (or NaN, which casts to 0 as its floor would): the cast is the floor, without a
-    // call into libm where the target has no rounding instruction. Through i32 (the solver
-    // refuses larger grids): one conversion instruction, where x86-64 has none to u64.
-    let i = (x as i32 as usize).min(g - 2);
+    // x in [0, g − 1], or NaN (the clamp keeps it), whose cell is the first as a cast's would
+    // be: the truncation is the floor, without a call into libm where the target has no
+    // rounding instruction.
+    let i = if x >= 0.0 {
+        // SAFETY: 0 ≤ x ≤ g − 1 < 2^31 (the solver refuses larger grids): it fits an i32.
+        // Through i32: one conversion instruction, where x86-64 has none to u64.
+        (unsafe { x.to_int_unchecked::<i32>() } as usize).min(g - 2)
+    } else {
+        0
+    };
     let f = x - i as f64;
-    let (a, b) = (f64::from(row[i]), f64::from(row[i + 1]));
+    // SAFETY: i ≤ g − 2, so both points are in the row.
+    let (a, b) = unsafe {
+        (
+            f64::from(*row.get_unchecked(i)),
+            f64::from(*row.get_unchecked(i + 1)),
+        )
+    };
     a + f * (b - a)
 }
 
