@@ -186,6 +186,35 @@ impl GridAt {
     fn position(&self, soc: f64) -> f64 {
         (soc - self.lo) / (self.hi - self.lo) * (self.points - 1) as f64
     }
+
+    /// [`Self::position`] of each of `socs`, into `out`: a run's points in one loop of
+    /// nothing else, so that their divisions go two at a time (four where the CPU has AVX2):
+    /// the same IEEE operations in the same order, so the same bits.
+    #[inline]
+    fn positions(&self, socs: &[f64], out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            unsafe { self.positions_avx2(socs, out) };
+            return;
+        }
+        self.positions_kernel(socs, out);
+    }
+
+    /// [`Self::positions_kernel`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn positions_avx2(&self, socs: &[f64], out: &mut [f64]) {
+        self.positions_kernel(socs, out);
+    }
+
+    /// [`Self::positions`]' loop.
+    #[inline(always)]
+    fn positions_kernel(&self, socs: &[f64], out: &mut [f64]) {
+        for (o, &soc) in out.iter_mut().zip(socs) {
+            *o = self.position(soc);
+        }
+    }
 }
 
 /// A problem's prepared steps and, per step, its identity in the threads' split memos
@@ -710,4 +739,44 @@ pub fn route_segments(route: &ehorizon::Route, speed: &ehorizon::SpeedPlan) -> V
         &mut out,
     );
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::GridAt;
+
+    /// A run's grid positions in one batch are each SoC's own, bit for bit, whether they go
+    /// four at a time (AVX2, where the CPU has it) or one by one: on the whole window and on a
+    /// tube, for SoCs inside, at the edges and outside.
+    #[test]
+    fn a_batch_of_positions_is_each_socs_own() {
+        for grid in [
+            GridAt {
+                lo: 0.5,
+                hi: 0.8,
+                tube: false,
+                points: 401,
+            },
+            GridAt {
+                lo: 0.6983,
+                hi: 0.7017,
+                tube: true,
+                points: 81,
+            },
+        ] {
+            let socs: Vec<f64> = (0..=1003)
+                .map(|k| grid.lo - 0.01 + (grid.hi - grid.lo + 0.02) * k as f64 / 1003.0)
+                .chain([grid.lo, grid.hi, 0.0, 1.0])
+                .collect();
+            let mut batch = vec![f64::NAN; socs.len()];
+            let mut portable = batch.clone();
+            grid.positions(&socs, &mut batch);
+            grid.positions_kernel(&socs, &mut portable);
+            for (k, &soc) in socs.iter().enumerate() {
+                let own = grid.position(soc).to_bits();
+                assert_eq!(batch[k].to_bits(), own, "SoC {soc} on {grid:?}");
+                assert_eq!(portable[k].to_bits(), own, "SoC {soc} on {grid:?}");
+            }
+        }
+    }
 }

@@ -79,8 +79,10 @@ struct Scratch {
     /// A tube's battery points (its grid moves with the stage), and what they were made of.
     tube_cells: Vec<SocPoint>,
     tube_cells_of: Option<TubeKey>,
-    /// The next SoCs of a run of grid points one split served.
+    /// The next SoCs of a run of grid points one split served, and where they lie on the next
+    /// stage's grid.
     socs: Vec<f64>,
+    positions: Vec<f64>,
     /// The battery's gate at each grid point over the stage's time, and what it was made for:
     /// every demand and mode of a stage (and every stage of the same time on the same grid)
     /// asks the same points' gates.
@@ -160,6 +162,7 @@ impl HevProblem<'_> {
             tube_cells,
             tube_cells_of,
             socs,
+            positions,
             gates,
             gates_of,
         } = sc;
@@ -190,7 +193,7 @@ impl HevProblem<'_> {
         // Every step ends on the next stage's grid, the same for all.
         let into = self.grid_at(stage + 1);
         // A step of `cost` (the objective's) to `soc` in `mode`; leaving a tube is infeasible.
-        let step_into = move |cost: f64, soc: f64, mode: usize| {
+        let step_at = move |cost: f64, soc: f64, position: f64, mode: usize| {
             let outside = if into.holds(soc) {
                 0.0
             } else {
@@ -198,14 +201,17 @@ impl HevProblem<'_> {
             };
             GridStep {
                 cost: cost + outside,
-                position: into.position(soc),
+                position,
                 mode,
             }
         };
+        let step_into =
+            move |cost: f64, soc: f64, mode: usize| step_at(cost, soc, into.position(soc), mode);
         templates.clear();
         templates.extend((0..slots).map(|mode| self.grid_state_in_mode(stage, 0, mode)));
         if socs.len() < g {
             socs.resize(g, 0.0);
+            positions.resize(g, 0.0);
         }
         if nexts.len() < slots * g {
             // Every entry read is written first: only grown, never cleared.
@@ -333,8 +339,12 @@ impl HevProblem<'_> {
                                 let cost = self.cost_of(run.fuel_g);
                                 let to_mode = next_mode(&run.next);
                                 let (at, served) = (mode * g + jj, &socs[..run.count]);
-                                for (o, &soc) in out[at..].iter_mut().zip(served) {
-                                    *o = step_into(cost, soc, to_mode);
+                                let at_grid = &mut positions[..run.count];
+                                into.positions(served, at_grid);
+                                for ((o, &soc), &position) in
+                                    out[at..].iter_mut().zip(served).zip(at_grid.iter())
+                                {
+                                    *o = step_at(cost, soc, position, to_mode);
                                 }
                                 if keep_nexts {
                                     for (n, &soc) in nexts[at..].iter_mut().zip(served) {
