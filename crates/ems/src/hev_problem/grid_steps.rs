@@ -178,13 +178,13 @@ impl HevProblem<'_> {
         } else {
             &self.dp_cells
         };
+        let time_s = prep.aimed_time_s();
         let gates_key = (
             self.dp_grid_id,
             self.tube_key(stage).map(|(_, stage)| stage),
-            prep.aimed_time_s().to_bits(),
+            time_s.to_bits(),
         );
         if *gates_of != Some(gates_key) {
-            let time_s = prep.aimed_time_s();
             gates.clear();
             gates.extend(cells.iter().map(|p| self.vehicle.soc_gate(p, time_s)));
             *gates_of = Some(gates_key);

@@ -220,17 +220,16 @@ impl Vehicle {
         }
     }
 
-    /// The gear entered in `current_gear` (1-based) ends in: the `best` feasible gear
-    /// ([`best_gear`]) with shift inhibit; if none is feasible, `best` (the candidate
+    /// The gear entered in `current_gear` (1-based) ends in: the best feasible gear `opt`
+    /// ([`best_gear`]) with shift inhibit; if none is feasible, `opt` (the candidate
     /// delivering most).
     pub(super) fn choose_gear(
         &self,
         evals: &[GearEval],
         feasible: u8,
-        best: usize,
+        opt: usize,
         current_gear: usize,
     ) -> (usize, ShiftInhibit) {
-        let opt = best;
         let cur = current_gear - 1;
         if feasible == 0 || cur == opt || feasible & (1 << cur) == 0 {
             return (opt, ShiftInhibit::None);
