@@ -35,6 +35,7 @@
 //! [`CheckpointStrides::Fastest`]), else the fewest evenly spaced levels that fit, strides
 //! N^((L−1)/L), …, N^(1/L), 1 (the least memory of L levels, [`CheckpointStrides::Even`]).
 
+use std::mem::MaybeUninit;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -820,16 +821,18 @@ fn backward_stage<P: DpProblem>(
     // stage's size).
     let len = shape.stage_layer_len(p, i);
     let values = &mut cur.values;
+    values.clear();
     if values.capacity() < len {
         *values = Vec::with_capacity(len.max(shape.capacity));
     }
-    // Every value is written below: a reused layer keeps its old values until then.
-    values.resize(len, f32::INFINITY);
-    values.par_chunks_mut(g).enumerate().for_each(|(mp, out)| {
+    // Written in place, in parallel: a fresh layer's pages are first touched by the threads
+    // that fill them, not by a serial fill beforehand.
+    let room = &mut values.spare_capacity_mut()[..len];
+    room.par_chunks_mut(g).enumerate().for_each(|(mp, out)| {
         let (m, prev) = (mp / shape.prev, mp % shape.prev);
         let (lo, hi) = if shape.prev > 1 {
             if !(prev_range.0..=prev_range.1).contains(&prev) {
-                out.fill(f32::INFINITY);
+                out.fill(MaybeUninit::new(f32::INFINITY));
                 return;
             }
             lat.window(Some(prev))
@@ -837,7 +840,7 @@ fn backward_stage<P: DpProblem>(
             (u_lo, u_hi)
         };
         if !in_use[m] {
-            out.fill(f32::INFINITY);
+            out.fill(MaybeUninit::new(f32::INFINITY));
             return;
         }
         // The least over the rows from ∞ (a NaN stays out), in f64 a block of points at a
@@ -854,10 +857,13 @@ fn backward_stage<P: DpProblem>(
                 }
             }
             for (o, v) in out.iter_mut().zip(block.iter()) {
-                *o = (v - offset) as f32;
+                *o = MaybeUninit::new((v - offset) as f32);
             }
         }
     });
+    // SAFETY: every chunk of the first `len` values was written above (each either filled
+    // whole or written block by block), and `len` is within the capacity made above.
+    unsafe { values.set_len(len) };
     let used = in_use.iter().filter(|&&b| b).count();
     *evals += (used * g * (u_hi + 1 - u_lo)) as u64;
 }
