@@ -45,9 +45,11 @@ use crate::problem::{Problem, Transition, INFEASIBLE_PENALTY};
 use crate::report::{ConvergencePoint, Solution};
 
 mod plan;
+mod workspace;
 
 use plan::{even_strides, fastest_strides, plan_with, Plan, RecomputeCost};
 pub use plan::{CheckpointStrides, MAX_CHECKPOINT_LEVELS};
+pub use workspace::DpWorkspace;
 
 /// Bytes of one value in a layer.
 const VALUE_BYTES: usize = std::mem::size_of::<f32>();
@@ -68,7 +70,7 @@ struct Layer {
 /// every previous control. (Built without an f64 copy of the whole layer: freeing one that
 /// large early would make glibc serve every later layer from its heap, which keeps freed
 /// layers, instead of mapping each.)
-fn terminal_layer<P: DpProblem>(p: &P, shape: Layout, n: usize) -> Layer {
+fn terminal_layer<P: DpProblem>(p: &P, shape: Layout, n: usize, mut layer: Layer) -> Layer {
     let costs: Vec<f64> = (0..shape.modes)
         .flat_map(|m| {
             (0..shape.grid).map(move |x| {
@@ -82,7 +84,8 @@ fn terminal_layer<P: DpProblem>(p: &P, shape: Layout, n: usize) -> Layer {
         .collect();
     let offset = offset_above(least_of(&costs));
     let len = shape.stage_layer_len(p, n);
-    let mut values = Vec::with_capacity(len);
+    let values = &mut layer.values;
+    workspace::ready(values, len, len);
     // The modes a layer stores (up to its last in use), each row once per previous control.
     for row in costs
         .chunks(shape.grid)
@@ -92,7 +95,8 @@ fn terminal_layer<P: DpProblem>(p: &P, shape: Layout, n: usize) -> Layer {
             values.extend(row.iter().map(|&v| (v - offset) as f32));
         }
     }
-    Layer { offset, values }
+    layer.offset = offset;
+    layer
 }
 
 /// Grid points the window minimum takes at a time (on the stack, in f64).
@@ -500,6 +504,18 @@ impl DynamicProgramming {
         p: &P,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Solution, DpError> {
+        self.solve_in(p, &mut DpWorkspace::new(), progress)
+    }
+
+    /// [`Self::solve_with_progress`] in the memory `workspace` kept from earlier solves, which
+    /// keeps this one's for the next ([`DpWorkspace`]): the same solution, without the page
+    /// faults of memory mapped afresh.
+    pub fn solve_in<P: DpProblem>(
+        &self,
+        p: &P,
+        workspace: &mut DpWorkspace,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Solution, DpError> {
         let t0 = Instant::now();
         let n = p.stages();
         let lat = *p.lattice();
@@ -520,17 +536,22 @@ impl DynamicProgramming {
         let total = n + plan.recomputed + n;
         let mut done = 0;
         let mut evals: u64 = 0;
+        // Layers no longer needed, reused for the next ones (no allocation, no page faults):
+        // first those the workspace kept.
+        let mut spare: Vec<Layer> = workspace.take_layers(plan.bytes);
         // Backward pass: keep level 0's layers (multiples of its stride, and the last one).
-        let terminal = terminal_layer(p, shape, n);
+        let terminal_len = shape.stage_layer_len(p, n);
+        let terminal = terminal_layer(p, shape, n, take_fitting(&mut spare, terminal_len));
         let keep = |i: usize| i.is_multiple_of(plan.strides[0]) || i == n;
         let mut kept: std::collections::BTreeMap<usize, Layer> = Default::default();
         let mut next = terminal;
-        let mut q = Vec::new();
+        let mut q = workspace.take_buffer();
+        // As large as this solve's stages need, no larger (the stages make it so).
+        q.clear();
+        q.shrink_to(shape.levels * shape.modes * shape.grid);
         let start = lat.initial_level.map(|level| Anchor { level, stage: 0 });
-        // Layers no longer needed, reused for the next ones (no allocation, no page faults).
-        let mut spare: Vec<Layer> = Vec::new();
         for i in (0..n).rev() {
-            let mut cur = spare.pop().unwrap_or_default();
+            let mut cur = take_fitting(&mut spare, shape.stage_layer_len(p, i));
             backward_stage(
                 p, &lat, shape, i, &next, start, &mut evals, &mut q, &mut cur,
             );
@@ -588,6 +609,12 @@ impl DynamicProgramming {
         }
         cost += p.terminal_cost(&s);
         progress(total, total);
+        let Sweeps {
+            levels: swept,
+            spare,
+        } = sweeps;
+        let swept = swept.into_iter().flat_map(|l| l.layers).map(|(_, l)| l);
+        workspace.keep(kept.into_values().chain(spare).chain(swept), q, plan.bytes);
         Ok(Solution {
             controls: levels.iter().map(|&k| lat.value(k as usize)).collect(),
             levels,
@@ -689,7 +716,8 @@ impl Sweeps {
         let keeps = |k: usize| (k - a).is_multiple_of(stride);
         let mut later: Option<Layer> = None;
         for k in (a + 1..e).rev() {
-            let mut layer = self.spare.pop().unwrap_or_default();
+            // The largest: every layer of a recomputed block is given the widest stage's room.
+            let mut layer = take_fitting(&mut self.spare, usize::MAX);
             recompute(k, later.as_ref().unwrap_or(end), &mut layer);
             // J_{k+1} is done with: kept by this level, or spare.
             if let Some(v) = later.replace(layer) {
@@ -714,6 +742,20 @@ impl Sweeps {
 /// A control level known to be applied just before `stage`: the lattice's initial level before
 /// stage 0, or, for a block the forward pass recomputes as it reaches `stage`, the control it
 /// applied before. Only the paths from it are valued at and after `stage`.
+/// The spare layer whose room fits `len` values most closely (the largest where none does),
+/// else a new one.
+fn take_fitting(spare: &mut Vec<Layer>, len: usize) -> Layer {
+    let room = |l: &Layer| l.values.capacity();
+    let fitting = spare
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| room(l) >= len)
+        .min_by_key(|(_, l)| room(l))
+        .or_else(|| spare.iter().enumerate().max_by_key(|(_, l)| room(l)))
+        .map(|(k, _)| k);
+    fitting.map_or_else(Layer::default, |k| spare.swap_remove(k))
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Anchor {
     level: usize,
@@ -821,10 +863,7 @@ fn backward_stage<P: DpProblem>(
     // stage's size).
     let len = shape.stage_layer_len(p, i);
     let values = &mut cur.values;
-    values.clear();
-    if values.capacity() < len {
-        *values = Vec::with_capacity(len.max(shape.capacity));
-    }
+    workspace::ready(values, len, shape.capacity);
     // Written in place, in parallel: a fresh layer's pages are first touched by the threads
     // that fill them, not by a serial fill beforehand.
     let room = &mut values.spare_capacity_mut()[..len];

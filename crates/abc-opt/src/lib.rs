@@ -16,7 +16,7 @@ pub mod synthetic;
 pub mod thesis_abc;
 
 pub use abc::{Abc, AbcConfig};
-pub use dp::{DpProblem, DynamicProgramming, GridStep, SharedSteps};
+pub use dp::{DpProblem, DpWorkspace, DynamicProgramming, GridStep, SharedSteps};
 pub use exhaustive::exhaustive_search;
 pub use lattice::Lattice;
 pub use problem::{evaluate, Problem, Transition};

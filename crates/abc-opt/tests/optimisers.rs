@@ -3,8 +3,8 @@
 use abc_opt::dp::CheckpointStrides;
 use abc_opt::synthetic::{BoostClimb, ChargeBudget};
 use abc_opt::{
-    evaluate, exhaustive_search, Abc, AbcConfig, DpProblem, DynamicProgramming, Lattice, Problem,
-    ThesisAbc, ThesisAbcConfig, Transition,
+    evaluate, exhaustive_search, Abc, AbcConfig, DpProblem, DpWorkspace, DynamicProgramming,
+    Lattice, Problem, ThesisAbc, ThesisAbcConfig, Transition,
 };
 
 /// DP's solution of `p`, checked against exhaustive search: the same cost, admissible paths
@@ -749,5 +749,42 @@ fn a_seeded_colony_is_never_worse_than_its_seed() {
         abc.solve_seeded_into(&p, None, Some(&dp.levels[..20]), &mut short);
         assert_eq!(short.levels.len(), 30);
         assert!((evaluate(&p, &short.levels).0 - short.cost).abs() < 1e-9);
+    }
+}
+
+/// One workspace serving solve after solve, of other sizes and in other storage (the whole
+/// table, checkpoints, a smaller grid after a larger and back), gives each the plan, cost and
+/// evaluations of a solve in fresh memory, and holds no more than the last solve's plan allows
+/// (its layers' bytes and its stage buffer).
+#[test]
+fn a_workspace_kept_between_solves_changes_no_solution_and_holds_only_a_plans_memory() {
+    let whole = DynamicProgramming::default();
+    let checkpointed = DynamicProgramming {
+        full_table_bytes: 0,
+        ..Default::default()
+    };
+    let problems = [
+        ChargeBudget::random_with_capacity(60, 21, Some(1), 3, 400),
+        ChargeBudget::random(97, 9, Some(1), 7),
+        ChargeBudget::random_with_capacity(60, 21, Some(1), 3, 400),
+        ChargeBudget::random(50, 9, None, 5),
+    ];
+    let mut ws = DpWorkspace::new();
+    for (k, p) in problems.iter().enumerate() {
+        for dp in [whole, checkpointed, whole] {
+            let fresh = dp.solve(p).unwrap();
+            let reused = dp.solve_in(p, &mut ws, &mut |_, _| {}).unwrap();
+            assert_eq!(reused.levels, fresh.levels, "problem {k}");
+            assert_eq!(reused.cost.to_bits(), fresh.cost.to_bits(), "problem {k}");
+            assert_eq!(reused.evaluations, fresh.evaluations, "problem {k}");
+            // The stage buffer: a cost per control level and grid point.
+            let buffer = p.lattice().levels * p.grid_len() * std::mem::size_of::<f64>();
+            assert!(
+                ws.bytes() <= dp.table_bytes(p) + buffer,
+                "problem {k}: the workspace holds {} bytes, the plan {}",
+                ws.bytes(),
+                dp.table_bytes(p)
+            );
+        }
     }
 }

@@ -3,7 +3,7 @@
 //! whole-window solve is refined by tube passes on a finer grid around its plan
 //! ([`crate::dp_tube`]), which find what the coarse grid's interpolation smears.
 
-use abc_opt::{DynamicProgramming, Solution};
+use abc_opt::{DpWorkspace, DynamicProgramming, Solution};
 use hev_model::{Segment, Vehicle, VehicleState};
 
 use crate::controller::{Controller, Decision, Observation};
@@ -60,6 +60,37 @@ impl DpController {
         solver: DynamicProgramming,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self, abc_opt::dp::DpError> {
+        let mut workspace = DpWorkspace::new();
+        Self::plan_refined_in(
+            vehicle,
+            segments,
+            initial,
+            soc_target,
+            lattice,
+            grid,
+            refine,
+            solver,
+            &mut workspace,
+            progress,
+        )
+    }
+
+    /// [`Self::plan_refined`] with every solve in `workspace` (kept from earlier plans, and
+    /// keeping this one's memory for the next: [`DpWorkspace`]). The same plan; a process that
+    /// plans route after route is spared mapping each plan's memory afresh.
+    #[allow(clippy::too_many_arguments)]
+    pub fn plan_refined_in(
+        vehicle: &Vehicle,
+        segments: Vec<Segment>,
+        initial: VehicleState,
+        soc_target: f64,
+        lattice: DemandLattice,
+        grid: DpGrid,
+        refine: TubeRefinement,
+        solver: DynamicProgramming,
+        workspace: &mut DpWorkspace,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Self, abc_opt::dp::DpError> {
         let problem = HevProblem::new(vehicle, segments, initial, soc_target, lattice.lattice())
             .with_objective(crate::hev_problem::Objective::CorrectedInBand)
             .with_dp(grid)
@@ -72,7 +103,7 @@ impl DpController {
             ((offset * total + w * done) / all, total)
         };
         let storage = solver.storage(&problem);
-        let coarse = solver.solve_with_progress(&problem, &mut |d, t| {
+        let coarse = solver.solve_in(&problem, workspace, &mut |d, t| {
             let (d, t) = scaled(coarse_w, 0, d, t);
             progress(d, t)
         })?;
@@ -82,6 +113,7 @@ impl DpController {
             coarse,
             refine,
             solver,
+            workspace,
             &mut |pass, _, d, t| {
                 let (d, t) = scaled(pass_w, coarse_w + pass * pass_w, d, t);
                 progress(d, t)

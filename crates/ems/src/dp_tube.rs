@@ -16,7 +16,7 @@
 //! DP worse.
 
 use abc_opt::dp::DpError;
-use abc_opt::{ConvergencePoint, DynamicProgramming, Problem, Solution};
+use abc_opt::{ConvergencePoint, DpWorkspace, DynamicProgramming, Problem, Solution};
 use serde::{Deserialize, Serialize};
 
 use crate::hev_problem::{DpGrid, HevProblem};
@@ -66,14 +66,15 @@ pub fn soc_trajectory(problem: &HevProblem<'_>, controls: &[f64]) -> Vec<f64> {
 }
 
 /// `coarse` (a DP solution of `problem`, whose gear is carried as `grid` says) refined by
-/// `refine`'s passes, each solved by `solver`; `progress(pass, passes, done, total)` tells each
-/// pass' DP progress.
+/// `refine`'s passes, each solved by `solver` in `workspace` (a pass reuses the memory of the
+/// solve before it); `progress(pass, passes, done, total)` tells each pass' DP progress.
 pub fn refine(
     problem: &HevProblem<'_>,
     grid: DpGrid,
     coarse: Solution,
     refine: TubeRefinement,
     solver: DynamicProgramming,
+    workspace: &mut DpWorkspace,
     progress: &mut dyn FnMut(usize, usize, usize, usize),
 ) -> Result<Solution, DpError> {
     let mut best = coarse;
@@ -91,7 +92,7 @@ pub fn refine(
             })
             .with_dp_tube(&tube);
         let mut pass_progress = |done, total| progress(pass, refine.passes, done, total);
-        let mut s = solver.solve_with_progress(&fine, &mut pass_progress)?;
+        let mut s = solver.solve_in(&fine, workspace, &mut pass_progress)?;
         // Whichever plan is kept, it took every solve so far.
         let evaluations = best.evaluations + s.evaluations;
         let wall_time_s = best.wall_time_s + s.wall_time_s;

@@ -10,7 +10,7 @@
 
 use std::time::Instant;
 
-use abc_opt::DynamicProgramming;
+use abc_opt::{DpWorkspace, DynamicProgramming};
 use hev_model::Vehicle;
 
 use crate::controller::{Controller, Decision, Observation};
@@ -51,6 +51,8 @@ pub struct RecedingDp {
     plan: Vec<u16>,
     grades: Vec<f64>,
     prepared: crate::hev_problem::Preparation,
+    /// The last replan's DP memory, for the next (about the same size): no page faults.
+    workspace: DpWorkspace,
 }
 
 impl RecedingDp {
@@ -62,6 +64,7 @@ impl RecedingDp {
             plan: Vec::new(),
             grades: Vec::with_capacity(cfg.max_segments),
             prepared: crate::hev_problem::Preparation::with_capacity(cfg.max_segments),
+            workspace: DpWorkspace::new(),
         }
     }
 }
@@ -105,7 +108,8 @@ impl Controller for RecedingDp {
                 .with_horizon_end(end)
                 .with_dp(self.cfg.grid)
                 .with_prepared(std::mem::take(&mut self.prepared));
-        let solved = DynamicProgramming::default().solve(&problem);
+        let solved =
+            DynamicProgramming::default().solve_in(&problem, &mut self.workspace, &mut |_, _| {});
         self.prepared = problem.take_prepared();
         let elapsed = t0.elapsed().as_secs_f64();
         let Ok(sol) = solved else {
