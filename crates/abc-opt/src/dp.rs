@@ -34,6 +34,8 @@
 //! recomputation, plus the held layers' fresh pages where they are priced;
 //! [`CheckpointStrides::Fastest`]), else the fewest evenly spaced levels that fit, strides
 //! N^((L−1)/L), …, N^(1/L), 1 (the least memory of L levels, [`CheckpointStrides::Even`]).
+//! A solve in a [`DpWorkspace`] ([`DynamicProgramming::solve_in`]) writes over the layers an
+//! earlier solve left there instead of memory mapped afresh, and leaves its own for the next.
 
 use std::mem::MaybeUninit;
 use std::time::Instant;
@@ -493,6 +495,16 @@ impl DynamicProgramming {
         plan
     }
 
+    /// Fits `workspace` to a solve of `p` with these settings ([`DpWorkspace`]): releases the
+    /// layers such a solve would not reuse. [`Self::solve_in`] does it itself; a caller does it
+    /// first where it has other work to do before the solve.
+    pub fn fit_workspace<P: DpProblem>(&self, p: &P, workspace: &mut DpWorkspace) {
+        let plan = self.plan(p);
+        let mut shape = Layout::of(p);
+        shape.capacity = plan.layer_room_bytes / VALUE_BYTES;
+        workspace.fit(plan.bytes, widest_room(p, shape));
+    }
+
     pub fn solve<P: DpProblem>(&self, p: &P) -> Result<Solution, DpError> {
         self.solve_with_progress(p, &mut |_, _| {})
     }
@@ -538,7 +550,7 @@ impl DynamicProgramming {
         let mut evals: u64 = 0;
         // Layers no longer needed, reused for the next ones (no allocation, no page faults):
         // first those the workspace kept.
-        let mut spare: Vec<Layer> = workspace.take_layers(plan.bytes);
+        let mut spare: Vec<Layer> = workspace.take_layers(plan.bytes, widest_room(p, shape));
         // Backward pass: keep level 0's layers (multiples of its stride, and the last one).
         let terminal_len = shape.stage_layer_len(p, n);
         let terminal = terminal_layer(p, shape, n, take_fitting(&mut spare, terminal_len));
@@ -742,6 +754,12 @@ impl Sweeps {
 /// A control level known to be applied just before `stage`: the lattice's initial level before
 /// stage 0, or, for a block the forward pass recomputes as it reaches `stage`, the control it
 /// applied before. Only the paths from it are valued at and after `stage`.
+/// The room, in values, that the widest layer of a solve of `p` in `shape` is given.
+fn widest_room<P: DpProblem>(p: &P, shape: Layout) -> usize {
+    let widest = (0..=p.stages()).map(|i| shape.stage_layer_len(p, i));
+    widest.max().unwrap_or(0).max(shape.capacity)
+}
+
 /// The spare layer whose room fits `len` values most closely (the largest where none does),
 /// else a new one.
 fn take_fitting(spare: &mut Vec<Layer>, len: usize) -> Layer {

@@ -108,7 +108,7 @@ impl DpController {
             progress(d, t)
         })?;
         let solution = crate::dp_tube::refine(
-            &problem,
+            problem,
             grid,
             coarse,
             refine,

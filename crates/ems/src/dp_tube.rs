@@ -67,9 +67,12 @@ pub fn soc_trajectory(problem: &HevProblem<'_>, controls: &[f64]) -> Vec<f64> {
 
 /// `coarse` (a DP solution of `problem`, whose gear is carried as `grid` says) refined by
 /// `refine`'s passes, each solved by `solver` in `workspace` (a pass reuses the memory of the
-/// solve before it); `progress(pass, passes, done, total)` tells each pass' DP progress.
+/// solve before it); `progress(pass, passes, done, total)` tells each pass' DP progress. Each
+/// pass re-grids `problem` itself rather than a copy: a long route's problem holds a
+/// preparation per segment (16 MB on the 805 km cycle), which a copy would add to what the
+/// passes hold.
 pub fn refine(
-    problem: &HevProblem<'_>,
+    mut problem: HevProblem<'_>,
     grid: DpGrid,
     coarse: Solution,
     refine: TubeRefinement,
@@ -80,19 +83,32 @@ pub fn refine(
     let mut best = coarse;
     let mut half_width = refine.half_width;
     for pass in 0..refine.passes {
-        let tube: Vec<(f64, f64)> = soc_trajectory(problem, &best.controls)
+        problem = problem.with_dp(DpGrid {
+            soc_points: refine.points,
+            ..grid
+        });
+        // The layers of the solve before that this pass cannot reuse are released before the
+        // trajectory is driven.
+        solver.fit_workspace(&problem, workspace);
+        // The next states do not depend on DP's grid: the same trajectory from any pass'.
+        let tube: Vec<(f64, f64)> = soc_trajectory(&problem, &best.controls)
             .iter()
             .map(|&soc| (soc - half_width, soc + half_width))
             .collect();
-        let fine = problem
-            .clone()
-            .with_dp(DpGrid {
-                soc_points: refine.points,
-                ..grid
-            })
-            .with_dp_tube(&tube);
+        problem = problem.with_dp_tube(&tube);
         let mut pass_progress = |done, total| progress(pass, refine.passes, done, total);
-        let mut s = solver.solve_in(&fine, workspace, &mut pass_progress)?;
+        // A pass that keeps its whole table reuses the layers of the pass before. A pass that
+        // checkpoints (a long route's, at its memory limit) starts from fresh memory: on the
+        // 805 km cycle, reuse raised the replay's peak RSS from 493 to 518 MB (beyond issue
+        // 13's 512 MB), which the allocator's handling of the freed layers, not the layers
+        // held, must explain (docs/performance.md).
+        let mut fresh = DpWorkspace::new();
+        let pass_workspace = if solver.checkpoint_levels(&problem) == 1 {
+            &mut *workspace
+        } else {
+            &mut fresh
+        };
+        let mut s = solver.solve_in(&problem, pass_workspace, &mut pass_progress)?;
         // Whichever plan is kept, it took every solve so far.
         let evaluations = best.evaluations + s.evaluations;
         let wall_time_s = best.wall_time_s + s.wall_time_s;

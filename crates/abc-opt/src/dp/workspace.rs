@@ -8,12 +8,19 @@
 //! (docs/performance.md). A [`DpWorkspace`] keeps a solve's layers and its stage buffer for the
 //! next solve given the same workspace, which writes over them.
 //!
-//! A workspace holds, after a solve, no more layers than that solve's plan allows: a solve
-//! takes spare layers only up to its plan's bytes, cuts a layer it takes down to the room its
-//! stage is given (a layer too small is replaced), and keeps at its end only its plan's bytes.
-//! During a solve, the earlier solves' layers it has not yet reused are held beside its own.
+//! A workspace never lets a solve hold more layers than its plan allows: before the solve its
+//! spare layers are fitted to it (those far larger than its widest stage released, the others
+//! cut down to that room, and only its plan's bytes of them kept); a layer too small for a
+//! stage is replaced; at its end the solve leaves its plan's bytes at most. A caller with more
+//! work between two solves (a tube pass' trajectory) fits the workspace to the next solve
+//! first ([`super::DynamicProgramming::fit_workspace`]), so that the memory the earlier solve
+//! leaves is not held beside that work.
 
 use super::Layer;
+
+/// A spare layer is reused by a solve whose widest stage needs at least this share of its room
+/// (1 / the ratio); a larger one is released rather than cut down.
+const REUSED_ROOM_RATIO: usize = 2;
 
 /// Value layers and the stage buffer of earlier solves, for the next
 /// ([`super::DynamicProgramming::solve_in`]).
@@ -38,10 +45,26 @@ impl DpWorkspace {
             + self.q.capacity() * std::mem::size_of::<f64>()
     }
 
-    /// The spare layers for a solve whose layers take at most `budget` bytes, the largest
-    /// first: those beyond the budget are released.
-    pub(super) fn take_layers(&mut self, budget: usize) -> Vec<Layer> {
+    /// Fits the workspace to a solve whose layers take at most `budget` bytes and whose widest
+    /// stage needs room for `widest` values: a layer more than [`REUSED_ROOM_RATIO`] times
+    /// that room is released (cut down, its freed tail would leave the allocator's memory in
+    /// pieces too small for the solve's layers), a larger one is cut down to the room, and
+    /// only the largest within the budget are kept.
+    pub(super) fn fit(&mut self, budget: usize, widest: usize) {
+        self.layers
+            .retain(|l| l.values.capacity() <= REUSED_ROOM_RATIO * widest.max(1));
+        for l in &mut self.layers {
+            if l.values.capacity() > widest {
+                l.values.clear();
+                l.values.shrink_to(widest);
+            }
+        }
         self.trim(budget);
+    }
+
+    /// The spare layers for a solve ([`Self::fit`] first).
+    pub(super) fn take_layers(&mut self, budget: usize, widest: usize) -> Vec<Layer> {
+        self.fit(budget, widest);
         std::mem::take(&mut self.layers)
     }
 
@@ -113,17 +136,28 @@ mod tests {
         );
         assert_eq!(ws.bytes(), 100 * 4);
         // 40 + 30 values fit 280 bytes; 20 more would not.
-        let taken = ws.take_layers(280);
+        let taken = ws.take_layers(280, 1000);
         let caps: Vec<usize> = taken.iter().map(|l| l.values.capacity()).collect();
         assert_eq!(caps, vec![30, 40]);
         assert_eq!(ws.bytes(), 0);
+        // A finished solve leaves only its budget: the layer of 40 values fits 160 bytes.
         ws.keep(taken, Vec::new(), 160);
-        assert_eq!(
-            ws.bytes(),
-            160,
-            "only the layer of 40 values fits 160 bytes"
+        assert_eq!(ws.bytes(), 160);
+        assert!(ws.take_layers(0, 1000).is_empty());
+    }
+
+    #[test]
+    fn spare_layers_are_cut_to_the_widest_stage_before_the_budget_counts_them() {
+        let mut ws = DpWorkspace::new();
+        ws.keep(
+            [layer(10), layer(40), layer(20), layer(30)],
+            Vec::new(),
+            400,
         );
-        assert!(ws.take_layers(0).is_empty());
+        // Cut to 25 values each, three of them fit 300 bytes: 25, 25 and 20 (not 10).
+        let taken = ws.take_layers(300, 25);
+        let caps: Vec<usize> = taken.iter().map(|l| l.values.capacity()).collect();
+        assert_eq!(caps, vec![20, 25, 25]);
     }
 
     #[test]
