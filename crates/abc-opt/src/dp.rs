@@ -751,9 +751,6 @@ impl Sweeps {
     }
 }
 
-/// A control level known to be applied just before `stage`: the lattice's initial level before
-/// stage 0, or, for a block the forward pass recomputes as it reaches `stage`, the control it
-/// applied before. Only the paths from it are valued at and after `stage`.
 /// The room, in values, that the widest layer of a solve of `p` in `shape` is given.
 fn widest_room<P: DpProblem>(p: &P, shape: Layout) -> usize {
     let widest = (0..=p.stages()).map(|i| shape.stage_layer_len(p, i));
@@ -774,6 +771,9 @@ fn take_fitting(spare: &mut Vec<Layer>, len: usize) -> Layer {
     fitting.map_or_else(Layer::default, |k| spare.swap_remove(k))
 }
 
+/// A control level known to be applied just before `stage`: the lattice's initial level before
+/// stage 0, or, for a block the forward pass recomputes as it reaches `stage`, the control it
+/// applied before. Only the paths from it are valued at and after `stage`.
 #[derive(Debug, Clone, Copy)]
 struct Anchor {
     level: usize,

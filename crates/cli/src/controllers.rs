@@ -162,6 +162,7 @@ pub fn build(
                 dp_grid,
                 dp.refine,
                 dp.solver(),
+                &mut abc_opt::DpWorkspace::new(),
                 &mut |done, total| {
                     bar.set_length(total as u64);
                     bar.set_position(done as u64);

@@ -40,46 +40,20 @@ impl DpController {
             grid,
             TubeRefinement::default(),
             DynamicProgramming::default(),
+            &mut DpWorkspace::new(),
             &mut |_, _| {},
         )
     }
 
     /// [`Self::plan`], the whole-window solve refined in a tube around its plan as `refine`
     /// says ([`crate::dp_tube`]; `plan` takes the default), every solve with `solver`'s memory
-    /// settings, telling `progress(done, total)` as the solves go (long routes): every pass
-    /// counts, the whole-window solve's stages weighted by its grid size against a tube pass'.
+    /// settings and in `workspace` (kept from earlier plans, and keeping this one's memory for
+    /// the next, [`DpWorkspace`]: a process that plans route after route is spared mapping
+    /// each plan's memory afresh; the same plan whatever it holds), telling
+    /// `progress(done, total)` as the solves go (long routes): every pass counts, the
+    /// whole-window solve's stages weighted by its grid size against a tube pass'.
     #[allow(clippy::too_many_arguments)]
     pub fn plan_refined(
-        vehicle: &Vehicle,
-        segments: Vec<Segment>,
-        initial: VehicleState,
-        soc_target: f64,
-        lattice: DemandLattice,
-        grid: DpGrid,
-        refine: TubeRefinement,
-        solver: DynamicProgramming,
-        progress: &mut dyn FnMut(usize, usize),
-    ) -> Result<Self, abc_opt::dp::DpError> {
-        let mut workspace = DpWorkspace::new();
-        Self::plan_refined_in(
-            vehicle,
-            segments,
-            initial,
-            soc_target,
-            lattice,
-            grid,
-            refine,
-            solver,
-            &mut workspace,
-            progress,
-        )
-    }
-
-    /// [`Self::plan_refined`] with every solve in `workspace` (kept from earlier plans, and
-    /// keeping this one's memory for the next: [`DpWorkspace`]). The same plan; a process that
-    /// plans route after route is spared mapping each plan's memory afresh.
-    #[allow(clippy::too_many_arguments)]
-    pub fn plan_refined_in(
         vehicle: &Vehicle,
         segments: Vec<Segment>,
         initial: VehicleState,

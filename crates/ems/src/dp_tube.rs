@@ -66,8 +66,9 @@ pub fn soc_trajectory(problem: &HevProblem<'_>, controls: &[f64]) -> Vec<f64> {
 }
 
 /// `coarse` (a DP solution of `problem`, whose gear is carried as `grid` says) refined by
-/// `refine`'s passes, each solved by `solver` in `workspace` (a pass reuses the memory of the
-/// solve before it); `progress(pass, passes, done, total)` tells each pass' DP progress. Each
+/// `refine`'s passes, each solved by `solver` in `workspace` (a pass that keeps its whole table
+/// reuses the memory of the pass before it); `progress(pass, passes, done, total)` tells each
+/// pass' DP progress. Each
 /// pass re-grids `problem` itself rather than a copy: a long route's problem holds a
 /// preparation per segment (16 MB on the 805 km cycle), which a copy would add to what the
 /// passes hold.
