@@ -502,7 +502,7 @@ impl DynamicProgramming {
         let plan = self.plan(p);
         let mut shape = Layout::of(p);
         shape.capacity = plan.layer_room_bytes / VALUE_BYTES;
-        workspace.fit(plan.bytes, widest_room(p, shape));
+        fit_to_plan(p, &plan, shape, workspace);
     }
 
     pub fn solve<P: DpProblem>(&self, p: &P) -> Result<Solution, DpError> {
@@ -550,7 +550,8 @@ impl DynamicProgramming {
         let mut evals: u64 = 0;
         // Layers no longer needed, reused for the next ones (no allocation, no page faults):
         // first those the workspace kept.
-        let mut spare: Vec<Layer> = workspace.take_layers(plan.bytes, widest_room(p, shape));
+        fit_to_plan(p, &plan, shape, workspace);
+        let mut spare: Vec<Layer> = workspace.take_layers();
         // Backward pass: keep level 0's layers (multiples of its stride, and the last one).
         let terminal_len = shape.stage_layer_len(p, n);
         let terminal = terminal_layer(p, shape, n, take_fitting(&mut spare, terminal_len));
@@ -749,6 +750,20 @@ impl Sweeps {
         }
         here.block = Some((a, e));
     }
+}
+
+/// Fits `workspace` to a solve of `p` by `plan` in `shape` ([`DpWorkspace`]). A solve that
+/// checkpoints (a long route's, at its memory limit) reuses no layer: on the 805 km cycle, the
+/// second tube pass reusing the first's raised the replay's peak RSS from 493 to 518 MB
+/// (beyond issue 13's 512 MB), though the layers held were within the plan: the allocator's
+/// handling of the freed layers, not the layers, must explain it (docs/performance.md).
+fn fit_to_plan<P: DpProblem>(p: &P, plan: &Plan, shape: Layout, workspace: &mut DpWorkspace) {
+    let budget = if plan.strides.len() > 1 {
+        0
+    } else {
+        plan.bytes
+    };
+    workspace.fit(budget, widest_room(p, shape));
 }
 
 /// The room, in values, that the widest layer of a solve of `p` in `shape` is given.

@@ -67,11 +67,10 @@ pub fn soc_trajectory(problem: &HevProblem<'_>, controls: &[f64]) -> Vec<f64> {
 
 /// `coarse` (a DP solution of `problem`, whose gear is carried as `grid` says) refined by
 /// `refine`'s passes, each solved by `solver` in `workspace` (a pass that keeps its whole table
-/// reuses the memory of the pass before it); `progress(pass, passes, done, total)` tells each
-/// pass' DP progress. Each
-/// pass re-grids `problem` itself rather than a copy: a long route's problem holds a
-/// preparation per segment (16 MB on the 805 km cycle), which a copy would add to what the
-/// passes hold.
+/// reuses the memory of the pass before it, [`DpWorkspace`]); `progress(pass, passes, done,
+/// total)` tells each pass' DP progress. Each pass re-grids `problem` itself rather than a
+/// copy: a long route's problem holds a preparation per segment (16 MB on the 805 km cycle),
+/// which a copy would add to what the passes hold.
 pub fn refine(
     mut problem: HevProblem<'_>,
     grid: DpGrid,
@@ -98,18 +97,7 @@ pub fn refine(
             .collect();
         problem = problem.with_dp_tube(&tube);
         let mut pass_progress = |done, total| progress(pass, refine.passes, done, total);
-        // A pass that keeps its whole table reuses the layers of the pass before. A pass that
-        // checkpoints (a long route's, at its memory limit) starts from fresh memory: on the
-        // 805 km cycle, reuse raised the replay's peak RSS from 493 to 518 MB (beyond issue
-        // 13's 512 MB), which the allocator's handling of the freed layers, not the layers
-        // held, must explain (docs/performance.md).
-        let mut fresh = DpWorkspace::new();
-        let pass_workspace = if solver.checkpoint_levels(&problem) == 1 {
-            &mut *workspace
-        } else {
-            &mut fresh
-        };
-        let mut s = solver.solve_in(&problem, pass_workspace, &mut pass_progress)?;
+        let mut s = solver.solve_in(&problem, workspace, &mut pass_progress)?;
         // Whichever plan is kept, it took every solve so far.
         let evaluations = best.evaluations + s.evaluations;
         let wall_time_s = best.wall_time_s + s.wall_time_s;

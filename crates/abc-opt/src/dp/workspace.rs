@@ -10,8 +10,9 @@
 //!
 //! A workspace never lets a solve hold more layers than its plan allows: before the solve its
 //! spare layers are fitted to it (those far larger than its widest stage released, the others
-//! cut down to that room, and only its plan's bytes of them kept); a layer too small for a
-//! stage is replaced; at its end the solve leaves its plan's bytes at most. A caller with more
+//! cut down to that room, and only its plan's bytes of them kept; none for a solve that
+//! checkpoints); a layer too small for a stage is replaced; at its end the solve leaves its
+//! plan's bytes at most. A caller with more
 //! work between two solves (a tube pass' trajectory) fits the workspace to the next solve
 //! first ([`super::DynamicProgramming::fit_workspace`]), so that the memory the earlier solve
 //! leaves is not held beside that work.
@@ -63,9 +64,8 @@ impl DpWorkspace {
         self.trim(budget);
     }
 
-    /// The spare layers for a solve ([`Self::fit`] first).
-    pub(super) fn take_layers(&mut self, budget: usize, widest: usize) -> Vec<Layer> {
-        self.fit(budget, widest);
+    /// The spare layers for a solve (fitted to it first, [`Self::fit`]).
+    pub(super) fn take_layers(&mut self) -> Vec<Layer> {
         std::mem::take(&mut self.layers)
     }
 
@@ -143,21 +143,24 @@ mod tests {
         let mut ws = four_layers();
         assert_eq!(ws.bytes(), 100 * 4);
         // 40 + 30 values fit 280 bytes; 20 more would not.
-        let taken = ws.take_layers(280, 1000);
+        ws.fit(280, 1000);
+        let taken = ws.take_layers();
         let caps: Vec<usize> = taken.iter().map(|l| l.values.capacity()).collect();
         assert_eq!(caps, vec![30, 40]);
         assert_eq!(ws.bytes(), 0);
         // A finished solve leaves only its budget: the layer of 40 values fits 160 bytes.
         ws.keep(taken, Vec::new(), 160);
         assert_eq!(ws.bytes(), 160);
-        assert!(ws.take_layers(0, 1000).is_empty());
+        ws.fit(0, 1000);
+        assert!(ws.take_layers().is_empty());
     }
 
     #[test]
     fn spare_layers_are_cut_to_the_widest_stage_before_the_budget_counts_them() {
         let mut ws = four_layers();
         // Cut to 25 values each, three of them fit 300 bytes: 25, 25 and 20 (not 10).
-        let taken = ws.take_layers(300, 25);
+        ws.fit(300, 25);
+        let taken = ws.take_layers();
         let caps: Vec<usize> = taken.iter().map(|l| l.values.capacity()).collect();
         assert_eq!(caps, vec![20, 25, 25]);
     }
