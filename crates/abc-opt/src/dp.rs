@@ -843,21 +843,16 @@ fn backward_stage<P: DpProblem>(
                     }
                     let (done, rest) = rows.split_at_mut(m * g);
                     let row = &mut rest[..g];
-                    // Most grid points of a mode go to one next mode: its row is looked up once.
-                    let mut to: Option<(usize, Option<&[f32]>)> = None;
-                    let mut value = |qx: &mut [f64], st: &[GridStep]| {
-                        for (qx, st) in qx.iter_mut().zip(st) {
-                            let mode = st.mode.min(shape.modes - 1);
-                            let next_row = match to {
-                                Some((m, r)) if m == mode => r,
-                                _ => {
-                                    let r = shape.row(&next.values, mode, u);
-                                    to = Some((mode, r));
-                                    r
-                                }
-                            };
-                            *qx = st.cost
-                                + next_row.map_or(f64::INFINITY, |r| interp(r, st.position));
+                    // Most grid points of a mode go to one next mode: valued a run of them at
+                    // a time, its row looked up once.
+                    let value = |mut qx: &mut [f64], mut st: &[GridStep]| {
+                        while let Some(first) = st.first() {
+                            let to = first.mode;
+                            let n = st.iter().position(|s| s.mode != to).unwrap_or(st.len());
+                            let next_row = shape.row(&next.values, to.min(shape.modes - 1), u);
+                            let (run_q, rest_q) = std::mem::take(&mut qx).split_at_mut(n);
+                            value_run(run_q, &st[..n], next_row);
+                            (qx, st) = (rest_q, &st[n..]);
                         }
                     };
                     // The points up to `x` are valued.
@@ -915,29 +910,124 @@ fn backward_stage<P: DpProblem>(
             out.fill(MaybeUninit::new(f32::INFINITY));
             return;
         }
-        // The least over the rows from ∞ (a NaN stays out), in f64 a block of points at a
-        // time, then stored from the offset.
-        let rows =
-            |x: usize, n: usize| (lo..=hi).map(move |u| &q[(u * shape.modes + m) * g + x..][..n]);
-        for (k, out) in out.chunks_mut(WINDOW_BLOCK).enumerate() {
-            let x = k * WINDOW_BLOCK;
-            let mut block = [f64::INFINITY; WINDOW_BLOCK];
-            let block = &mut block[..out.len()];
-            for row in rows(x, out.len()) {
-                for (o, v) in block.iter_mut().zip(row) {
-                    *o = least(*o, *v);
-                }
-            }
-            for (o, v) in out.iter_mut().zip(block.iter()) {
-                *o = MaybeUninit::new((v - offset) as f32);
-            }
-        }
+        let rows = |u: usize| &q[(u * shape.modes + m) * g..][..g];
+        window_minimum(out, lo, hi, &rows, offset);
     });
     // SAFETY: every chunk of the first `len` values was written above (each either filled
     // whole or written block by block), and `len` is within the capacity made above.
     unsafe { values.set_len(len) };
     let used = in_use.iter().filter(|&&b| b).count();
     *evals += (used * g * (u_hi + 1 - u_lo)) as u64;
+}
+
+/// `qx[k]`: the cost of step `st[k]` and the value it reaches on `row` (a next stage's row of
+/// the steps' common mode; None: ∞). Four lanes to an instruction where the CPU has AVX2 and
+/// the compiler finds them: the same IEEE operations in the same order, so the same bits.
+#[inline]
+fn value_run(qx: &mut [f64], st: &[GridStep], row: Option<&[f32]>) {
+    let Some(row) = row else {
+        for (q, s) in qx.iter_mut().zip(st) {
+            *q = s.cost + f64::INFINITY;
+        }
+        return;
+    };
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        unsafe { value_run_avx2(qx, st, row) };
+        return;
+    }
+    value_run_kernel(qx, st, row);
+}
+
+/// [`value_run_kernel`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn value_run_avx2(qx: &mut [f64], st: &[GridStep], row: &[f32]) {
+    value_run_kernel(qx, st, row);
+}
+
+/// [`value_run`]'s loop.
+#[inline(always)]
+fn value_run_kernel(qx: &mut [f64], st: &[GridStep], row: &[f32]) {
+    for (q, s) in qx.iter_mut().zip(st) {
+        *q = s.cost + interp(row, s.position);
+    }
+}
+
+/// `out[x]`: the least of `rows(u)[x]` over `u` in `lo..=hi` from ∞ (a NaN stays out), stored
+/// from `offset` as f32: in one pass for two or three rows (a slew limit of one level), else a
+/// block of points at a time in f64. Four lanes to an instruction where the CPU has AVX2: the
+/// same IEEE operations in the same order, so the same bits.
+#[inline]
+fn window_minimum<'q>(
+    out: &mut [MaybeUninit<f32>],
+    lo: usize,
+    hi: usize,
+    rows: &dyn Fn(usize) -> &'q [f64],
+    offset: f64,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        unsafe { window_minimum_avx2(out, lo, hi, rows, offset) };
+        return;
+    }
+    window_minimum_kernel(out, lo, hi, rows, offset);
+}
+
+/// [`window_minimum_kernel`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn window_minimum_avx2<'q>(
+    out: &mut [MaybeUninit<f32>],
+    lo: usize,
+    hi: usize,
+    rows: &dyn Fn(usize) -> &'q [f64],
+    offset: f64,
+) {
+    window_minimum_kernel(out, lo, hi, rows, offset);
+}
+
+/// [`window_minimum`]'s loops.
+#[inline(always)]
+fn window_minimum_kernel<'q>(
+    out: &mut [MaybeUninit<f32>],
+    lo: usize,
+    hi: usize,
+    rows: &dyn Fn(usize) -> &'q [f64],
+    offset: f64,
+) {
+    let store = |v: f64| MaybeUninit::new((v - offset) as f32);
+    match hi.checked_sub(lo) {
+        Some(1) => {
+            for ((o, a), b) in out.iter_mut().zip(rows(lo)).zip(rows(hi)) {
+                *o = store(least(least(f64::INFINITY, *a), *b));
+            }
+            return;
+        }
+        Some(2) => {
+            let rows = rows(lo).iter().zip(rows(lo + 1)).zip(rows(hi));
+            for (o, ((a, b), c)) in out.iter_mut().zip(rows) {
+                *o = store(least(least(least(f64::INFINITY, *a), *b), *c));
+            }
+            return;
+        }
+        _ => {}
+    }
+    for (k, out) in out.chunks_mut(WINDOW_BLOCK).enumerate() {
+        let x = k * WINDOW_BLOCK;
+        let mut block = [f64::INFINITY; WINDOW_BLOCK];
+        let block = &mut block[..out.len()];
+        for u in lo..=hi {
+            for (o, v) in block.iter_mut().zip(&rows(u)[x..]) {
+                *o = least(*o, *v);
+            }
+        }
+        for (o, v) in out.iter_mut().zip(block.iter()) {
+            *o = store(*v);
+        }
+    }
 }
 
 /// The levels a path from `from` can have applied just before `stage` (at stage − 1),
@@ -1097,5 +1187,85 @@ mod tests {
             named: vec![run(1, 0, 0, 3)],
         });
         assert_ne!(bits(&wrong), bits(&plain));
+    }
+
+    /// A run of steps is valued as step by step: its cost plus the value interpolated where it
+    /// lands (clamped to the row, a NaN position at its first point), ∞ without a row; the
+    /// kernel the CPU takes and the plain one alike.
+    #[test]
+    fn a_run_of_steps_is_valued_as_each_step_alone() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(16);
+        let row: Vec<f32> = (0..9).map(|_| rng.random_range(-5.0..5.0_f32)).collect();
+        let positions = [f64::NAN, -1.0, 0.0, 7.5, 8.0, 9.5, f64::INFINITY];
+        let steps: Vec<GridStep> = (0..37)
+            .map(|k| GridStep {
+                cost: rng.random_range(0.0..2.0),
+                position: positions
+                    .get(k)
+                    .copied()
+                    .unwrap_or_else(|| rng.random_range(0.0..8.0)),
+                mode: 0,
+            })
+            .collect();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let expect: Vec<f64> = steps
+            .iter()
+            .map(|s| s.cost + interp(&row, s.position))
+            .collect();
+        let mut got = vec![0.0; steps.len()];
+        value_run(&mut got, &steps, Some(&row));
+        assert_eq!(bits(&got), bits(&expect));
+        value_run_kernel(&mut got, &steps, &row);
+        assert_eq!(bits(&got), bits(&expect));
+        value_run(&mut got, &steps, None);
+        assert!(got.iter().all(|&v| v == f64::INFINITY));
+    }
+
+    /// The window minimum's one-pass windows and its blocks give, bit for bit, the least of
+    /// each point's rows in row order from ∞ with NaN left out, the kernel the CPU takes and
+    /// the plain one alike: over NaN, ±∞, ±0 and ties, for windows of one to five rows and
+    /// rows longer than a block.
+    #[test]
+    fn the_window_minimum_is_the_least_of_its_rows_in_order() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(15);
+        let specials = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, 1.0];
+        let g = WINDOW_BLOCK * 2 + 7;
+        let rows: Vec<Vec<f64>> = (0..7)
+            .map(|_| {
+                (0..g)
+                    .map(|_| {
+                        if rng.random_bool(0.3) {
+                            specials[rng.random_range(0..specials.len())]
+                        } else {
+                            rng.random_range(-3.0..3.0_f64).round()
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let row = |u: usize| &rows[u][..];
+        // An offset of 0 keeps the sign of a least zero, which the rows' order decides.
+        for (offset, lo, hi) in
+            (0..3).flat_map(|lo| (lo..lo + 5).flat_map(move |hi| [(0.0, lo, hi), (0.5, lo, hi)]))
+        {
+            let expect: Vec<u32> = (0..g)
+                .map(|x| {
+                    let v = (lo..=hi).fold(f64::INFINITY, |o, u| least(o, rows[u][x]));
+                    ((v - offset) as f32).to_bits()
+                })
+                .collect();
+            for kernel in [window_minimum, window_minimum_kernel] {
+                let mut out = vec![MaybeUninit::new(f32::NAN); g];
+                kernel(&mut out, lo, hi, &row, offset);
+                // SAFETY: every value was initialised above.
+                let got: Vec<u32> = out
+                    .iter()
+                    .map(|v| unsafe { v.assume_init() }.to_bits())
+                    .collect();
+                assert_eq!(got, expect, "rows {lo}..={hi}, offset {offset}");
+            }
+        }
     }
 }
