@@ -328,6 +328,16 @@ impl HevProblem<'_> {
                     Treatment::Step => {
                         // Only an earlier engine mode of a gear is a later one's restep base.
                         let keep_nexts = engine + 1 < engines;
+                        // An earlier gear mode's split that stepped these points: a split made
+                        // here takes its gears' evaluations (only the gear chosen is
+                        // evaluated again).
+                        let beside =
+                            candidates
+                                .iter()
+                                .filter(|c| c.kind == Kind::Gear)
+                                .find_map(|c| {
+                                    runs[c.run].split.map(|s| (splits[s], templates[c.mode]))
+                                });
                         let mut over = self.vehicle.split_over(prep, &mut split, &template);
                         let mut run_start = j;
                         let mut jj = j;
@@ -354,7 +364,12 @@ impl HevProblem<'_> {
                                 jj += run.count;
                                 continue;
                             }
-                            let (next, fuel_g) = over.step(&cells[jj]);
+                            let (next, fuel_g) = match &beside {
+                                Some((base, base_state)) => {
+                                    over.step_beside(&cells[jj], base, base_state)
+                                }
+                                None => over.step(&cells[jj]),
+                            };
                             let sp = over.split();
                             if sp.splits_made() != splits[split_ix].splits_made() {
                                 if run_start < jj {

@@ -21,7 +21,7 @@ use super::gear::Eval;
 use super::{EngineOutcome, EngineRule};
 use super::{PreparedSegment, StepInputs};
 use crate::battery::{CellPoint, SocPoint};
-use crate::step_types::{Clipped, StepOutput, VehicleState, ENGINE_STATE_CAP_S};
+use crate::step_types::{Clipped, ShiftInhibit, StepOutput, VehicleState, ENGINE_STATE_CAP_S};
 use crate::vehicle::{Vehicle, MAX_GEARS};
 
 /// What a split asked of one of the battery's power limits.
@@ -89,6 +89,8 @@ struct Asks {
     ev_rule: bool,
     /// Per entering gear index, the gear index the choice would take.
     choices: [u8; MAX_GEARS],
+    /// Per entering gear index, why that choice is not the best gear.
+    inhibits: [ShiftInhibit; MAX_GEARS],
 }
 
 impl Default for Asks {
@@ -102,6 +104,7 @@ impl Default for Asks {
             idle_rule: false,
             ev_rule: false,
             choices: [0; MAX_GEARS],
+            inhibits: [ShiftInhibit::None; MAX_GEARS],
         }
     }
 }
@@ -131,8 +134,9 @@ impl SplitAsks for Asks {
     fn wants_gear_choices(&self) -> bool {
         true
     }
-    fn gear_choice(&mut self, current: usize, chosen: usize) {
+    fn gear_choice(&mut self, current: usize, chosen: usize, inhibit: ShiftInhibit) {
         self.choices[current] = chosen as u8;
+        self.inhibits[current] = inhibit;
     }
 }
 
@@ -427,10 +431,45 @@ impl SplitOverSoc<'_> {
         self.vehicle.step(&s, self.split.demand, &self.prep.segment)
     }
 
+    /// [`Self::step`] where `base`, the split of a state that is this one but for the gear it
+    /// enters in (`base_state`, its SoC aside), served that state at `p`: where the split made
+    /// so far does not serve this state at `p`, the split made anew is `base`'s gear
+    /// evaluations chosen from this state's gear, with only the gear chosen evaluated again
+    /// (else, or where `base` does not serve there, made in full). Exactly [`Self::step`]'s
+    /// result either way.
+    #[inline(always)]
+    pub fn step_beside(
+        &mut self,
+        p: &SocPoint,
+        base: &SplitAcrossSoc,
+        base_state: &VehicleState,
+    ) -> (VehicleState, f64) {
+        let Some(but_soc) = self.but_soc else {
+            let o = self.fresh_at(p.cell.soc);
+            return (o.next, o.fuel_g);
+        };
+        let o = self.prepared_beside(but_soc, p.cell.soc, Some(p), Some((base, base_state)));
+        (o.next, o.fuel_g)
+    }
+
     /// The state at SoC `soc` stepped on the preparation, its inputs but for the SoC `but_soc`.
     #[inline(always)]
     fn prepared_at(&mut self, but_soc: StepInputs, soc: f64, at: Option<&SocPoint>) -> StepOutput {
+        self.prepared_beside(but_soc, soc, at, None)
+    }
+
+    /// [`Self::prepared_at`], a split made anew taken from `beside`'s where it can
+    /// ([`Self::step_beside`]).
+    #[inline(always)]
+    fn prepared_beside(
+        &mut self,
+        but_soc: StepInputs,
+        soc: f64,
+        at: Option<&SocPoint>,
+        beside: Option<(&SplitAcrossSoc, &VehicleState)>,
+    ) -> StepOutput {
         let v = self.vehicle;
+        let raw_soc = soc;
         let s = || VehicleState { soc, ..self.state };
         let mut flags = but_soc.flags;
         let soc = v.sanitised_soc(soc, &mut flags);
@@ -454,7 +493,18 @@ impl SplitOverSoc<'_> {
                 flags,
                 ..but_soc
             };
-            split.made = Some(v.split_at(self.prep, &s(), &inputs, &at.cell));
+            let state = s();
+            let made = beside
+                .filter(|(base, _)| base.demand.to_bits() == split.demand.to_bits())
+                .and_then(|(base, base_state)| {
+                    let base_state = VehicleState {
+                        soc: raw_soc,
+                        ..*base_state
+                    };
+                    v.split_beside(self.prep, base, &base_state, &state, &inputs, at)
+                });
+            split.made =
+                Some(made.unwrap_or_else(|| v.split_at(self.prep, &state, &inputs, &at.cell)));
             split.splits_made = split.splits_made.wrapping_add(1);
             self.may_serve = None;
             self.engine = None;
@@ -729,6 +779,80 @@ impl Vehicle {
             && m.asks.choices[base] == m.asks.choices[own]
     }
 
+    /// The split of `state` (its sanitised `inputs`, its battery at `at`) on `prep`, taken from
+    /// `base`'s, made or reused for `base_state`, which is `state` but for the gear it enters
+    /// in: the gears' evaluations do not depend on the entering gear, and `base` recorded the
+    /// choice every entering gear leads to, so only the gear chosen is evaluated. Exactly
+    /// [`Self::split_at`]'s split. None where `base` does not serve `base_state` at `at`, was
+    /// made at a corrected end speed, or the gear chosen falls short of the force (the end
+    /// speed would be corrected): make the split in full then.
+    fn split_beside(
+        &self,
+        prep: &PreparedSegment,
+        base: &SplitAcrossSoc,
+        base_state: &VehicleState,
+        state: &VehicleState,
+        inputs: &StepInputs,
+        at: &SocPoint,
+    ) -> Option<Made> {
+        let m = base.made.as_ref()?;
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+        let n = self.gear_count();
+        let in_range = |g: u8| (1..=n).contains(&usize::from(g));
+        // Gears in range: the two states' inputs are then alike but for the gear.
+        let alike = m.reusable
+            && m.gear == base_state.gear
+            && in_range(base_state.gear)
+            && in_range(state.gear)
+            && state.engine_on == base_state.engine_on
+            && same(state.engine_state_s, base_state.engine_state_s)
+            && same(state.speed_mps, base_state.speed_mps)
+            && same(state.soc, base_state.soc)
+            && same(prep.speed_mps, state.speed_mps)
+            && m.rule == inputs.rule
+            && m.asks.admitted_at(self, at, m.ev.time_s);
+        if !alike {
+            return None;
+        }
+        let pre = &prep.first;
+        let current = inputs.gear - 1;
+        let g = usize::from(m.asks.choices[current]);
+        let gate = self.battery_gate(&at.cell, pre.time_s);
+        let gear = pre.gears.get(g)?;
+        let chosen = if pre.required_force > 0.0 {
+            self.eval_drive(
+                g,
+                gear,
+                pre.v_mean,
+                inputs.demand,
+                &gate,
+                inputs.rule,
+                &mut (),
+            )
+        } else {
+            let force = pre.required_force;
+            self.eval_brake(g, gear, force, pre.v_mean, &gate, inputs.rule, &mut ())
+        };
+        // As the correction of the end speed asks first ([`Self::evaluate_corrected`]; a NaN
+        // residual is not delivered).
+        let delivered = (pre.required_force - chosen.wheel_force).abs() <= super::FORCE_TOL_N;
+        if !delivered {
+            return None;
+        }
+        Some(Made {
+            gear: state.gear,
+            rule: inputs.rule,
+            reusable: true,
+            ev: Eval {
+                chosen,
+                inhibit: m.asks.inhibits[current],
+                ..m.ev
+            },
+            eval_flags: Clipped::NONE,
+            asks: m.asks,
+        })
+    }
+
     /// The split of `state` (its sanitised `inputs`, its battery `cell`) on `prep`.
     fn split_at(
         &self,
@@ -757,6 +881,79 @@ mod tests {
     use super::*;
     use crate::operating_points::reference_points;
     use crate::step_types::Segment;
+
+    /// A split taken from another entering gear's is the split made in full, field for field,
+    /// and stepping beside a base split gives each state's plain step: at every reference point
+    /// and a launch, over demands, entering gears, engine states and the SoC range (SoC_min and
+    /// SoC_max included, where the gate's answers change). Most derivations succeed (the test
+    /// fails if the shortcut is never taken).
+    #[test]
+    fn a_split_taken_from_another_gears_is_the_split_made_in_full() {
+        let v = Vehicle::ioniq().unwrap();
+        let launch = Segment {
+            length_m: 50.0,
+            grade: 0.03,
+            target_speed_mps: 8.0,
+            max_speed_mps: 25.0,
+            coast: false,
+            dwell_s: 0.0,
+        };
+        let mut cases: Vec<(VehicleState, Segment)> = reference_points()
+            .iter()
+            .map(|p| (p.state, p.segment))
+            .collect();
+        cases.push((VehicleState::new(3.0, 0.6, 1), launch));
+        let n = v.gear_count() as u8;
+        let (mut taken, mut tried) = (0, 0);
+        for (state, segment) in cases {
+            let prep = v.prepare(state.speed_mps, &segment);
+            for demand in [-1.0, -0.3, 0.0, 0.4, 1.0] {
+                for (engine_on, engine_state_s) in [(true, 100.0), (false, 100.0), (true, 0.5)] {
+                    let at = |soc: f64, gear: u8| VehicleState {
+                        soc,
+                        gear,
+                        engine_on,
+                        engine_state_s,
+                        ..state
+                    };
+                    for base_gear in 1..=n {
+                        let mut base = SplitAcrossSoc::new(demand);
+                        for k in 0..=24 {
+                            let soc = k as f64 / 24.0;
+                            let point = v.soc_point(soc);
+                            let base_state = at(soc, base_gear);
+                            v.step_with_split(&prep, &mut base, &base_state);
+                            for own_gear in (1..=n).filter(|&g| g != base_gear) {
+                                let own = at(soc, own_gear);
+                                let inputs = v.step_inputs(&prep, &own, demand);
+                                let made = v.split_at(&prep, &own, &inputs, &point.cell);
+                                tried += 1;
+                                if let Some(beside) =
+                                    v.split_beside(&prep, &base, &base_state, &own, &inputs, &point)
+                                {
+                                    taken += 1;
+                                    assert_eq!(
+                                        format!("{beside:?}"),
+                                        format!("{made:?}"),
+                                        "demand {demand} gears {base_gear} -> {own_gear} SoC {soc}"
+                                    );
+                                }
+                                let plain = v.step(&own, demand, &segment);
+                                let mut split = SplitAcrossSoc::new(demand);
+                                let mut over = v.split_over(&prep, &mut split, &own);
+                                assert_eq!(
+                                    over.step_beside(&point, &base, &base_state),
+                                    (plain.next, plain.fuel_g),
+                                    "demand {demand} gears {base_gear} -> {own_gear} SoC {soc}"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(taken * 2 > tried, "taken {taken} of {tried}");
+    }
 
     /// The reuse is real: one split made at SoC 60 % serves the whole inside of the SoC window
     /// at every reference point, and boosting at SoC_min (the gate says no) is not served.

@@ -2,7 +2,7 @@
 
 use super::gear::GearPre;
 use crate::battery::{CellLimits, CellPoint, PowerLimits};
-use crate::step_types::Clipped;
+use crate::step_types::{Clipped, ShiftInhibit};
 use crate::vehicle::Vehicle;
 
 /// What the battery allows the motor over one segment, the accessories' load already taken.
@@ -54,8 +54,9 @@ pub(super) trait SplitAsks {
     fn wants_gear_choices(&self) -> bool {
         false
     }
-    /// Entering in gear index `current`, the choice would be gear index `chosen`.
-    fn gear_choice(&mut self, _current: usize, _chosen: usize) {}
+    /// Entering in gear index `current`, the choice would be gear index `chosen`, for the
+    /// reason `inhibit`.
+    fn gear_choice(&mut self, _current: usize, _chosen: usize, _inhibit: ShiftInhibit) {}
 }
 
 impl SplitAsks for () {}

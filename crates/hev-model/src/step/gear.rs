@@ -197,16 +197,16 @@ impl Vehicle {
         let best = best_gear(&evals[..n], candidates, feasible, required > 0.0);
         let (chosen, inhibit) = self.choose_gear(&evals[..n], feasible, best, current_gear);
         if asks.wants_gear_choices() {
-            let choose = |g: usize| self.choose_gear(&evals[..n], feasible, best, g + 1).0;
+            let choose = |g: usize| self.choose_gear(&evals[..n], feasible, best, g + 1);
             // Every entering gear that is not a candidate leads to the same choice.
             let mut other = None;
             for g in 0..n {
-                let c = if candidates & (1 << g) != 0 {
+                let (c, inhibit) = if candidates & (1 << g) != 0 {
                     choose(g)
                 } else {
                     *other.get_or_insert_with(|| choose(g))
                 };
-                asks.gear_choice(g, c);
+                asks.gear_choice(g, c, inhibit);
             }
         }
         Eval {

@@ -142,7 +142,7 @@ fn segment_bits(
 }
 
 /// What the engine's stop/start state allows in a segment.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct EngineRule {
     /// A declutched engine idles (no stop/start, or held on by the minimum on-time).
     idle_declutched: bool,
