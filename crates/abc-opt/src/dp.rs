@@ -911,7 +911,15 @@ fn backward_stage<P: DpProblem>(
             return;
         }
         let rows = |u: usize| &q[(u * shape.modes + m) * g..][..g];
-        window_minimum(out, lo, hi, &rows, offset);
+        window_minimum(
+            out,
+            &Window {
+                lo,
+                hi,
+                rows: &rows,
+                offset,
+            },
+        );
     });
     // SAFETY: every chunk of the first `len` values was written above (each either filled
     // whole or written block by block), and `len` is within the capacity made above.
@@ -955,49 +963,47 @@ fn value_run_kernel(qx: &mut [f64], st: &[GridStep], row: &[f32]) {
     }
 }
 
+/// The rows `rows(u)`, `u` in `lo..=hi`, of one output of the window minimum, and the offset
+/// its values are stored from.
+#[derive(Clone, Copy)]
+struct Window<'q> {
+    lo: usize,
+    hi: usize,
+    rows: &'q dyn Fn(usize) -> &'q [f64],
+    offset: f64,
+}
+
 /// `out[x]`: the least of `rows(u)[x]` over `u` in `lo..=hi` from ∞ (a NaN stays out), stored
-/// from `offset` as f32: in one pass for two or three rows (a slew limit of one level), else a
+/// from `offset` as f32 ([`Window`]): in one pass for two or three rows (a slew limit of one level), else a
 /// block of points at a time in f64. Four lanes to an instruction where the CPU has AVX2: the
 /// same IEEE operations in the same order, so the same bits.
 #[inline]
-fn window_minimum<'q>(
-    out: &mut [MaybeUninit<f32>],
-    lo: usize,
-    hi: usize,
-    rows: &dyn Fn(usize) -> &'q [f64],
-    offset: f64,
-) {
+fn window_minimum(out: &mut [MaybeUninit<f32>], w: &Window<'_>) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above.
-        unsafe { window_minimum_avx2(out, lo, hi, rows, offset) };
+        unsafe { window_minimum_avx2(out, w) };
         return;
     }
-    window_minimum_kernel(out, lo, hi, rows, offset);
+    window_minimum_kernel(out, w);
 }
 
 /// [`window_minimum_kernel`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn window_minimum_avx2<'q>(
-    out: &mut [MaybeUninit<f32>],
-    lo: usize,
-    hi: usize,
-    rows: &dyn Fn(usize) -> &'q [f64],
-    offset: f64,
-) {
-    window_minimum_kernel(out, lo, hi, rows, offset);
+fn window_minimum_avx2(out: &mut [MaybeUninit<f32>], w: &Window<'_>) {
+    window_minimum_kernel(out, w);
 }
 
 /// [`window_minimum`]'s loops.
 #[inline(always)]
-fn window_minimum_kernel<'q>(
-    out: &mut [MaybeUninit<f32>],
-    lo: usize,
-    hi: usize,
-    rows: &dyn Fn(usize) -> &'q [f64],
-    offset: f64,
-) {
+fn window_minimum_kernel(out: &mut [MaybeUninit<f32>], w: &Window<'_>) {
+    let Window {
+        lo,
+        hi,
+        rows,
+        offset,
+    } = *w;
     let store = |v: f64| MaybeUninit::new((v - offset) as f32);
     match hi.checked_sub(lo) {
         Some(1) => {
@@ -1256,9 +1262,15 @@ mod tests {
                     ((v - offset) as f32).to_bits()
                 })
                 .collect();
+            let w = Window {
+                lo,
+                hi,
+                rows: &row,
+                offset,
+            };
             for kernel in [window_minimum, window_minimum_kernel] {
                 let mut out = vec![MaybeUninit::new(f32::NAN); g];
-                kernel(&mut out, lo, hi, &row, offset);
+                kernel(&mut out, &w);
                 // SAFETY: every value was initialised above.
                 let got: Vec<u32> = out
                     .iter()

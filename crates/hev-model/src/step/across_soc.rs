@@ -763,20 +763,32 @@ impl Vehicle {
         let Some(m) = split.made.as_ref() else {
             return false;
         };
+        let index = |g: u8| usize::from(g) - 1;
+        self.made_beside(prep, m, base_state, state)
+            && m.asks.choices[index(base_state.gear)] == m.asks.choices[index(state.gear)]
+    }
+
+    /// Whether `m`, a split made or reused for `base_state` on `prep` and not at a corrected
+    /// end speed, was made from the inputs of `state` but for the gear it enters in: both
+    /// states alike but for it (both gears in range, entered at the preparation's speed).
+    fn made_beside(
+        &self,
+        prep: &PreparedSegment,
+        m: &Made,
+        base_state: &VehicleState,
+        state: &VehicleState,
+    ) -> bool {
         let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
-        let n = self.gear_count();
-        let index = |g: u8| usize::from(g).checked_sub(1).filter(|&i| i < n);
-        let (Some(base), Some(own)) = (index(base_state.gear), index(state.gear)) else {
-            return false;
-        };
+        let in_range = |g: u8| (1..=self.gear_count()).contains(&usize::from(g));
         m.reusable
             && m.gear == base_state.gear
+            && in_range(base_state.gear)
+            && in_range(state.gear)
             && state.engine_on == base_state.engine_on
             && same(state.engine_state_s, base_state.engine_state_s)
             && same(state.speed_mps, base_state.speed_mps)
             && same(state.soc, base_state.soc)
             && same(prep.speed_mps, state.speed_mps)
-            && m.asks.choices[base] == m.asks.choices[own]
     }
 
     /// The split of `state` (its sanitised `inputs`, its battery at `at`) on `prep`, taken from
@@ -796,19 +808,8 @@ impl Vehicle {
         at: &SocPoint,
     ) -> Option<Made> {
         let m = base.made.as_ref()?;
-        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
-        let n = self.gear_count();
-        let in_range = |g: u8| (1..=n).contains(&usize::from(g));
         // Gears in range: the two states' inputs are then alike but for the gear.
-        let alike = m.reusable
-            && m.gear == base_state.gear
-            && in_range(base_state.gear)
-            && in_range(state.gear)
-            && state.engine_on == base_state.engine_on
-            && same(state.engine_state_s, base_state.engine_state_s)
-            && same(state.speed_mps, base_state.speed_mps)
-            && same(state.soc, base_state.soc)
-            && same(prep.speed_mps, state.speed_mps)
+        let alike = self.made_beside(prep, m, base_state, state)
             && m.rule == inputs.rule
             && m.asks.admitted_at(self, at, m.ev.time_s);
         if !alike {
