@@ -974,9 +974,9 @@ struct Window<'q> {
 }
 
 /// `out[x]`: the least of `rows(u)[x]` over `u` in `lo..=hi` from ∞ (a NaN stays out), stored
-/// from `offset` as f32 ([`Window`]): in one pass for two or three rows (a slew limit of one level), else a
-/// block of points at a time in f64. Four lanes to an instruction where the CPU has AVX2: the
-/// same IEEE operations in the same order, so the same bits.
+/// from `offset` as f32 ([`Window`]): in one pass for two or three rows (a slew limit of one
+/// level), else a block of points at a time in f64. Four lanes to an instruction where the CPU
+/// has AVX2: the same IEEE operations in the same order, so the same bits.
 #[inline]
 fn window_minimum(out: &mut [MaybeUninit<f32>], w: &Window<'_>) {
     #[cfg(target_arch = "x86_64")]

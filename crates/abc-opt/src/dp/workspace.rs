@@ -12,10 +12,9 @@
 //! spare layers are fitted to it (those far larger than its widest stage released, the others
 //! cut down to that room, and only its plan's bytes of them kept; none for a solve that
 //! checkpoints); a layer too small for a stage is replaced; at its end the solve leaves its
-//! plan's bytes at most. A caller with more
-//! work between two solves (a tube pass' trajectory) fits the workspace to the next solve
-//! first ([`super::DynamicProgramming::fit_workspace`]), so that the memory the earlier solve
-//! leaves is not held beside that work.
+//! plan's bytes at most. A caller with more work between two solves (a tube pass' trajectory)
+//! fits the workspace to the next solve first ([`super::DynamicProgramming::fit_workspace`]),
+//! so that the memory the earlier solve leaves is not held beside that work.
 
 use super::Layer;
 

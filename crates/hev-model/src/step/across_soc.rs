@@ -820,20 +820,7 @@ impl Vehicle {
         let g = usize::from(m.asks.choices[current]);
         let gate = self.battery_gate(&at.cell, pre.time_s);
         let gear = pre.gears.get(g)?;
-        let chosen = if pre.required_force > 0.0 {
-            self.eval_drive(
-                g,
-                gear,
-                pre.v_mean,
-                inputs.demand,
-                &gate,
-                inputs.rule,
-                &mut (),
-            )
-        } else {
-            let force = pre.required_force;
-            self.eval_brake(g, gear, force, pre.v_mean, &gate, inputs.rule, &mut ())
-        };
+        let chosen = self.eval_gear(pre, g, gear, inputs.demand, &gate, inputs.rule, &mut ());
         // As the correction of the end speed asks first ([`Self::evaluate_corrected`]; a NaN
         // residual is not delivered).
         let delivered = (pre.required_force - chosen.wheel_force).abs() <= super::FORCE_TOL_N;

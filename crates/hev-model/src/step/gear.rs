@@ -1,6 +1,6 @@
 //! Candidate gears, their evaluation and the choice among them (thesis §5.3.2, eq. 36–38).
 
-use super::electric::{MotorSpeed, SplitAsks};
+use super::electric::{BatteryGate, MotorSpeed, SplitAsks};
 use super::{EngineRule, FORCE_EPS_N};
 use crate::battery::CellPoint;
 use crate::dynamics::RoadForces;
@@ -184,11 +184,7 @@ impl Vehicle {
             if candidates & (1 << g) == 0 {
                 continue;
             }
-            *eval = if required > 0.0 {
-                self.eval_drive(g, gear, pre.v_mean, demand, &gate, rule, asks)
-            } else {
-                self.eval_brake(g, gear, required, pre.v_mean, &gate, rule, asks)
-            };
+            *eval = self.eval_gear(pre, g, gear, demand, &gate, rule, asks);
             if eval.feasible {
                 feasible |= 1 << g;
             }
@@ -217,6 +213,28 @@ impl Vehicle {
             feasible_mask: feasible,
             inhibit,
             clipped: pre.clipped,
+        }
+    }
+
+    /// Gear index `g`'s split (`gear`: its part of `pre`) for `demand` behind `gate`: traction
+    /// where `pre` needs a positive force, else braking.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn eval_gear<A: SplitAsks>(
+        &self,
+        pre: &EvalPre,
+        g: usize,
+        gear: &GearPre,
+        demand: f64,
+        gate: &BatteryGate,
+        rule: EngineRule,
+        asks: &mut A,
+    ) -> GearEval {
+        if pre.required_force > 0.0 {
+            self.eval_drive(g, gear, pre.v_mean, demand, gate, rule, asks)
+        } else {
+            let force = pre.required_force;
+            self.eval_brake(g, gear, force, pre.v_mean, gate, rule, asks)
         }
     }
 
