@@ -22,7 +22,7 @@ pub mod vehicle;
 
 pub use error::ModelError;
 pub use params::VehicleFile;
-pub use step::{ClockRestep, PreparedSegment, ServedRun, SocGate, SplitAcrossSoc, SplitOverSoc};
+pub use step::{ClockRestep, PreparedSegment, ServedRun, SocGates, SplitAcrossSoc, SplitOverSoc};
 pub use step_types::{
     Clipped, Clutch, Diagnostics, Mode, Segment, ShiftInhibit, StepOutput, VehicleState,
 };

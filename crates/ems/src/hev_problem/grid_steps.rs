@@ -16,7 +16,7 @@ use std::cell::RefCell;
 use abc_opt::problem::INFEASIBLE_PENALTY;
 use abc_opt::{DpProblem, GridStep, SharedSteps};
 use hev_model::battery::SocPoint;
-use hev_model::{ClockRestep, PreparedSegment, SocGate, SplitAcrossSoc, VehicleState};
+use hev_model::{ClockRestep, PreparedSegment, SocGates, SplitAcrossSoc, VehicleState};
 
 use super::{EngagedKey, HevProblem, TubeKey};
 
@@ -86,7 +86,7 @@ struct Scratch {
     /// The battery's gate at each grid point over the stage's time, and what it was made for:
     /// every demand and mode of a stage (and every stage of the same time on the same grid)
     /// asks the same points' gates.
-    gates: Vec<SocGate>,
+    gates: SocGates,
     gates_of: Option<GatesKey>,
 }
 
@@ -185,11 +185,10 @@ impl HevProblem<'_> {
             time_s.to_bits(),
         );
         if *gates_of != Some(gates_key) {
-            gates.clear();
-            gates.extend(cells.iter().map(|p| self.vehicle.soc_gate(p, time_s)));
+            self.vehicle.fill_soc_gates(gates, cells, time_s);
             *gates_of = Some(gates_key);
         }
-        let gates: &[SocGate] = gates;
+        let gates: &SocGates = gates;
         // Every step ends on the next stage's grid, the same for all.
         let into = self.grid_at(stage + 1);
         // A step of `cost` (the objective's) to `soc` in `mode`; leaving a tube is infeasible.
@@ -344,7 +343,7 @@ impl HevProblem<'_> {
                         while jj < end {
                             // The points the split serves, their battery part in one loop.
                             if let Some(run) =
-                                over.step_served_gated(&cells[jj..end], &gates[jj..end], socs)
+                                over.step_served_gated(gates, jj, &mut socs[..end - jj])
                             {
                                 let cost = self.cost_of(run.fuel_g);
                                 let to_mode = next_mode(&run.next);

@@ -193,14 +193,28 @@ impl Asks {
         true
     }
 
-    /// [`Self::admitted_at`] from `gate`, the gate at `at` worked out beforehand, where it was
-    /// made for `at`'s SoC and `time_s` (else worked out here): the same answer either way.
+    /// These questions made ready to put to many gates worked out beforehand
+    /// ([`GateTest::admits`]).
     #[inline(always)]
-    fn admitted_at_gate(&self, v: &Vehicle, at: &SocPoint, gate: &SocGate, time_s: f64) -> bool {
-        if gate.soc_bits != at.cell.soc.to_bits() || gate.time_bits != time_s.to_bits() {
-            return self.admitted_at(v, at, time_s);
+    fn gate_test(&self) -> GateTest {
+        let deficit = self.accessory_deficit_bits;
+        GateTest {
+            discharge_where: if self.boost.is_some() || self.discharge.asked() {
+                GATE_ANY
+            } else {
+                match deficit {
+                    NOT_ASKED => 0,
+                    0 => GATE_WINDOW_SHORT,
+                    _ => GATE_ABOVE_MIN,
+                }
+            },
+            boost: self.boost,
+            discharge: self.discharge,
+            deficit_bits: deficit,
+            charge_asked: self.generation.is_some() || self.charge.asked(),
+            generation: self.generation,
+            charge: self.charge,
         }
-        self.admitted_by_gate(at, time_s, || gate.discharge, || gate.charge)
     }
 
     /// Whether `rule` answers every rule question as `made_with` did.
@@ -210,31 +224,109 @@ impl Asks {
     }
 }
 
-/// The battery's gate at one SoC point over one segment's time, both sides: what every split
-/// reused at that point asks of it ([`Vehicle::soc_gate`]). A planner that reuses many splits
-/// at the same points over the same segment (DP's grid: every demand and mode of a stage)
-/// works it out once per point ([`SplitOverSoc::step_served_gated`]).
+/// A split's questions of the battery's gate ([`Asks`]), with what depends on the split alone
+/// decided once, for a run of points whose gates were worked out beforehand ([`SocGate`]).
 #[derive(Debug, Clone, Copy)]
-pub struct SocGate {
-    /// The point's SoC and the segment's time it was made for, as bits.
-    soc_bits: u64,
-    time_bits: u64,
+struct GateTest {
+    /// Where the discharge side is looked at: the [`SocGate::kind`] bits of the points
+    /// (everywhere where boost or a discharge limit was asked; where the point's load window
+    /// is shorter than the segment where no deficit was found; above SoC_min where the whole
+    /// accessory load was one).
+    discharge_where: u8,
+    boost: Option<bool>,
+    discharge: LimitAsks,
+    deficit_bits: u64,
+    /// The charge side is looked at (generation or a charge limit was asked).
+    charge_asked: bool,
+    generation: Option<bool>,
+    charge: LimitAsks,
+}
+
+impl GateTest {
+    /// [`Asks::admitted_at`] at a point with `gate`, its gate over the split's time: the same
+    /// answer.
+    #[inline(always)]
+    fn admits(&self, gate: &SocGate) -> bool {
+        let d = &gate.discharge;
+        if self.discharge_where & gate.kind != 0
+            && !(self.boost.is_none_or(|a| a == d.boost_ok)
+                && self.discharge.admitted_by(d.limit_w)
+                && (self.deficit_bits == NOT_ASKED
+                    || self.deficit_bits == d.accessory_deficit_w.to_bits()))
+        {
+            return false;
+        }
+        let (charge_w, gen_ok) = gate.charge;
+        !self.charge_asked
+            || (self.generation.is_none_or(|a| a == gen_ok) && self.charge.admitted_by(charge_w))
+    }
+}
+
+/// The battery's gate at one SoC point over one segment's time, both sides: what every split
+/// reused at that point asks of it (one of [`SocGates`]).
+#[derive(Debug, Clone, Copy)]
+struct SocGate {
     discharge: DischargeGate,
     /// The charge limit, W, and whether the motor may charge.
     charge: (f64, bool),
+    /// [`GATE_ANY`], with [`GATE_WINDOW_SHORT`] where the point's load window is shorter than
+    /// the segment and [`GATE_ABOVE_MIN`] where it lies above SoC_min: where a split that found
+    /// no deficit, or the whole load as one, looks at the discharge side
+    /// ([`Asks::admitted_by_gate`]).
+    kind: u8,
 }
 
+/// SoC points with the battery's gate at each over one segment's time
+/// ([`Vehicle::fill_soc_gates`]). A planner that reuses many splits at the same points over
+/// the same segment (DP's grid: every demand and mode of a stage) works the gates out once
+/// ([`SplitOverSoc::step_served_gated`]); the points are held with them, so that a gate is
+/// never put to another point than its own.
+#[derive(Debug, Clone, Default)]
+pub struct SocGates {
+    /// The segment's time the gates were made for, as bits.
+    time_bits: u64,
+    points: Vec<SocPoint>,
+    gates: Vec<SocGate>,
+}
+
+impl SocGates {
+    /// The points, in the order they were given.
+    pub fn points(&self) -> &[SocPoint] {
+        &self.points
+    }
+}
+
+/// [`SocGate::kind`]'s bits.
+const GATE_ANY: u8 = 1;
+const GATE_WINDOW_SHORT: u8 = 2;
+const GATE_ABOVE_MIN: u8 = 4;
+
 impl Vehicle {
-    /// The battery's gate at `at` over a segment of `time_s` s (a prepared segment's
-    /// [`PreparedSegment::aimed_time_s`]), for this vehicle's splits.
+    /// Makes `gates` the battery's gates at `points` over a segment of `time_s` s (a prepared
+    /// segment's [`PreparedSegment::aimed_time_s`]), for this vehicle's splits; its memory is
+    /// reused.
+    pub fn fill_soc_gates(&self, gates: &mut SocGates, points: &[SocPoint], time_s: f64) {
+        gates.time_bits = time_s.to_bits();
+        gates.points.clear();
+        gates.points.extend_from_slice(points);
+        gates.gates.clear();
+        gates
+            .gates
+            .extend(points.iter().map(|p| self.soc_gate(p, time_s)));
+    }
+
+    /// The battery's gate at `at` over a segment of `time_s` s.
     #[inline]
-    pub fn soc_gate(&self, at: &SocPoint, time_s: f64) -> SocGate {
+    fn soc_gate(&self, at: &SocPoint, time_s: f64) -> SocGate {
         let (cell, l) = (&at.cell, &at.limits);
+        let window_short = time_s.max(1e-9) > at.load_window_s;
+        let above_min = l.above_min_c > 0.0;
         SocGate {
-            soc_bits: cell.soc.to_bits(),
-            time_bits: time_s.to_bits(),
             discharge: self.discharge_gate(cell, l, time_s),
             charge: self.charge_gate(cell, l, time_s),
+            kind: GATE_ANY
+                | if window_short { GATE_WINDOW_SHORT } else { 0 }
+                | if above_min { GATE_ABOVE_MIN } else { 0 },
         }
     }
 }
@@ -535,29 +627,29 @@ impl SplitOverSoc<'_> {
     /// divisions overlap instead of waiting on the rest of a step.
     #[inline(always)]
     pub fn step_served(&mut self, points: &[SocPoint], socs: &mut [f64]) -> Option<ServedRun> {
-        self.step_served_with(points, &[], socs)
+        self.step_served_with(points, None, socs)
     }
 
-    /// [`Self::step_served`] with `gates[k]` the battery's gate at `points[k]` worked out
-    /// beforehand ([`Vehicle::soc_gate`], for the preparation's
+    /// [`Self::step_served`] of `gates`' points from `from` on, with their gates worked out
+    /// beforehand ([`Vehicle::fill_soc_gates`], for the preparation's
     /// [`PreparedSegment::aimed_time_s`]): exactly the same run, without working the gate out
-    /// at each point. A gate made for another SoC or time is worked out afresh, and fewer gates
-    /// than points are not read at all; the gates must come from this vehicle.
+    /// at each point. Gates made for another time than the split's are not read (each point's
+    /// gate is worked out afresh); the gates must come from this vehicle.
     #[inline(always)]
     pub fn step_served_gated(
         &mut self,
-        points: &[SocPoint],
-        gates: &[SocGate],
+        gates: &SocGates,
+        from: usize,
         socs: &mut [f64],
     ) -> Option<ServedRun> {
-        self.step_served_with(points, gates, socs)
+        self.step_served_with(&gates.points[from..], Some((gates, from)), socs)
     }
 
     #[inline(always)]
     fn step_served_with(
         &mut self,
         points: &[SocPoint],
-        gates: &[SocGate],
+        gates: Option<(&SocGates, usize)>,
         socs: &mut [f64],
     ) -> Option<ServedRun> {
         let v = self.vehicle;
@@ -576,21 +668,20 @@ impl SplitOverSoc<'_> {
         let points = &points[..points.len().min(socs.len())];
         // A SoC inside [0, 1] is its own sanitised SoC and sets no flag.
         let time_s = m.ev.time_s;
-        let count = if gates.len() >= points.len() {
-            points
+        let in_window = |p: &SocPoint| (0.0..=1.0).contains(&p.cell.soc);
+        let count = match gates {
+            Some((gates, from)) if gates.time_bits == time_s.to_bits() => {
+                let test = m.asks.gate_test();
+                points
+                    .iter()
+                    .zip(&gates.gates[from..])
+                    .take_while(|(p, g)| in_window(p) && test.admits(g))
+                    .count()
+            }
+            _ => points
                 .iter()
-                .zip(gates)
-                .take_while(|(p, g)| {
-                    (0.0..=1.0).contains(&p.cell.soc) && m.asks.admitted_at_gate(v, p, g, time_s)
-                })
-                .count()
-        } else {
-            points
-                .iter()
-                .take_while(|p| {
-                    (0.0..=1.0).contains(&p.cell.soc) && m.asks.admitted_at(v, p, time_s)
-                })
-                .count()
+                .take_while(|p| in_window(p) && m.asks.admitted_at(v, p, time_s))
+                .count(),
         };
         if count == 0 {
             return None;
@@ -1135,18 +1226,96 @@ mod tests {
         assert!(with_deficit > 0, "no point had an accessory deficit");
     }
 
+    /// A split's gate questions, put to gates worked out beforehand ([`GateTest::admits`]),
+    /// answer as the gate worked out at the point does ([`Asks::admitted_at`]): for splits made
+    /// at every reference point and demand, engine on and off, walking pace too, at SoCs across
+    /// the window (and outside it) and close either side of SoC_min, where the accessories'
+    /// deficit appears, each put to every one of those points.
+    #[test]
+    fn the_gate_test_answers_as_the_gate_at_the_point() {
+        let v = Vehicle::ioniq().unwrap();
+        let soc_min = v.battery.soc_min;
+        let mut socs: Vec<f64> = (-3..=63).map(|k| k as f64 / 60.0).collect();
+        socs.extend((0..=40).flat_map(|k| {
+            let d = 10f64.powf(-12.0 + k as f64 / 4.0);
+            [soc_min + d, soc_min - d]
+        }));
+        let points: Vec<SocPoint> = socs.iter().map(|&s| v.soc_point(s)).collect();
+        let (mut admitted, mut refused) = (0usize, 0usize);
+        let mut kinds = [0usize; 3];
+        for p in reference_points() {
+            for pace_mps in [None, Some(1.5)] {
+                let state = VehicleState {
+                    speed_mps: pace_mps.unwrap_or(p.state.speed_mps),
+                    ..p.state
+                };
+                let segment = Segment {
+                    target_speed_mps: pace_mps.unwrap_or(p.segment.target_speed_mps),
+                    ..p.segment
+                };
+                let prep = v.prepare(state.speed_mps, &segment);
+                for demand in [-1.0, -0.3, 0.0, 0.5, 1.0] {
+                    for engine_on in [true, false] {
+                        let state = VehicleState { engine_on, ..state };
+                        for made_at in points.iter().step_by(3) {
+                            let mut split = SplitAcrossSoc::new(demand);
+                            v.split_over(&prep, &mut split, &state).step(made_at);
+                            let Some(m) = split.made.as_ref() else {
+                                continue;
+                            };
+                            let time_s = m.ev.time_s;
+                            let test = m.asks.gate_test();
+                            match test.discharge_where {
+                                GATE_ANY => kinds[0] += 1,
+                                GATE_WINDOW_SHORT => kinds[1] += 1,
+                                GATE_ABOVE_MIN => kinds[2] += 1,
+                                _ => {}
+                            }
+                            let mut gates = SocGates::default();
+                            v.fill_soc_gates(&mut gates, &points, time_s);
+                            for (q, g) in points.iter().zip(&gates.gates) {
+                                let expect = m.asks.admitted_at(&v, q, time_s);
+                                assert_eq!(
+                                    test.admits(g),
+                                    expect,
+                                    "{} demand {demand} engine {engine_on} made at SoC {} put \
+                                     to SoC {}",
+                                    p.name,
+                                    made_at.cell.soc,
+                                    q.cell.soc
+                                );
+                                if expect {
+                                    admitted += 1;
+                                } else {
+                                    refused += 1;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            admitted > 1000 && refused > 1000,
+            "{admitted} admitted, {refused} refused"
+        );
+        // Splits that ask the discharge side everywhere, where the load window is short (no
+        // deficit found) and above SoC_min (the whole load a deficit).
+        assert!(kinds.iter().all(|&k| k > 0), "{kinds:?}");
+    }
+
     /// The points a split serves, stepped as a run, are stepped as alone: at every reference
     /// point and demand, with the engine on and off, after a stop-start crank, for a state
     /// whose entry speed is not the preparation's (never a run) and on a segment that ends in a
     /// stop (never a run: the dwell depends on the SoC), across SoCs that cross the window's
     /// edges and fall outside [0, 1]. The same runs with the battery's gates worked out
     /// beforehand ([`SplitOverSoc::step_served_gated`]), and with gates made for another
-    /// segment time or other SoCs (not used: worked out afresh).
+    /// segment time (not used: worked out afresh).
     #[test]
     fn a_run_of_served_socs_is_stepped_as_alone() {
         let v = Vehicle::ioniq().unwrap();
         let points: Vec<SocPoint> = (-3..=63).map(|k| v.soc_point(k as f64 / 60.0)).collect();
-        let counts: Vec<(usize, usize, usize)> = ["none", "own", "other time", "other SoCs"]
+        let counts: Vec<(usize, usize, usize)> = ["none", "own", "other time"]
             .into_iter()
             .map(|gates| served_runs_checked(&v, &points, gates))
             .collect();
@@ -1165,8 +1334,7 @@ mod tests {
     }
 
     /// [`a_run_of_served_socs_is_stepped_as_alone`] with `gates` ("none", the preparation's
-    /// "own", made for an "other time" or "other SoCs"): points in runs, runs, runs that
-    /// cranked the engine.
+    /// "own", made for an "other time"): points in runs, runs, runs that cranked the engine.
     fn served_runs_checked(v: &Vehicle, points: &[SocPoint], gates: &str) -> (usize, usize, usize) {
         let (mut in_runs, mut runs, mut cranked) = (0, 0, 0);
         for p in reference_points() {
@@ -1177,15 +1345,12 @@ mod tests {
                 };
                 let prep = v.prepare(p.state.speed_mps, &segment);
                 let time_s = prep.aimed_time_s();
-                let gated: Vec<SocGate> = match gates {
-                    "none" => Vec::new(),
-                    "own" => points.iter().map(|q| v.soc_gate(q, time_s)).collect(),
-                    "other time" => points.iter().map(|q| v.soc_gate(q, 2.0 * time_s)).collect(),
-                    _ => points
-                        .iter()
-                        .map(|q| v.soc_gate(&v.soc_point(q.cell.soc + 0.01), time_s))
-                        .collect(),
-                };
+                let mut gated = SocGates::default();
+                match gates {
+                    "none" => {}
+                    "own" => v.fill_soc_gates(&mut gated, points, time_s),
+                    _ => v.fill_soc_gates(&mut gated, points, 2.0 * time_s),
+                }
                 for demand in [-1.0, -0.3, 0.0, 0.5, 1.0] {
                     for (on, clock, speed) in [
                         (true, ENGINE_STATE_CAP_S, 0.0),
@@ -1204,10 +1369,10 @@ mod tests {
                         let mut socs = vec![f64::NAN; points.len()];
                         let mut j = 0;
                         while j < points.len() {
-                            let run = if gated.is_empty() {
+                            let run = if gated.points().is_empty() {
                                 over.step_served(&points[j..], &mut socs)
                             } else {
-                                over.step_served_gated(&points[j..], &gated[j..], &mut socs)
+                                over.step_served_gated(&gated, j, &mut socs)
                             };
                             let stepped: Vec<(VehicleState, f64)> = match run {
                                 Some(run) => {

@@ -37,7 +37,7 @@ use crate::dynamics::RoadForces;
 use crate::step_types::*;
 use crate::vehicle::Vehicle;
 
-pub use across_soc::{ClockRestep, ServedRun, SocGate, SplitAcrossSoc, SplitOverSoc};
+pub use across_soc::{ClockRestep, ServedRun, SocGates, SplitAcrossSoc, SplitOverSoc};
 use gear::EvalPre;
 
 /// Lowest mean speed at which a segment is traversed, m/s (the distance domain cannot stand still).
@@ -102,7 +102,7 @@ impl PreparedSegment {
 
     /// The time the segment takes at its aimed end speed, s (before any dwell): what the
     /// battery's gate of a step that reaches that speed is worked out for
-    /// ([`Vehicle::soc_gate`]).
+    /// ([`Vehicle::fill_soc_gates`]).
     pub fn aimed_time_s(&self) -> f64 {
         self.first.time_s
     }
