@@ -65,8 +65,12 @@ enum Treatment {
 /// once it is large enough).
 #[derive(Default)]
 struct Scratch {
-    /// Per mode and grid point, the next state where the mode's own split stepped it.
-    nexts: Vec<VehicleState>,
+    /// Where a mode's own split stepped its grid points, their next states but for the SoC
+    /// (what a later engine mode's restep reads), run by run, mode after mode.
+    next_runs: Vec<NextRun>,
+    /// Per mode, where its next runs begin in `next_runs` (they end where the next mode's
+    /// begin).
+    mode_next_runs: Vec<usize>,
     /// The runs of every mode so far, mode after mode.
     runs: Vec<Run>,
     /// Per mode, where its runs begin in `runs` (they end where the next mode's begin).
@@ -88,6 +92,14 @@ struct Scratch {
     /// asks the same points' gates.
     gates: SocGates,
     gates_of: Option<GatesKey>,
+}
+
+/// Grid points `start..end` of a mode that its own split stepped to `next` but for the SoC.
+#[derive(Debug, Clone, Copy)]
+struct NextRun {
+    start: usize,
+    end: usize,
+    next: VehicleState,
 }
 
 /// What a stage's gates are made of: the grid's identity, the tube's stage (None: the whole
@@ -153,7 +165,8 @@ impl HevProblem<'_> {
         let engines = self.engines_at(stage);
         let slots = self.gear_modes.modes_in_use(stage) * engines;
         let Scratch {
-            nexts,
+            next_runs,
+            mode_next_runs,
             runs,
             mode_runs,
             splits,
@@ -212,12 +225,10 @@ impl HevProblem<'_> {
             socs.resize(g, 0.0);
             positions.resize(g, 0.0);
         }
-        if nexts.len() < slots * g {
-            // Every entry read is written first: only grown, never cleared.
-            nexts.resize(slots * g, templates[0]);
-        }
         runs.clear();
         mode_runs.clear();
+        next_runs.clear();
+        mode_next_runs.clear();
         splits.clear();
         shared.clear();
         for mode in 0..slots {
@@ -239,6 +250,7 @@ impl HevProblem<'_> {
             );
             candidates.extend((first..mode).map(|b| candidate(b, Kind::Clock)));
             let runs_from = runs.len();
+            mode_next_runs.push(next_runs.len());
             let mut split = SplitAcrossSoc::new(u);
             splits.push(split);
             let mut split_ix = splits.len() - 1;
@@ -314,14 +326,27 @@ impl HevProblem<'_> {
                     }
                     Treatment::Restep(b, r) => {
                         // The same SoC, so the same cost and position; the next state's mode
-                        // to look up.
-                        for jj in j..end {
-                            let next = r.next(&nexts[b * g + jj]);
-                            out[mode * g + jj] = GridStep {
-                                mode: next_mode(&next),
-                                ..out[b * g + jj]
-                            };
+                        // to look up, once per run of the base's next states. The points lie in
+                        // a run the base stepped with its own split: its next runs cover them.
+                        let base_runs = &next_runs[mode_next_runs[b]..mode_next_runs[b + 1]];
+                        let first = base_runs.partition_point(|n| n.end <= j);
+                        let mut jj = j;
+                        for n in &base_runs[first..] {
+                            if jj >= end {
+                                break;
+                            }
+                            debug_assert!(n.start <= jj, "a restep base's point without a next");
+                            let to_mode = next_mode(&r.next(&n.next));
+                            let upto = n.end.min(end);
+                            for k in jj..upto {
+                                out[mode * g + k] = GridStep {
+                                    mode: to_mode,
+                                    ..out[b * g + k]
+                                };
+                            }
+                            jj = upto;
                         }
+                        debug_assert_eq!(jj, end, "a restep base's points without a next");
                         push_run(runs, runs_from, j, end, None);
                     }
                     Treatment::Step => {
@@ -356,9 +381,11 @@ impl HevProblem<'_> {
                                     *o = step_at(cost, soc, position, to_mode);
                                 }
                                 if keep_nexts {
-                                    for (n, &soc) in nexts[at..].iter_mut().zip(served) {
-                                        *n = VehicleState { soc, ..run.next };
-                                    }
+                                    next_runs.push(NextRun {
+                                        start: jj,
+                                        end: jj + run.count,
+                                        next: run.next,
+                                    });
                                 }
                                 jj += run.count;
                                 continue;
@@ -379,7 +406,11 @@ impl HevProblem<'_> {
                                 split_ix = splits.len() - 1;
                             }
                             if keep_nexts {
-                                nexts[mode * g + jj] = next;
+                                next_runs.push(NextRun {
+                                    start: jj,
+                                    end: jj + 1,
+                                    next,
+                                });
                             }
                             let cost = self.cost_of(fuel_g);
                             out[mode * g + jj] = step_into(cost, next.soc, next_mode(&next));
@@ -392,5 +423,6 @@ impl HevProblem<'_> {
             }
             mode_runs.push(runs_from);
         }
+        mode_next_runs.push(next_runs.len());
     }
 }
