@@ -198,6 +198,14 @@ impl Asks {
     #[inline(always)]
     fn gate_test(&self) -> GateTest {
         let deficit = self.accessory_deficit_bits;
+        // The gate's bit for an answer asked, and the bit the answer needs.
+        let answer = |asked: Option<bool>, bit: u8| match asked {
+            None => (0, 0),
+            Some(true) => (bit, bit),
+            Some(false) => (bit, 0),
+        };
+        let (boost_mask, boost_want) = answer(self.boost, GATE_BOOST_OK);
+        let (gen_mask, gen_want) = answer(self.generation, GATE_GEN_OK);
         GateTest {
             discharge_where: if self.boost.is_some() || self.discharge.asked() {
                 GATE_ANY
@@ -208,12 +216,15 @@ impl Asks {
                     _ => GATE_ABOVE_MIN,
                 }
             },
-            boost: self.boost,
-            discharge: self.discharge,
+            boost_mask,
+            boost_want,
+            discharge: LimitTest::of(&self.discharge),
+            deficit_any: deficit == NOT_ASKED,
             deficit_bits: deficit,
             charge_asked: self.generation.is_some() || self.charge.asked(),
-            generation: self.generation,
-            charge: self.charge,
+            gen_mask,
+            gen_want,
+            charge: LimitTest::of(&self.charge),
         }
     }
 
@@ -233,13 +244,43 @@ struct GateTest {
     /// is shorter than the segment where no deficit was found; above SoC_min where the whole
     /// accessory load was one).
     discharge_where: u8,
-    boost: Option<bool>,
-    discharge: LimitAsks,
+    /// The gate's boost bit where boost was asked, and the bit the answer needs.
+    boost_mask: u8,
+    boost_want: u8,
+    discharge: LimitTest,
+    /// No deficit was asked, else its bits.
+    deficit_any: bool,
     deficit_bits: u64,
     /// The charge side is looked at (generation or a charge limit was asked).
     charge_asked: bool,
-    generation: Option<bool>,
-    charge: LimitAsks,
+    /// The gate's generation bit where generation was asked, and the bit the answer needs.
+    gen_mask: u8,
+    gen_want: u8,
+    charge: LimitTest,
+}
+
+/// [`LimitAsks`] as [`GateTest::admits`] puts it: the same answers.
+#[derive(Debug, Clone, Copy)]
+struct LimitTest {
+    passed_w: f64,
+    clipped: bool,
+    clipped_at_bits: u64,
+}
+
+impl LimitTest {
+    fn of(asks: &LimitAsks) -> Self {
+        LimitTest {
+            passed_w: asks.passed_w,
+            clipped: asks.clipped_at_w.is_some(),
+            clipped_at_bits: asks.clipped_at_w.map_or(0, f64::to_bits),
+        }
+    }
+
+    /// [`LimitAsks::admitted_by`].
+    #[inline(always)]
+    fn admitted_by(&self, limit_w: f64) -> bool {
+        self.passed_w <= limit_w && (!self.clipped || self.clipped_at_bits == limit_w.to_bits())
+    }
 }
 
 impl GateTest {
@@ -247,18 +288,16 @@ impl GateTest {
     /// answer.
     #[inline(always)]
     fn admits(&self, gate: &SocGate) -> bool {
-        let d = &gate.discharge;
-        if self.discharge_where & gate.kind != 0
-            && !(self.boost.is_none_or(|a| a == d.boost_ok)
-                && self.discharge.admitted_by(d.limit_w)
-                && (self.deficit_bits == NOT_ASKED
-                    || self.deficit_bits == d.accessory_deficit_w.to_bits()))
+        let k = gate.kind;
+        if self.discharge_where & k != 0
+            && !(k & self.boost_mask == self.boost_want
+                && self.discharge.admitted_by(gate.discharge_w)
+                && (self.deficit_any || self.deficit_bits == gate.deficit_bits))
         {
             return false;
         }
-        let (charge_w, gen_ok) = gate.charge;
         !self.charge_asked
-            || (self.generation.is_none_or(|a| a == gen_ok) && self.charge.admitted_by(charge_w))
+            || (k & self.gen_mask == self.gen_want && self.charge.admitted_by(gate.charge_w))
     }
 }
 
@@ -266,13 +305,17 @@ impl GateTest {
 /// reused at that point asks of it (one of [`SocGates`]).
 #[derive(Debug, Clone, Copy)]
 struct SocGate {
-    discharge: DischargeGate,
-    /// The charge limit, W, and whether the motor may charge.
-    charge: (f64, bool),
+    /// What the motor may draw, W ([`DischargeGate::limit_w`]).
+    discharge_w: f64,
+    /// [`DischargeGate::accessory_deficit_w`], as bits.
+    deficit_bits: u64,
+    /// What the motor may feed in, W.
+    charge_w: f64,
     /// [`GATE_ANY`], with [`GATE_WINDOW_SHORT`] where the point's load window is shorter than
-    /// the segment and [`GATE_ABOVE_MIN`] where it lies above SoC_min: where a split that found
-    /// no deficit, or the whole load as one, looks at the discharge side
-    /// ([`Asks::admitted_by_gate`]).
+    /// the segment and [`GATE_ABOVE_MIN`] where it lies above SoC_min (where a split that found
+    /// no deficit, or the whole load as one, looks at the discharge side,
+    /// [`Asks::admitted_by_gate`]), [`GATE_SOC_IN_RANGE`], and the gate's answers
+    /// [`GATE_BOOST_OK`] and [`GATE_GEN_OK`].
     kind: u8,
 }
 
@@ -300,6 +343,12 @@ impl SocGates {
 const GATE_ANY: u8 = 1;
 const GATE_WINDOW_SHORT: u8 = 2;
 const GATE_ABOVE_MIN: u8 = 4;
+/// The point's SoC lies in [0, 1]: its own sanitised SoC (a step from outside sets a flag, so
+/// no split serves it).
+const GATE_SOC_IN_RANGE: u8 = 8;
+/// The motor may discharge, may charge.
+const GATE_BOOST_OK: u8 = 16;
+const GATE_GEN_OK: u8 = 32;
 
 impl Vehicle {
     /// Makes `gates` the battery's gates at `points` over a segment of `time_s` s (a prepared
@@ -321,12 +370,19 @@ impl Vehicle {
         let (cell, l) = (&at.cell, &at.limits);
         let window_short = time_s.max(1e-9) > at.load_window_s;
         let above_min = l.above_min_c > 0.0;
+        let d = self.discharge_gate(cell, l, time_s);
+        let (charge_w, gen_ok) = self.charge_gate(cell, l, time_s);
+        let bit = |on: bool, bit: u8| if on { bit } else { 0 };
         SocGate {
-            discharge: self.discharge_gate(cell, l, time_s),
-            charge: self.charge_gate(cell, l, time_s),
+            discharge_w: d.limit_w,
+            deficit_bits: d.accessory_deficit_w.to_bits(),
+            charge_w,
             kind: GATE_ANY
-                | if window_short { GATE_WINDOW_SHORT } else { 0 }
-                | if above_min { GATE_ABOVE_MIN } else { 0 },
+                | bit(window_short, GATE_WINDOW_SHORT)
+                | bit(above_min, GATE_ABOVE_MIN)
+                | bit(d.boost_ok, GATE_BOOST_OK)
+                | bit(gen_ok, GATE_GEN_OK)
+                | bit((0.0..=1.0).contains(&cell.soc), GATE_SOC_IN_RANGE),
         }
     }
 }
@@ -672,10 +728,9 @@ impl SplitOverSoc<'_> {
         let count = match gates {
             Some((gates, from)) if gates.time_bits == time_s.to_bits() => {
                 let test = m.asks.gate_test();
-                points
+                gates.gates[from..][..points.len()]
                     .iter()
-                    .zip(&gates.gates[from..])
-                    .take_while(|(p, g)| in_window(p) && test.admits(g))
+                    .take_while(|g| g.kind & GATE_SOC_IN_RANGE != 0 && test.admits(g))
                     .count()
             }
             _ => points
