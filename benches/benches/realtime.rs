@@ -72,6 +72,33 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    // The default DP in a process that keeps its workspace from plan to plan (as rh-dp's replans
+    // do). A fresh workspace per plan (above) maps the ~300 MB of value layers again wherever
+    // the allocator gave them back to the kernel, which depends on what the process did before
+    // (on a 2-core VM up to ~90 ms a plan); a kept one maps only what the tube passes change.
+    let mut kept = abc_opt::DpWorkspace::new();
+    let grid = DpGrid::soc(DEFAULT_DP_GRID);
+    g.bench_function("dp_8km_default_grid_kept_workspace", |b| {
+        b.iter(|| {
+            black_box(
+                DpController::plan_refined(
+                    &v,
+                    segs.clone(),
+                    s0,
+                    0.7,
+                    DemandLattice::default(),
+                    grid,
+                    Default::default(),
+                    Default::default(),
+                    &mut kept,
+                    &mut |_, _| {},
+                )
+                .unwrap()
+                .solution
+                .cost,
+            )
+        })
+    });
     let (tv, troute, tspeed) = ems::table11::problem(&v);
     let p = ems::table11::hev_problem(&tv, &troute, &tspeed);
     g.bench_function("table11_brute_force_6pow8", |b| {

@@ -252,8 +252,10 @@ pub struct DynamicProgramming {
     /// their recomputation, and above [`SMALL_TABLE_BYTES`] a whole table that fits is kept
     /// only where it is the faster. 0 (the default) counts memory as free: the whole table
     /// wherever it fits, else the least recomputation. Worth setting ([`FRESH_LAYER_STAGES`])
-    /// where a process solves one large DP; repeated solves in one process (rh-dp's replans, a
-    /// benchmark's loop) find their memory held by the allocator and are faster without it.
+    /// where a process solves one large DP; repeated solves that keep their workspace (rh-dp's
+    /// replans) find their layers in place and are faster without it. A fresh workspace per
+    /// solve finds its memory held by the allocator or given back to the kernel, depending on
+    /// what the process did before (docs/performance.md).
     #[serde(default)]
     pub fresh_layer_stages: f64,
 }

@@ -341,7 +341,10 @@ pub struct RunArgs {
     /// Replay the readable part of a damaged recording.
     #[arg(long)]
     pub recover: bool,
-    /// Fixed replan deadline, ms (default: the time the car needs to cover the segment).
+    /// Fixed replan deadline, ms (default: the time the car needs to cover the segment). The
+    /// colony stops where the deadline cuts it, so an ABC replay on a busy machine may differ
+    /// from one on a quiet one; a deadline no replan reaches (e.g. 600000) makes replays
+    /// comparable.
     #[arg(long)]
     pub deadline_ms: Option<f64>,
     /// Plant sub-steps per 50 m segment (model mismatch: the plant integrates finer than the plan).
