@@ -27,10 +27,12 @@ fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hevmpc-fuzz-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A scratch directory for one target's inputs, removed when the target ends.
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("hevmpc-fuzz-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 const EXTREMES: [&str; 10] = [
@@ -168,8 +170,9 @@ fn route_seed(dir: &Path) -> Vec<u8> {
 #[test]
 #[ignore = "time-bounded fuzzing: run by .ci/run"]
 fn fuzz_mcap_route_and_trace_readers() {
-    let d = scratch("mcap");
-    let seeds = vec![route_seed(&d)];
+    let scratch_dir = scratch("mcap");
+    let d = scratch_dir.path();
+    let seeds = vec![route_seed(d)];
     let p = d.join("in.mcap");
     fuzz("mcap", seeds, |b| {
         std::fs::write(&p, b).unwrap();
@@ -183,11 +186,12 @@ fn fuzz_mcap_route_and_trace_readers() {
 #[test]
 #[ignore = "time-bounded fuzzing: run by .ci/run"]
 fn fuzz_adasis_decoder_and_reconstructor() {
-    let d = scratch("adasis");
+    let scratch_dir = scratch("adasis");
+    let d = scratch_dir.path();
     let rec = recording::RouteRecording::read(
         &{
             let p = d.join("seed.mcap");
-            std::fs::write(&p, route_seed(&d)).unwrap();
+            std::fs::write(&p, route_seed(d)).unwrap();
             p
         },
         false,
@@ -241,7 +245,8 @@ fn fuzz_live_line_parser() {
 #[test]
 #[ignore = "time-bounded fuzzing: run by .ci/run"]
 fn fuzz_route_importers() {
-    let d = scratch("import");
+    let scratch_dir = scratch("import");
+    let d = scratch_dir.path();
     let w = workspace();
     let cycle = std::fs::read(w.join("data/cycles/udds.csv")).unwrap();
     let csv = b"distance_m,grade_percent\n0,0\n1000,5\n2000,-3\n3000,0\n".to_vec();
@@ -263,7 +268,8 @@ fn fuzz_route_importers() {
 #[test]
 #[ignore = "time-bounded fuzzing: run by .ci/run"]
 fn fuzz_vehicle_loader() {
-    let d = scratch("vehicle");
+    let scratch_dir = scratch("vehicle");
+    let d = scratch_dir.path();
     let src = workspace().join("data/vehicles/ioniq-hybrid-2020");
     let names: Vec<String> = std::fs::read_dir(&src)
         .unwrap()

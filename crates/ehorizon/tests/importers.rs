@@ -1,16 +1,37 @@
 //! Importers on small files the tests write, including the bad-input messages.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use ehorizon::import::{route_from_distance_csv, route_from_drive_cycle, route_from_gpx};
 use ehorizon::{CruiseParams, Scenario, ScenarioParams, SpeedPlan};
 
-fn write(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hevmpc-import-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
+/// A file the test wrote, in a temp dir of its own that is removed when it is dropped.
+struct Written {
+    _dir: tempfile::TempDir,
+    path: PathBuf,
+}
+
+impl std::ops::Deref for Written {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl AsRef<Path> for Written {
+    fn as_ref(&self) -> &Path {
+        &self.path
+    }
+}
+
+fn write(name: &str, text: &str) -> Written {
+    let dir = tempfile::Builder::new()
+        .prefix("hevmpc-import-")
+        .tempdir()
+        .unwrap();
+    let path = dir.path().join(name);
+    std::fs::write(&path, text).unwrap();
+    Written { _dir: dir, path }
 }
 
 #[test]

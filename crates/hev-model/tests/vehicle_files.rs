@@ -14,11 +14,32 @@ fn real_dir() -> PathBuf {
     Vehicle::default_path().parent().unwrap().to_path_buf()
 }
 
+/// A vehicle TOML in a temp dir that is removed when the variant is dropped.
+struct Variant {
+    _dir: tempfile::TempDir,
+    toml: PathBuf,
+}
+
+impl std::ops::Deref for Variant {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.toml
+    }
+}
+
+impl AsRef<Path> for Variant {
+    fn as_ref(&self) -> &Path {
+        &self.toml
+    }
+}
+
 /// A copy of the shipped vehicle in a temp dir, with `edit` applied to one file.
-fn variant(name: &str, file: &str, edit: impl Fn(String) -> String) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hevmpc-vehicle-{name}-{}", std::process::id()));
-    let _ = fs::remove_dir_all(&dir);
-    fs::create_dir_all(&dir).unwrap();
+fn variant(name: &str, file: &str, edit: impl Fn(String) -> String) -> Variant {
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!("hevmpc-vehicle-{name}-"))
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path();
     for entry in fs::read_dir(shipped_dir()).unwrap() {
         let p = entry.unwrap().path();
         fs::copy(&p, dir.join(p.file_name().unwrap())).unwrap();
@@ -26,7 +47,10 @@ fn variant(name: &str, file: &str, edit: impl Fn(String) -> String) -> PathBuf {
     let target = dir.join(file);
     let text = fs::read_to_string(&target).unwrap();
     fs::write(&target, edit(text)).unwrap();
-    dir.join("vehicle.toml")
+    Variant {
+        toml: dir.join("vehicle.toml"),
+        _dir: tmp,
+    }
 }
 
 fn error_text(path: &Path) -> String {
