@@ -1013,8 +1013,36 @@ impl Vehicle {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::operating_points::reference_points;
+    use crate::operating_points::{reference_points, OperatingPoint};
     use crate::step_types::Segment;
+
+    /// The reference operating points, each also at a walking pace of 1.5 m/s (the battery's
+    /// gates over a long segment; the pace, if any, beside): what the SoC tests step from.
+    fn paced_reference_points() -> Vec<(OperatingPoint, Option<f64>)> {
+        reference_points()
+            .into_iter()
+            .flat_map(|p| {
+                [None, Some(1.5)].map(|pace_mps: Option<f64>| {
+                    let state = VehicleState {
+                        speed_mps: pace_mps.unwrap_or(p.state.speed_mps),
+                        ..p.state
+                    };
+                    let segment = Segment {
+                        target_speed_mps: pace_mps.unwrap_or(p.segment.target_speed_mps),
+                        ..p.segment
+                    };
+                    (
+                        OperatingPoint {
+                            state,
+                            segment,
+                            ..p
+                        },
+                        pace_mps,
+                    )
+                })
+            })
+            .collect()
+    }
 
     /// A split taken from another entering gear's is the split made in full, field for field,
     /// and stepping beside a base split gives each state's plain step: at every reference point
@@ -1217,63 +1245,54 @@ mod tests {
                 .collect()
         };
         let mut with_deficit = 0;
-        for p in reference_points() {
-            for pace_mps in [None, Some(1.5)] {
-                let state = VehicleState {
-                    speed_mps: pace_mps.unwrap_or(p.state.speed_mps),
-                    ..p.state
+        for (p, pace_mps) in paced_reference_points() {
+            let (state, segment) = (p.state, p.segment);
+            let prep = v.prepare(state.speed_mps, &segment);
+            for demand in [-1.0, -0.3, 0.0, 0.5, 1.0] {
+                let short = |soc: f64| {
+                    let at = VehicleState { soc, ..state };
+                    let o = v.step(&at, demand, &segment);
+                    o.diag.clipped.contains(Clipped::ACCESSORY_GENERATION)
                 };
-                let segment = Segment {
-                    target_speed_mps: pace_mps.unwrap_or(p.segment.target_speed_mps),
-                    ..p.segment
-                };
-                let prep = v.prepare(state.speed_mps, &segment);
-                for demand in [-1.0, -0.3, 0.0, 0.5, 1.0] {
-                    let short = |soc: f64| {
-                        let at = VehicleState { soc, ..state };
-                        let o = v.step(&at, demand, &segment);
-                        o.diag.clipped.contains(Clipped::ACCESSORY_GENERATION)
-                    };
-                    // The band's edge, by bisection, where the step has one.
-                    let mut socs: Vec<f64> = around(soc_min, 1.0);
-                    let (mut lo, mut hi) = (soc_min, soc_min + 0.05);
-                    if short(lo) && !short(hi) {
-                        for _ in 0..80 {
-                            let m = 0.5 * (lo + hi);
-                            if short(m) {
-                                lo = m;
-                            } else {
-                                hi = m;
-                            }
+                // The band's edge, by bisection, where the step has one.
+                let mut socs: Vec<f64> = around(soc_min, 1.0);
+                let (mut lo, mut hi) = (soc_min, soc_min + 0.05);
+                if short(lo) && !short(hi) {
+                    for _ in 0..80 {
+                        let m = 0.5 * (lo + hi);
+                        if short(m) {
+                            lo = m;
+                        } else {
+                            hi = m;
                         }
-                        socs.extend(around(hi, hi - soc_min));
                     }
-                    socs.sort_by(|a, b| b.total_cmp(a));
-                    let down: Vec<SocPoint> = socs.iter().map(|&s| v.soc_point(s)).collect();
-                    let up: Vec<SocPoint> = down.iter().rev().copied().collect();
-                    // Both ways: a split made without a deficit meets points with one, and one
-                    // made with it meets points without.
-                    for points in [&down, &up] {
-                        let mut split = SplitAcrossSoc::new(demand);
-                        let mut over = v.split_over(&prep, &mut split, &state);
-                        for pt in points {
-                            let stepped = over.step(pt);
-                            let at = VehicleState {
-                                soc: pt.cell.soc,
-                                ..state
-                            };
-                            let plain = v.step(&at, demand, &segment);
-                            if plain.diag.clipped.contains(Clipped::ACCESSORY_GENERATION) {
-                                with_deficit += 1;
-                            }
-                            assert_eq!(
-                                stepped,
-                                (plain.next, plain.fuel_g),
-                                "{} pace {pace_mps:?} demand {demand} SoC_min + {:e}",
-                                p.name,
-                                pt.cell.soc - soc_min
-                            );
+                    socs.extend(around(hi, hi - soc_min));
+                }
+                socs.sort_by(|a, b| b.total_cmp(a));
+                let down: Vec<SocPoint> = socs.iter().map(|&s| v.soc_point(s)).collect();
+                let up: Vec<SocPoint> = down.iter().rev().copied().collect();
+                // Both ways: a split made without a deficit meets points with one, and one
+                // made with it meets points without.
+                for points in [&down, &up] {
+                    let mut split = SplitAcrossSoc::new(demand);
+                    let mut over = v.split_over(&prep, &mut split, &state);
+                    for pt in points {
+                        let stepped = over.step(pt);
+                        let at = VehicleState {
+                            soc: pt.cell.soc,
+                            ..state
+                        };
+                        let plain = v.step(&at, demand, &segment);
+                        if plain.diag.clipped.contains(Clipped::ACCESSORY_GENERATION) {
+                            with_deficit += 1;
                         }
+                        assert_eq!(
+                            stepped,
+                            (plain.next, plain.fuel_g),
+                            "{} pace {pace_mps:?} demand {demand} SoC_min + {:e}",
+                            p.name,
+                            pt.cell.soc - soc_min
+                        );
                     }
                 }
             }
@@ -1298,52 +1317,43 @@ mod tests {
         let points: Vec<SocPoint> = socs.iter().map(|&s| v.soc_point(s)).collect();
         let (mut admitted, mut refused) = (0usize, 0usize);
         let mut kinds = [0usize; 3];
-        for p in reference_points() {
-            for pace_mps in [None, Some(1.5)] {
-                let state = VehicleState {
-                    speed_mps: pace_mps.unwrap_or(p.state.speed_mps),
-                    ..p.state
-                };
-                let segment = Segment {
-                    target_speed_mps: pace_mps.unwrap_or(p.segment.target_speed_mps),
-                    ..p.segment
-                };
-                let prep = v.prepare(state.speed_mps, &segment);
-                for demand in [-1.0, -0.3, 0.0, 0.5, 1.0] {
-                    for engine_on in [true, false] {
-                        let state = VehicleState { engine_on, ..state };
-                        for made_at in points.iter().step_by(3) {
-                            let mut split = SplitAcrossSoc::new(demand);
-                            v.split_over(&prep, &mut split, &state).step(made_at);
-                            let Some(m) = split.made.as_ref() else {
-                                continue;
-                            };
-                            let time_s = m.ev.time_s;
-                            let test = m.asks.gate_test();
-                            match test.discharge_where {
-                                GATE_ANY => kinds[0] += 1,
-                                GATE_WINDOW_SHORT => kinds[1] += 1,
-                                GATE_ABOVE_MIN => kinds[2] += 1,
-                                _ => {}
-                            }
-                            let mut gates = SocGates::default();
-                            v.fill_soc_gates(&mut gates, &points, time_s);
-                            for (q, g) in points.iter().zip(&gates.gates) {
-                                let expect = m.asks.admitted_at(&v, q, time_s);
-                                assert_eq!(
-                                    test.admits(g),
-                                    expect,
-                                    "{} demand {demand} engine {engine_on} made at SoC {} put \
-                                     to SoC {}",
-                                    p.name,
-                                    made_at.cell.soc,
-                                    q.cell.soc
-                                );
-                                if expect {
-                                    admitted += 1;
-                                } else {
-                                    refused += 1;
-                                }
+        for (p, pace_mps) in paced_reference_points() {
+            let (state, segment) = (p.state, p.segment);
+            let prep = v.prepare(state.speed_mps, &segment);
+            for demand in [-1.0, -0.3, 0.0, 0.5, 1.0] {
+                for engine_on in [true, false] {
+                    let state = VehicleState { engine_on, ..state };
+                    for made_at in points.iter().step_by(3) {
+                        let mut split = SplitAcrossSoc::new(demand);
+                        v.split_over(&prep, &mut split, &state).step(made_at);
+                        let Some(m) = split.made.as_ref() else {
+                            continue;
+                        };
+                        let time_s = m.ev.time_s;
+                        let test = m.asks.gate_test();
+                        match test.discharge_where {
+                            GATE_ANY => kinds[0] += 1,
+                            GATE_WINDOW_SHORT => kinds[1] += 1,
+                            GATE_ABOVE_MIN => kinds[2] += 1,
+                            _ => {}
+                        }
+                        let mut gates = SocGates::default();
+                        v.fill_soc_gates(&mut gates, &points, time_s);
+                        for (q, g) in points.iter().zip(&gates.gates) {
+                            let expect = m.asks.admitted_at(&v, q, time_s);
+                            assert_eq!(
+                                test.admits(g),
+                                expect,
+                                "{} pace {pace_mps:?} demand {demand} engine {engine_on} \
+                                     made at SoC {} put to SoC {}",
+                                p.name,
+                                made_at.cell.soc,
+                                q.cell.soc
+                            );
+                            if expect {
+                                admitted += 1;
+                            } else {
+                                refused += 1;
                             }
                         }
                     }
