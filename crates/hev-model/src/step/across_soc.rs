@@ -332,13 +332,6 @@ pub struct SocGates {
     gates: Vec<SocGate>,
 }
 
-impl SocGates {
-    /// The points, in the order they were given.
-    pub fn points(&self) -> &[SocPoint] {
-        &self.points
-    }
-}
-
 /// [`SocGate::kind`]'s bits.
 const GATE_ANY: u8 = 1;
 const GATE_WINDOW_SHORT: u8 = 2;
@@ -864,14 +857,10 @@ impl Vehicle {
         state: &VehicleState,
     ) -> Option<ClockRestep> {
         let m = split.made.as_ref()?;
-        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
         if prep.dwell > 0.0
             || !m.reusable
             || state.gear != base_state.gear
-            || state.engine_on != base_state.engine_on
-            || !same(state.speed_mps, base_state.speed_mps)
-            || !same(state.soc, base_state.soc)
-            || !same(prep.speed_mps, state.speed_mps)
+            || !entered_alike(prep, base_state, state)
         {
             return None;
         }
@@ -924,17 +913,13 @@ impl Vehicle {
         base_state: &VehicleState,
         state: &VehicleState,
     ) -> bool {
-        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
         let in_range = |g: u8| (1..=self.gear_count()).contains(&usize::from(g));
         m.reusable
             && m.gear == base_state.gear
             && in_range(base_state.gear)
             && in_range(state.gear)
-            && state.engine_on == base_state.engine_on
-            && same(state.engine_state_s, base_state.engine_state_s)
-            && same(state.speed_mps, base_state.speed_mps)
-            && same(state.soc, base_state.soc)
-            && same(prep.speed_mps, state.speed_mps)
+            && state.engine_state_s.to_bits() == base_state.engine_state_s.to_bits()
+            && entered_alike(prep, base_state, state)
     }
 
     /// The split of `state` (its sanitised `inputs`, its battery at `at`) on `prep`, taken from
@@ -1008,6 +993,17 @@ impl Vehicle {
             asks,
         }
     }
+}
+
+/// Both states enter `prep` alike as far as a reused split's step looks at them beside the
+/// gear and the engine's clock: the same engine state, speed and SoC, bit for bit, at the
+/// speed `prep` was made for.
+fn entered_alike(prep: &PreparedSegment, base_state: &VehicleState, state: &VehicleState) -> bool {
+    let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+    state.engine_on == base_state.engine_on
+        && same(state.speed_mps, base_state.speed_mps)
+        && same(state.soc, base_state.soc)
+        && same(prep.speed_mps, state.speed_mps)
 }
 
 #[cfg(test)]
@@ -1434,7 +1430,7 @@ mod tests {
                         let mut socs = vec![f64::NAN; points.len()];
                         let mut j = 0;
                         while j < points.len() {
-                            let run = if gated.points().is_empty() {
+                            let run = if gated.points.is_empty() {
                                 over.step_served(&points[j..], &mut socs)
                             } else {
                                 over.step_served_gated(&gated, j, &mut socs)
