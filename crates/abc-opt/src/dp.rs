@@ -504,7 +504,7 @@ impl DynamicProgramming {
         let plan = self.plan(p);
         let mut shape = Layout::of(p);
         shape.capacity = plan.layer_room_bytes / VALUE_BYTES;
-        fit_to_plan(p, &plan, shape, workspace);
+        fit_to_plan(p, &plan, shape, self.memory_limit_bytes, workspace);
     }
 
     pub fn solve<P: DpProblem>(&self, p: &P) -> Result<Solution, DpError> {
@@ -552,7 +552,7 @@ impl DynamicProgramming {
         let mut evals: u64 = 0;
         // Layers no longer needed, reused for the next ones (no allocation, no page faults):
         // first those the workspace kept.
-        fit_to_plan(p, &plan, shape, workspace);
+        fit_to_plan(p, &plan, shape, self.memory_limit_bytes, workspace);
         let mut spare: Vec<Layer> = workspace.take_layers();
         // Backward pass: keep level 0's layers (multiples of its stride, and the last one).
         let terminal_len = shape.stage_layer_len(p, n);
@@ -754,18 +754,26 @@ impl Sweeps {
     }
 }
 
-/// Fits `workspace` to a solve of `p` by `plan` in `shape` ([`DpWorkspace`]). A solve that
-/// checkpoints (a long route's, at its memory limit) reuses no layer: on the 805 km cycle, the
-/// second tube pass reusing the first's raised the replay's peak RSS from 493 to 518 MB
-/// (beyond issue 13's 512 MB), though the layers held were within the plan: the allocator's
-/// handling of the freed layers, not the layers, must explain it (docs/performance.md).
-fn fit_to_plan<P: DpProblem>(p: &P, plan: &Plan, shape: Layout, workspace: &mut DpWorkspace) {
-    let budget = if plan.strides.len() > 1 {
-        0
+/// Fits `workspace` to a solve of `p` by `plan` in `shape` within `memory_limit` bytes
+/// ([`DpWorkspace`]). A solve that checkpoints (a long route's, at its memory limit) reuses no
+/// layer and leaves none aside: on the 805 km cycle, the second tube pass reusing the first's
+/// raised the replay's peak RSS from 493 to 518 MB (beyond issue 13's 512 MB), though the
+/// layers held were within the plan: the allocator's handling of the freed layers, not the
+/// layers, must explain it (docs/performance.md). A solve that keeps its whole table leaves
+/// the layers it does not take aside as far as they fit beside its plan.
+fn fit_to_plan<P: DpProblem>(
+    p: &P,
+    plan: &Plan,
+    shape: Layout,
+    memory_limit: usize,
+    workspace: &mut DpWorkspace,
+) {
+    let (budget, aside_room) = if plan.strides.len() > 1 {
+        (0, 0)
     } else {
-        plan.bytes
+        (plan.bytes, memory_limit.saturating_sub(plan.bytes))
     };
-    workspace.fit(budget, widest_room(p, shape));
+    workspace.fit(budget, widest_room(p, shape), aside_room);
 }
 
 /// The room, in values, that the widest layer of a solve of `p` in `shape` is given.
