@@ -497,9 +497,10 @@ impl DynamicProgramming {
         plan
     }
 
-    /// Fits `workspace` to a solve of `p` with these settings ([`DpWorkspace`]): releases the
-    /// layers such a solve would not reuse. [`Self::solve_in`] does it itself; a caller does it
-    /// first where it has other work to do before the solve.
+    /// Fits `workspace` to a solve of `p` with these settings ([`DpWorkspace`]): sets aside the
+    /// layers such a solve would not reuse, as far as they fit beside its plan within the
+    /// memory limit, and releases the rest. [`Self::solve_in`] does it itself; a caller does
+    /// it first where it has other work to do before the solve.
     pub fn fit_workspace<P: DpProblem>(&self, p: &P, workspace: &mut DpWorkspace) {
         let plan = self.plan(p);
         let mut shape = Layout::of(p);
