@@ -87,7 +87,7 @@ fn terminal_layer<P: DpProblem>(p: &P, shape: Layout, n: usize, mut layer: Layer
     let offset = offset_above(least_of(&costs));
     let len = shape.stage_layer_len(p, n);
     let values = &mut layer.values;
-    workspace::ready(values, len, len);
+    workspace::ready(values, len, len, shape.keep_larger);
     // The modes a layer stores (up to its last in use), each row once per previous control.
     for row in costs
         .chunks(shape.grid)
@@ -349,6 +349,9 @@ struct Layout {
     /// Values a new layer is made room for (at least its stage's): with checkpoints the widest
     /// stage's, so that a layer done with serves any stage; else each its own.
     capacity: usize,
+    /// A layer larger than its stage is written as it is, not cut down (a solve that keeps
+    /// its whole table: [`DpWorkspace`]).
+    keep_larger: bool,
 }
 
 impl Layout {
@@ -360,6 +363,7 @@ impl Layout {
             grid: p.grid_len(),
             levels: lat.levels,
             capacity: 0,
+            keep_larger: false,
         }
     }
     /// The length of stage `i`'s layer: up to its last mode in use (the modes after it are not
@@ -497,15 +501,13 @@ impl DynamicProgramming {
         plan
     }
 
-    /// Fits `workspace` to a solve of `p` with these settings ([`DpWorkspace`]): sets aside the
-    /// layers such a solve would not reuse, as far as they fit beside its plan within the
-    /// memory limit, and releases the rest. [`Self::solve_in`] does it itself; a caller does
-    /// it first where it has other work to do before the solve.
+    /// Fits `workspace` to a solve of `p` with these settings ([`DpWorkspace`]): releases the
+    /// layers such a solve may not hold (all of them before one that checkpoints, those beyond
+    /// the memory limit before one that keeps its whole table). [`Self::solve_in`] does it
+    /// itself; a caller does it first where it has other work to do before the solve.
     pub fn fit_workspace<P: DpProblem>(&self, p: &P, workspace: &mut DpWorkspace) {
         let plan = self.plan(p);
-        let mut shape = Layout::of(p);
-        shape.capacity = plan.layer_room_bytes / VALUE_BYTES;
-        fit_to_plan(p, &plan, shape, self.memory_limit_bytes, workspace);
+        fit_to_plan(&plan, self.memory_limit_bytes, workspace);
     }
 
     pub fn solve<P: DpProblem>(&self, p: &P) -> Result<Solution, DpError> {
@@ -541,6 +543,7 @@ impl DynamicProgramming {
         }
         let plan = self.plan(p);
         shape.capacity = plan.layer_room_bytes / VALUE_BYTES;
+        shape.keep_larger = plan.strides.len() == 1;
         if plan.bytes > self.memory_limit_bytes {
             return Err(DpError::TooLarge {
                 need: plan.bytes,
@@ -553,7 +556,7 @@ impl DynamicProgramming {
         let mut evals: u64 = 0;
         // Layers no longer needed, reused for the next ones (no allocation, no page faults):
         // first those the workspace kept.
-        fit_to_plan(p, &plan, shape, self.memory_limit_bytes, workspace);
+        fit_to_plan(&plan, self.memory_limit_bytes, workspace);
         let mut spare: Vec<Layer> = workspace.take_layers();
         // Backward pass: keep level 0's layers (multiples of its stride, and the last one).
         let terminal_len = shape.stage_layer_len(p, n);
@@ -630,7 +633,8 @@ impl DynamicProgramming {
             spare,
         } = sweeps;
         let swept = swept.into_iter().flat_map(|l| l.layers).map(|(_, l)| l);
-        workspace.keep(kept.into_values().chain(spare).chain(swept), q, plan.bytes);
+        let hold = workspace_hold(&plan, self.memory_limit_bytes).max(plan.bytes);
+        workspace.keep(kept.into_values().chain(spare).chain(swept), q, hold);
         Ok(Solution {
             controls: levels.iter().map(|&k| lat.value(k as usize)).collect(),
             levels,
@@ -755,32 +759,24 @@ impl Sweeps {
     }
 }
 
-/// Fits `workspace` to a solve of `p` by `plan` in `shape` within `memory_limit` bytes
-/// ([`DpWorkspace`]). A solve that checkpoints (a long route's, at its memory limit) reuses no
-/// layer and leaves none aside: on the 805 km cycle, the second tube pass reusing the first's
-/// raised the replay's peak RSS from 493 to 518 MB (beyond issue 13's 512 MB), though the
-/// layers held were within the plan: the allocator's handling of the freed layers, not the
-/// layers, must explain it (docs/performance.md). A solve that keeps its whole table leaves
-/// the layers it does not take aside as far as they fit beside its plan.
-fn fit_to_plan<P: DpProblem>(
-    p: &P,
-    plan: &Plan,
-    shape: Layout,
-    memory_limit: usize,
-    workspace: &mut DpWorkspace,
-) {
-    let (budget, aside_room) = if plan.strides.len() > 1 {
-        (0, 0)
-    } else {
-        (plan.bytes, memory_limit.saturating_sub(plan.bytes))
-    };
-    workspace.fit(budget, widest_room(p, shape), aside_room);
+/// Fits `workspace` to a solve by `plan` within `memory_limit` bytes ([`DpWorkspace`]): a
+/// solve that keeps its whole table may be lent layers up to the limit; one that checkpoints
+/// (a long route's, at its memory limit) reuses no layer: on the 805 km cycle, the second tube
+/// pass reusing the first's raised the replay's peak RSS from 493 to 518 MB (beyond issue 13's
+/// 512 MB), though the layers held were within the plan: the allocator's handling of the freed
+/// layers, not the layers, must explain it (docs/performance.md).
+fn fit_to_plan(plan: &Plan, memory_limit: usize, workspace: &mut DpWorkspace) {
+    workspace.fit(workspace_hold(plan, memory_limit));
 }
 
-/// The room, in values, that the widest layer of a solve of `p` in `shape` is given.
-fn widest_room<P: DpProblem>(p: &P, shape: Layout) -> usize {
-    let widest = (0..=p.stages()).map(|i| shape.stage_layer_len(p, i));
-    widest.max().unwrap_or(0).max(shape.capacity)
+/// Bytes of layers a workspace may hold for or after a solve by `plan` within `memory_limit`
+/// ([`fit_to_plan`]): up to the limit beside a whole table, none beside checkpoints.
+fn workspace_hold(plan: &Plan, memory_limit: usize) -> usize {
+    if plan.strides.len() > 1 {
+        0
+    } else {
+        memory_limit.max(plan.bytes)
+    }
 }
 
 /// The spare layer whose room fits `len` values most closely (the largest where none does),
@@ -902,7 +898,7 @@ fn backward_stage<P: DpProblem>(
     // stage's size).
     let len = shape.stage_layer_len(p, i);
     let values = &mut cur.values;
-    workspace::ready(values, len, shape.capacity);
+    workspace::ready(values, len, shape.capacity, shape.keep_larger);
     // Written in place, in parallel: a fresh layer's pages are first touched by the threads
     // that fill them, not by a serial fill beforehand.
     let room = &mut values.spare_capacity_mut()[..len];

@@ -754,15 +754,18 @@ fn a_seeded_colony_is_never_worse_than_its_seed() {
 
 /// One workspace serving solve after solve, of other sizes and in other storage (the whole
 /// table, checkpoints, a smaller grid after a larger and back), gives each the plan, cost and
-/// evaluations of a solve in fresh memory. It holds no more than the last solve's plan allows
-/// (its layers' bytes and its stage buffer) and the layers set aside for another shape, those
-/// within the memory limit beside the plan; after a solve that checkpoints, none aside.
+/// evaluations of a solve in fresh memory. After a solve that checkpoints it holds no more
+/// than that solve's plan (its layers' bytes and its stage buffer); after one that keeps its
+/// whole table, no more than the memory limit.
 #[test]
 fn a_workspace_kept_between_solves_changes_no_solution_and_holds_only_a_plans_memory() {
-    let whole = DynamicProgramming::default();
+    let whole = DynamicProgramming {
+        memory_limit_bytes: 4 << 20,
+        ..Default::default()
+    };
     let checkpointed = DynamicProgramming {
         full_table_bytes: 0,
-        ..Default::default()
+        ..whole
     };
     let problems = [
         ChargeBudget::random_with_capacity(60, 21, Some(1), 3, 400),
@@ -780,29 +783,27 @@ fn a_workspace_kept_between_solves_changes_no_solution_and_holds_only_a_plans_me
             assert_eq!(reused.evaluations, fresh.evaluations, "problem {k}");
             // The stage buffer: a cost per control level and grid point.
             let buffer = p.lattice().levels * p.grid_len() * std::mem::size_of::<f64>();
-            let plan = dp.table_bytes(p);
-            let aside = ws.aside_bytes();
+            let bound = if dp.checkpoint_levels(p) > 1 {
+                dp.table_bytes(p)
+            } else {
+                dp.memory_limit_bytes.max(dp.table_bytes(p))
+            };
             assert!(
-                ws.bytes() - aside <= plan + buffer,
-                "problem {k}: the workspace holds {} bytes beside {aside} aside, the plan {plan}",
+                ws.bytes() <= bound + buffer,
+                "problem {k}: the workspace holds {} bytes, the bound {bound}",
                 ws.bytes(),
             );
-            if dp.checkpoint_levels(p) > 1 {
-                assert_eq!(aside, 0, "problem {k}: set aside beside checkpoints");
-            } else {
-                assert!(aside + plan <= dp.memory_limit_bytes, "problem {k}");
-            }
         }
     }
 }
 
 /// Plans that alternate between two shapes (a whole-window solve and a narrower one, as a
-/// tube pass after it) in one workspace keep the layers of both within the memory limit, so
-/// that from the second round on no solve allocates a layer: the workspace's bytes stop
-/// growing. With a memory limit too small for both, the layers set aside are cut to what
-/// fits beside the plan.
+/// tube pass after it) in one workspace: the narrower solve writes into the wider one's
+/// layers instead of new ones, so the workspace holds the wider table throughout and from the
+/// second round on holds what it held in the first (no layer allocated anew). Within a memory
+/// limit too small for more, it holds no more than the limit.
 #[test]
-fn a_workspace_keeps_the_layers_of_two_alternating_shapes_within_the_memory_limit() {
+fn a_narrower_solve_writes_into_the_layers_a_wider_one_left() {
     let wide = ChargeBudget::random_with_capacity(60, 21, Some(1), 3, 400);
     let narrow = ChargeBudget::random_with_capacity(60, 21, Some(1), 3, 40);
     let dp = DynamicProgramming::default();
@@ -811,32 +812,36 @@ fn a_workspace_keeps_the_layers_of_two_alternating_shapes_within_the_memory_limi
         wide_bytes > 4 * narrow_bytes,
         "{wide_bytes} vs {narrow_bytes}"
     );
+    assert_eq!(dp.checkpoint_levels(&wide), 1);
     let mut ws = DpWorkspace::new();
     let mut held = Vec::new();
     for _ in 0..3 {
         for p in [&wide, &narrow] {
-            dp.solve_in(p, &mut ws, &mut |_, _| {}).unwrap();
+            let fresh = dp.solve(p).unwrap();
+            let reused = dp.solve_in(p, &mut ws, &mut |_, _| {}).unwrap();
+            assert_eq!(reused.cost.to_bits(), fresh.cost.to_bits());
+            assert_eq!(reused.levels, fresh.levels);
+            held.push(ws.bytes());
         }
-        held.push(ws.bytes());
     }
-    assert_eq!(held[1], held[2], "held after each round: {held:?}");
-    // Both tables held: the narrow one's and the wide one's set aside.
-    assert!(ws.aside_bytes() >= wide_bytes, "{} aside", ws.aside_bytes());
+    assert_eq!(held[..2], held[2..4], "held after each solve: {held:?}");
+    assert_eq!(held[..2], held[4..], "held after each solve: {held:?}");
+    assert!(held[1] >= wide_bytes, "after the narrow solve: {held:?}");
 
     let tight = DynamicProgramming {
         memory_limit_bytes: wide_bytes + narrow_bytes / 2,
         ..dp
     };
-    let fresh = tight.solve(&wide).unwrap();
-    let reused = tight.solve_in(&wide, &mut ws, &mut |_, _| {}).unwrap();
-    assert_eq!(reused.cost.to_bits(), fresh.cost.to_bits());
-    assert!(
-        ws.aside_bytes() + wide_bytes <= tight.memory_limit_bytes,
-        "{} aside beside a plan of {wide_bytes} within {}",
-        ws.aside_bytes(),
-        tight.memory_limit_bytes
-    );
-    tight.solve_in(&narrow, &mut ws, &mut |_, _| {}).unwrap();
-    assert!(ws.aside_bytes() + narrow_bytes <= tight.memory_limit_bytes);
-    assert!(ws.aside_bytes() > 0, "the wide layers that fit are kept");
+    let buffer = wide.lattice().levels * wide.grid_len() * std::mem::size_of::<f64>();
+    for p in [&narrow, &wide, &narrow] {
+        let fresh = tight.solve(p).unwrap();
+        let reused = tight.solve_in(p, &mut ws, &mut |_, _| {}).unwrap();
+        assert_eq!(reused.cost.to_bits(), fresh.cost.to_bits());
+        assert!(
+            ws.bytes() <= tight.memory_limit_bytes + buffer,
+            "{} held within {}",
+            ws.bytes(),
+            tight.memory_limit_bytes
+        );
+    }
 }
