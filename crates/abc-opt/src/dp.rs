@@ -507,7 +507,7 @@ impl DynamicProgramming {
     /// itself; a caller does it first where it has other work to do before the solve.
     pub fn fit_workspace<P: DpProblem>(&self, p: &P, workspace: &mut DpWorkspace) {
         let plan = self.plan(p);
-        fit_to_plan(&plan, self.memory_limit_bytes, workspace);
+        fit_to_plan(p, &plan, self.memory_limit_bytes, workspace);
     }
 
     pub fn solve<P: DpProblem>(&self, p: &P) -> Result<Solution, DpError> {
@@ -556,7 +556,7 @@ impl DynamicProgramming {
         let mut evals: u64 = 0;
         // Layers no longer needed, reused for the next ones (no allocation, no page faults):
         // first those the workspace kept.
-        fit_to_plan(&plan, self.memory_limit_bytes, workspace);
+        fit_to_plan(p, &plan, self.memory_limit_bytes, workspace);
         let mut spare: Vec<Layer> = workspace.take_layers();
         // Backward pass: keep level 0's layers (multiples of its stride, and the last one).
         let terminal_len = shape.stage_layer_len(p, n);
@@ -759,14 +759,16 @@ impl Sweeps {
     }
 }
 
-/// Fits `workspace` to a solve by `plan` within `memory_limit` bytes ([`DpWorkspace`]): a
-/// solve that keeps its whole table may be lent layers up to the limit; one that checkpoints
+/// Fits `workspace` to a solve of `p` by `plan` within `memory_limit` bytes ([`DpWorkspace`]):
+/// a solve that keeps its whole table may be lent layers up to the limit, one a stage at most;
+/// one that checkpoints
 /// (a long route's, at its memory limit) reuses no layer: on the 805 km cycle, the second tube
 /// pass reusing the first's raised the replay's peak RSS from 493 to 518 MB (beyond issue 13's
 /// 512 MB), though the layers held were within the plan: the allocator's handling of the freed
 /// layers, not the layers, must explain it (docs/performance.md).
-fn fit_to_plan(plan: &Plan, memory_limit: usize, workspace: &mut DpWorkspace) {
-    workspace.fit(workspace_hold(plan, memory_limit));
+fn fit_to_plan<P: DpProblem>(p: &P, plan: &Plan, memory_limit: usize, workspace: &mut DpWorkspace) {
+    // A whole table: a layer per stage and the terminal one.
+    workspace.fit(workspace_hold(plan, memory_limit), p.stages() + 1);
 }
 
 /// Bytes of layers a workspace may hold for or after a solve by `plan` within `memory_limit`

@@ -44,10 +44,16 @@ impl DpWorkspace {
             + self.q.capacity() * std::mem::size_of::<f64>()
     }
 
-    /// Fits the workspace to a solve that may hold `hold` bytes of layers: the largest within
-    /// them are kept for it, the others released (all of them for `hold` = 0).
-    pub(super) fn fit(&mut self, hold: usize) {
+    /// Fits the workspace to a solve that may hold `hold` bytes of layers and writes at most
+    /// `count` of them: the largest `count` within those bytes are kept for it, the others
+    /// released (all of them for `hold` = 0). So a solve never holds more layers than it has
+    /// stages to write, a spare one or one it makes anew: while it replaces the workspace's
+    /// layers that are too small, what it holds stays within its stages' count of the larger.
+    pub(super) fn fit(&mut self, hold: usize, count: usize) {
         self.trim(hold);
+        let extra = self.layers.len().saturating_sub(count);
+        // In ascending room after the trim: the smallest go.
+        self.layers.drain(..extra);
     }
 
     /// The spare layers for a solve (fitted to it first, [`Self::fit`]).
@@ -129,7 +135,7 @@ mod tests {
         let mut ws = four_layers();
         assert_eq!(ws.bytes(), 100 * 4);
         // 40 + 30 values fit 280 bytes; 20 more would not.
-        ws.fit(280);
+        ws.fit(280, 4);
         let taken = ws.take_layers();
         let caps: Vec<usize> = taken.iter().map(|l| l.values.capacity()).collect();
         assert_eq!(caps, vec![30, 40]);
@@ -138,8 +144,20 @@ mod tests {
         ws.keep(taken, Vec::new(), 160);
         assert_eq!(ws.bytes(), 160);
         // A solve that checkpoints holds none.
-        ws.fit(0);
+        ws.fit(0, 4);
         assert!(ws.take_layers().is_empty());
+    }
+
+    #[test]
+    fn a_solve_is_lent_no_more_layers_than_it_writes() {
+        let mut ws = four_layers();
+        ws.fit(400, 2);
+        let caps: Vec<usize> = ws
+            .take_layers()
+            .iter()
+            .map(|l| l.values.capacity())
+            .collect();
+        assert_eq!(caps, vec![30, 40]);
     }
 
     #[test]
