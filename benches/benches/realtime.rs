@@ -75,8 +75,9 @@ fn bench(c: &mut Criterion) {
     // The default DP in a process that keeps its workspace from plan to plan (as rh-dp's replans
     // do). A fresh workspace per plan (above) maps the ~300 MB of value layers again wherever
     // the allocator gave them back to the kernel, which depends on what the process did before
-    // (on a 2-core VM up to ~90 ms a plan); a kept one holds the whole window's layers and the
-    // tube passes' side by side and maps nothing in steady state.
+    // (on a 2-core VM up to ~90 ms a plan); with a kept one the tube passes write into the
+    // whole window's layers and the next plan finds them again: nothing is mapped in steady
+    // state.
     let mut kept = abc_opt::DpWorkspace::new();
     let grid = DpGrid::soc(DEFAULT_DP_GRID);
     g.bench_function("dp_8km_default_grid_kept_workspace", |b| {

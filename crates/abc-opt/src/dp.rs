@@ -633,6 +633,9 @@ impl DynamicProgramming {
             spare,
         } = sweeps;
         let swept = swept.into_iter().flat_map(|l| l.layers).map(|(_, l)| l);
+        // What the next solve may be lent, but at least this plan's layers (a solve that
+        // checkpoints leaves them for a whole-table solve after it; one that checkpoints too
+        // releases them when fitted).
         let hold = workspace_hold(&plan, self.memory_limit_bytes).max(plan.bytes);
         workspace.keep(kept.into_values().chain(spare).chain(swept), q, hold);
         Ok(Solution {

@@ -87,8 +87,8 @@ pub fn refine(
             soc_points: refine.points,
             ..grid
         });
-        // The layers of the solve before that this pass cannot reuse are set aside (or, beyond
-        // the memory limit, released) before the trajectory is driven.
+        // The layers of the solve before that this pass may not hold (beyond the memory limit,
+        // or all where it checkpoints) are released before the trajectory is driven.
         solver.fit_workspace(&problem, workspace);
         // The next states do not depend on DP's grid: the same trajectory from any pass'.
         let tube: Vec<(f64, f64)> = soc_trajectory(&problem, &best.controls)
