@@ -89,10 +89,13 @@ impl Controller for Ecms {
             dwell_s: 0.0,
         };
         let lhv = self.vehicle.engine().lhv_j_per_g;
+        // Every candidate steps the same state over the same segment: the demand-independent
+        // part once (the same results as a plain step each).
+        let prep = self.vehicle.prepare(obs.state.speed_mps, &seg);
         let mut best: (f64, f64) = (f64::INFINITY, 0.0);
         for k in 0..self.lattice.levels {
             let u = self.lattice.value(k);
-            let o = self.vehicle.step(&obs.state, u, &seg);
+            let o = self.vehicle.step_prepared(&prep, &obs.state, u);
             let cost = o.fuel_g + lambda * o.diag.battery_chemical_energy_j / lhv;
             // Ties (e.g. braking, where demand does not matter) go to the smallest |u|.
             if cost < best.0 - 1e-12 || (cost <= best.0 + 1e-12 && u.abs() < best.1.abs()) {
