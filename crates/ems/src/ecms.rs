@@ -8,6 +8,7 @@
 //! not its slew limit: it is instantaneous by design.
 
 use hev_model::{Segment, Vehicle};
+use rayon::prelude::*;
 
 use crate::controller::{Controller, Decision, Observation};
 use crate::hev_problem::DemandLattice;
@@ -162,6 +163,11 @@ pub fn tune_lambda(
     Ok((t.lambda, t.runs))
 }
 
+/// The results in order, or the first error in order (what a sequential loop would stop at).
+fn in_order<T, E>(results: Vec<Result<T, E>>) -> Result<Vec<T>, E> {
+    results.into_iter().collect()
+}
+
 /// What [`tune`] found.
 struct Tuned {
     /// The λ (or λ₀) found, and the equivalence it gives.
@@ -188,51 +194,53 @@ fn tune(
     speed: &ehorizon::SpeedPlan,
     cfg: &crate::LoopConfig,
     lattice: DemandLattice,
-    of: impl Fn(f64) -> Equivalence,
+    of: impl Fn(f64) -> Equivalence + Sync,
 ) -> Result<Tuned, ehorizon::RouteError> {
     /// End SoC within this of the target counts as balanced.
     const BALANCED: f64 = 0.0025;
     const SCAN: usize = 24;
     let target = cfg.soc_target.unwrap_or(cfg.soc_init);
-    let mut runs = 0;
-    let mut run = |lambda: f64| -> Result<(f64, f64), ehorizon::RouteError> {
-        runs += 1;
+    let run = |lambda: f64| -> Result<(f64, f64, f64), ehorizon::RouteError> {
         let mut c = Ecms::new(vehicle.clone(), of(lambda), lattice);
         let s = crate::run_closed_loop(vehicle, route, speed, &mut c, cfg)?.summary;
-        Ok((s.soc_end - target, s.fuel_g))
+        Ok((lambda, s.soc_end - target, s.fuel_g))
     };
     let (lo, hi): (f64, f64) = (0.05, 20.0);
     let scan: Vec<f64> = (0..SCAN)
         .map(|k| lo * (hi / lo).powf(k as f64 / (SCAN - 1) as f64))
         .collect();
-    let mut tried: Vec<(f64, f64, f64)> = Vec::new();
-    for &l in &scan {
-        let (d, f) = run(l)?;
-        tried.push((l, d, f));
-    }
+    // The closed-loop runs of the scan, and the bisections of its brackets, do not depend on
+    // one another: run side by side (each deterministic), kept in the order a sequential tuning
+    // takes them, so that the λ found and its ties are the same for any number of threads.
+    let mut tried: Vec<(f64, f64, f64)> = in_order(scan.par_iter().map(|&l| run(l)).collect())?;
     // Refine every bracket where the end SoC crosses the target or a level half the band off it.
-    for level in [0.0, BALANCED / 2.0, -BALANCED / 2.0] {
-        for k in 0..SCAN - 1 {
-            let ((mut a, da, _), (mut b, db, _)) = (tried[k], tried[k + 1]);
-            let below_at_a = da < level;
-            if below_at_a == (db < level) {
-                continue;
+    let brackets: Vec<(f64, usize)> = [0.0, BALANCED / 2.0, -BALANCED / 2.0]
+        .into_iter()
+        .flat_map(|level| (0..SCAN - 1).map(move |k| (level, k)))
+        .filter(|&(level, k)| (tried[k].1 < level) != (tried[k + 1].1 < level))
+        .collect();
+    let bisect = |&(level, k): &(f64, usize)| -> Result<Vec<_>, ehorizon::RouteError> {
+        let ((mut a, da, _), (mut b, _, _)) = (tried[k], tried[k + 1]);
+        let below_at_a = da < level;
+        let mut steps = Vec::new();
+        for _ in 0..12 {
+            let m = 0.5 * (a + b);
+            let (_, d, f) = run(m)?;
+            steps.push((m, d, f));
+            if (d - level).abs() <= BALANCED / 4.0 {
+                break;
             }
-            for _ in 0..12 {
-                let m = 0.5 * (a + b);
-                let (d, f) = run(m)?;
-                tried.push((m, d, f));
-                if (d - level).abs() <= BALANCED / 4.0 {
-                    break;
-                }
-                if (d < level) == below_at_a {
-                    a = m;
-                } else {
-                    b = m;
-                }
+            if (d < level) == below_at_a {
+                a = m;
+            } else {
+                b = m;
             }
         }
-    }
+        Ok(steps)
+    };
+    let refined: Vec<Vec<_>> = in_order(brackets.par_iter().map(bisect).collect())?;
+    tried.extend(refined.into_iter().flatten());
+    let runs = tried.len();
     let balanced = tried
         .iter()
         .filter(|t| t.1.abs() <= BALANCED)

@@ -272,6 +272,27 @@ fn tuned_ecms_balances_the_ascent_where_no_fixed_lambda_does() {
 }
 
 #[test]
+fn ecms_tuning_is_the_same_for_any_number_of_threads() {
+    // The tuning's closed-loop runs go side by side; the λ it settles on, and how many runs it
+    // took, must be a sequential tuning's. The ascent takes the longest path: every fixed λ
+    // misses, so each feedback gain is tuned in turn, with bisections.
+    let c = EcmsCase::new(Scenario::Ascent, 0.4);
+    let tune = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                ems::ecms::tune_equivalence(&c.vehicle, &c.route, &c.speed, &c.cfg, c.lattice)
+                    .unwrap()
+            })
+    };
+    let one = tune(1);
+    assert_eq!(one, tune(3));
+    assert!(one.1 > 24, "a single scan's runs: {}", one.1);
+}
+
+#[test]
 fn tuned_ecms_finds_the_edge_of_a_floor_at_the_target() {
     // The real car's valley with SoC_min at the initial 60 %: no λ ends below the target, so
     // there is no crossing to bisect; the least fuel in the band is at the edge where the
