@@ -151,27 +151,32 @@ fn receding_abc_is_deterministic_for_a_seed() {
         ..Default::default()
     };
     let run = |threads| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let mut c = RecedingAbc::new(
-                    vehicle.clone(),
-                    RecedingAbcConfig {
-                        deadline_s: Some(60.0),
-                        ..Default::default()
-                    },
-                );
-                run_closed_loop(&vehicle, &route, &speed, &mut c, &cfg)
-                    .unwrap()
-                    .trace
-                    .iter()
-                    .map(|t| t.demand)
-                    .collect::<Vec<_>>()
-            })
+        in_pool(threads, || {
+            let mut c = RecedingAbc::new(
+                vehicle.clone(),
+                RecedingAbcConfig {
+                    deadline_s: Some(60.0),
+                    ..Default::default()
+                },
+            );
+            run_closed_loop(&vehicle, &route, &speed, &mut c, &cfg)
+                .unwrap()
+                .trace
+                .iter()
+                .map(|t| t.demand)
+                .collect::<Vec<_>>()
+        })
     };
     assert_eq!(run(1), run(2));
+}
+
+/// `f`, run in a pool of its own of `threads` threads.
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
 }
 
 /// Thesis Table 11: 6⁸ trajectories of the 2 km climb; the default colony finds the same optimum.
@@ -278,14 +283,9 @@ fn ecms_tuning_is_the_same_for_any_number_of_threads() {
     // misses, so each feedback gain is tuned in turn, with bisections.
     let c = EcmsCase::new(Scenario::Ascent, 0.4);
     let tune = |threads| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                ems::ecms::tune_equivalence(&c.vehicle, &c.route, &c.speed, &c.cfg, c.lattice)
-                    .unwrap()
-            })
+        in_pool(threads, || {
+            ems::ecms::tune_equivalence(&c.vehicle, &c.route, &c.speed, &c.cfg, c.lattice).unwrap()
+        })
     };
     let one = tune(1);
     assert_eq!(one, tune(3));
