@@ -1,6 +1,7 @@
-//! The default 8 km DP plan, over and over in one process, each plan's wall time printed: the
-//! loop behind docs/performance.md's "scratch loop" figures, and what to run under
-//! `valgrind --tool=callgrind` (with `RAYON_NUM_THREADS=1`) or `perf record` to profile DP.
+//! The default 8 km DP plan, over and over in one process, each plan's wall time, cost and
+//! evaluations (grid points valued, over its solves) printed: the loop behind
+//! docs/performance.md's "scratch loop" figures, and what to run under `valgrind
+//! --tool=callgrind` (with `RAYON_NUM_THREADS=1`) or `perf record` to profile DP.
 //!
 //! `cargo run --release -p ems --example dp_plan_loop -- [PLANS] [--passes N] [--nominal-gear]
 //! [--fresh-workspace]`: PLANS plans (default 3) of the thesis hill (real car, SoC 70 %, window
@@ -95,9 +96,10 @@ fn run(o: &Options) {
         )
         .expect("the hill's DP fits the default memory limit");
         println!(
-            "{:.1} ms, cost {}",
+            "{:.1} ms, cost {}, evaluations {}",
             t.elapsed().as_secs_f64() * 1e3,
-            plan.solution.cost
+            plan.solution.cost,
+            plan.solution.evaluations
         );
     }
 }
