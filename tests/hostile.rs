@@ -189,6 +189,70 @@ fn class3_the_live_loop_counts_and_skips_bad_input_and_keeps_commanding() {
 }
 
 #[test]
+fn class3_a_flood_of_bad_lines_is_counted_whole_and_warned_about_in_part() {
+    // 200 000 lines of garbage between two states: every one counted, the warnings held to the
+    // rate limit's burst and rate (100, then 10 a second), and the loop still commands after.
+    // A pause after the flood (the pipe holds back the writer until the loop has read nearly
+    // all of it), then one more bad line: it is shown, and says what was held back.
+    let flood = 200_000u64;
+    let mut first = Vec::new();
+    first.extend(state(0.0, 19.0, 0.6, 5).bytes());
+    for k in 0..flood {
+        first.extend(format!("garbage {k}\n").bytes());
+    }
+    let mut then = b"garbage after a pause\n".to_vec();
+    then.extend(state(50.0, 19.0, 0.6, 5).bytes());
+    then.extend(b"{\"end\": true}\n");
+    let mut c = bin()
+        .args(["run", "--set-speed", "70"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = c.stdin.take().unwrap();
+    let feeder = std::thread::spawn(move || {
+        let _ = stdin.write_all(&first);
+        let _ = stdin.flush();
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        let _ = stdin.write_all(&then);
+    });
+    let out = c.wait_with_output().unwrap();
+    feeder.join().unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    no_crash(&stderr);
+    assert!(
+        out.status.success(),
+        "{}",
+        &stderr[stderr.len().saturating_sub(2000)..]
+    );
+    assert_eq!(
+        stdout.lines().count(),
+        2,
+        "commands for segments 0, 1: {stdout}"
+    );
+    assert_eq!(stat(&stderr, "bad_lines"), flood + 1);
+    let shown = stderr
+        .lines()
+        .filter(|l| l.starts_with("warning: "))
+        .count() as u64;
+    assert!(shown > 100 && shown < 2_000, "{shown} warnings shown");
+    assert_eq!(stat(&stderr, "warnings_not_shown"), flood + 1 - shown);
+    let last = stderr
+        .lines()
+        .rfind(|l| l.starts_with("warning: "))
+        .unwrap();
+    assert!(
+        last.contains("garbage after a pause")
+            && last.contains("warnings before this one not shown"),
+        "{last}"
+    );
+}
+
+#[test]
 fn class4_a_runaway_position_neither_stops_control_nor_grows_the_recording() {
     let d = dir("h4");
     let rec = d.join("drive.mcap");

@@ -5,9 +5,11 @@
 //! byte runs, cuts, splices, numbers replaced by extremes) with a seeded RNG and checks that the
 //! code returns — Ok or a clear Err — without panicking.
 //!
-//! Run by `.ci/run` as `cargo test --release -p hevmpc fuzz_ -- --ignored` with
-//! `HEVMPC_FUZZ_SECS` seconds per target (default 2). A crashing input is written to
-//! `target/fuzz-crashes/` and fails the test; it then becomes a regression test.
+//! Run by `.ci/run` as `cargo test -p hevmpc fuzz_ -- --ignored` (the test profile: optimised,
+//! with overflow checks) with `HEVMPC_FUZZ_SECS` seconds per target (default 2).
+//! `HEVMPC_FUZZ_SEED` (default 0, the one `.ci/run` uses) picks another stream of mutations, for
+//! longer searches beside CI's. A crashing input is written to `target/fuzz-crashes/` and fails
+//! the test; it then becomes a regression test.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -106,9 +108,19 @@ fn mutate(rng: &mut ChaCha8Rng, seed: &[u8], corpus: &[Vec<u8>]) -> Vec<u8> {
     b
 }
 
+/// The stream of mutations (`HEVMPC_FUZZ_SEED`, default 0).
+fn stream() -> u64 {
+    std::env::var("HEVMPC_FUZZ_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0)
+}
+
 /// Feeds mutations of `seeds` to `check` for the time budget; a panic is saved and fails.
 fn fuzz(name: &str, seeds: Vec<Vec<u8>>, mut check: impl FnMut(&[u8])) {
     let mut rng = ChaCha8Rng::seed_from_u64(0x6865_766d_7063 ^ name.len() as u64);
+    let stream = stream();
+    rng.set_stream(stream);
     let t0 = Instant::now();
     let mut runs = 0u64;
     // The seeds themselves first, then mutations.
@@ -125,17 +137,21 @@ fn fuzz(name: &str, seeds: Vec<Vec<u8>>, mut check: impl FnMut(&[u8])) {
             let _ = std::fs::create_dir_all(&dir);
             let file = dir.join(format!("{name}-{runs}.bin"));
             let _ = std::fs::write(&file, &input);
-            panic!("{name}: input {runs} crashed; saved as {}", file.display());
+            panic!(
+                "{name}: input {runs} of stream {stream} crashed; saved as {}",
+                file.display()
+            );
         }
     }
     eprintln!(
-        "fuzz {name}: {runs} inputs in {:.1} s, no crash",
+        "fuzz {name}: {runs} inputs of stream {stream} in {:.1} s, no crash",
         t0.elapsed().as_secs_f64()
     );
 }
 
 /// The live loop the input targets drive: the real car at a constant set speed, replans cut off
-/// after 2 ms (the fuzzer is after crashes, not plans).
+/// after 2 ms (the fuzzer is after crashes, not plans), its warnings not printed (the test's
+/// captured output would hold them all: ≈ 1 GB in 40 s, a long run's end by the OOM killer).
 fn fuzzed_live() -> crate::live::Live {
     let vehicle = hev_model::Vehicle::ioniq().unwrap();
     let abc = ems::receding_abc::RecedingAbcConfig {
@@ -150,6 +166,7 @@ fn fuzzed_live() -> crate::live::Live {
         abc,
         None,
     ))
+    .without_printed_warnings()
 }
 
 fn route_seed(dir: &Path) -> Vec<u8> {

@@ -10,9 +10,11 @@
 //! For every new segment it writes one JSON line: `{"segment", "t", "demand", "controller",
 //! "solve_time_ms", "deadline_ms", "deadline_missed", "known_ahead_m"}`. Bad lines, frames and
 //! states are counted, warned about on stderr (and in the recording) and skipped; the loop goes
-//! on. With a [`LiveRecorder`] everything seen and done is also recorded for `hevmpc replay`.
+//! on. Warnings come at most in a burst of 100, then 10 a second ([`crate::live_warnings`]);
+//! the counters hold every one. With a [`LiveRecorder`] everything seen and done is also recorded for `hevmpc replay`.
 
 use std::io::Write;
+use std::time::Instant;
 
 use canbus::candump::LineError;
 use canbus::StateFrame;
@@ -22,6 +24,7 @@ use recording::LiveRecorder;
 use serde::{Deserialize, Serialize};
 
 use crate::live_can::{CanBridge, CanStats};
+use crate::live_warnings::WarningLimit;
 
 #[derive(Deserialize)]
 struct StateIn {
@@ -51,6 +54,9 @@ pub struct LineStats {
     /// Lines skipped: not UTF-8, longer than [`MAX_LINE_BYTES`], not JSON of the input format.
     pub bad_lines: u64,
     pub bad_frames: u64,
+    /// Warnings counted above but not shown (printed and recorded): held back by the rate limit
+    /// ([`crate::live_warnings`]).
+    pub warnings_not_shown: u64,
 }
 
 /// Counters of a live run: the protocol's and the supervisor's (bad states, replans, fallback
@@ -129,6 +135,9 @@ pub struct Live {
     supervisor: Supervisor,
     recorder: Option<LiveRecorder>,
     stats: LineStats,
+    /// Whether a warning shown is printed to stderr (it is always counted, and recorded).
+    print_warnings: bool,
+    warnings: WarningLimit,
 }
 
 impl Live {
@@ -137,7 +146,18 @@ impl Live {
             supervisor,
             recorder: None,
             stats: LineStats::default(),
+            print_warnings: true,
+            warnings: WarningLimit::default(),
         }
+    }
+
+    /// Warnings counted and recorded but not printed: for a harness that feeds millions of bad
+    /// lines, where printing is most of the time and, under a test's captured output, memory
+    /// that grows with every line.
+    #[cfg(test)]
+    pub fn without_printed_warnings(mut self) -> Self {
+        self.print_warnings = false;
+        self
     }
 
     /// Records everything from now on.
@@ -152,8 +172,20 @@ impl Live {
         self.recorder.map(|r| r.finish(end, end_dwell)).transpose()
     }
 
+    /// A warning, printed and recorded unless the rate limit holds it back (then counted).
     fn warn(&mut self, t: f64, message: String) {
-        eprintln!("warning: {message}");
+        let Some(held) = self.warnings.admit(Instant::now()) else {
+            self.stats.warnings_not_shown += 1;
+            return;
+        };
+        let message = if held > 0 {
+            format!("{message} ({held} warnings before this one not shown)")
+        } else {
+            message
+        };
+        if self.print_warnings {
+            eprintln!("warning: {message}");
+        }
         self.recorder.log(t, Level::Warning, message);
     }
 

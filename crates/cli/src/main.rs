@@ -11,6 +11,7 @@ mod controllers;
 mod fuzz;
 mod live;
 mod live_can;
+mod live_warnings;
 mod plot;
 mod route_files;
 mod scheduling;
