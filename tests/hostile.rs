@@ -122,6 +122,16 @@ fn class2_route_sizes_are_bounded_before_allocation() {
 
 /// Runs the live loop on `input` with a constant set speed; (stdout, stderr, exit ok).
 fn live(input: &[u8], extra: &[&str]) -> (String, String, bool) {
+    live_in_parts(&[input], std::time::Duration::ZERO, extra)
+}
+
+/// [`live`] fed `parts` one after another, `pause` between them (the pipe holds the writer
+/// back until the loop has read nearly all of a part).
+fn live_in_parts(
+    parts: &[&[u8]],
+    pause: std::time::Duration,
+    extra: &[&str],
+) -> (String, String, bool) {
     let mut c = bin()
         .args(["run", "--set-speed", "70"])
         .args(extra)
@@ -131,9 +141,15 @@ fn live(input: &[u8], extra: &[&str]) -> (String, String, bool) {
         .spawn()
         .unwrap();
     let mut stdin = c.stdin.take().unwrap();
-    let data = input.to_vec();
+    let parts: Vec<Vec<u8>> = parts.iter().map(|p| p.to_vec()).collect();
     let feeder = std::thread::spawn(move || {
-        let _ = stdin.write_all(&data);
+        for (k, part) in parts.iter().enumerate() {
+            if k > 0 {
+                std::thread::sleep(pause);
+            }
+            let _ = stdin.write_all(part);
+            let _ = stdin.flush();
+        }
     });
     let out = c.wait_with_output().unwrap();
     feeder.join().unwrap();
@@ -192,8 +208,7 @@ fn class3_the_live_loop_counts_and_skips_bad_input_and_keeps_commanding() {
 fn class3_a_flood_of_bad_lines_is_counted_whole_and_warned_about_in_part() {
     // 200 000 lines of garbage between two states: every one counted, the warnings held to the
     // rate limit's burst and rate (100, then 10 a second), and the loop still commands after.
-    // A pause after the flood (the pipe holds back the writer until the loop has read nearly
-    // all of it), then one more bad line: it is shown, and says what was held back.
+    // A pause after the flood, then one more bad line: it is shown, and says what was held back.
     let flood = 200_000u64;
     let mut first = Vec::new();
     first.extend(state(0.0, 19.0, 0.6, 5).bytes());
@@ -203,32 +218,13 @@ fn class3_a_flood_of_bad_lines_is_counted_whole_and_warned_about_in_part() {
     let mut then = b"garbage after a pause\n".to_vec();
     then.extend(state(50.0, 19.0, 0.6, 5).bytes());
     then.extend(b"{\"end\": true}\n");
-    let mut c = bin()
-        .args(["run", "--set-speed", "70"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut stdin = c.stdin.take().unwrap();
-    let feeder = std::thread::spawn(move || {
-        let _ = stdin.write_all(&first);
-        let _ = stdin.flush();
-        std::thread::sleep(std::time::Duration::from_millis(1500));
-        let _ = stdin.write_all(&then);
-    });
-    let out = c.wait_with_output().unwrap();
-    feeder.join().unwrap();
-    let (stdout, stderr) = (
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr),
+    let (stdout, stderr, success) = live_in_parts(
+        &[&first, &then],
+        std::time::Duration::from_millis(1500),
+        &[],
     );
     no_crash(&stderr);
-    assert!(
-        out.status.success(),
-        "{}",
-        &stderr[stderr.len().saturating_sub(2000)..]
-    );
+    assert!(success, "{}", &stderr[stderr.len().saturating_sub(2000)..]);
     assert_eq!(
         stdout.lines().count(),
         2,
