@@ -150,8 +150,7 @@ fn fuzz(name: &str, seeds: Vec<Vec<u8>>, mut check: impl FnMut(&[u8])) {
 }
 
 /// The live loop the input targets drive: the real car at a constant set speed, replans cut off
-/// after 2 ms (the fuzzer is after crashes, not plans), its warnings not printed (the test's
-/// captured output would hold them all: ≈ 1 GB in 40 s, a long run's end by the OOM killer).
+/// after 2 ms (the fuzzer is after crashes, not plans).
 fn fuzzed_live() -> crate::live::Live {
     let vehicle = hev_model::Vehicle::ioniq().unwrap();
     let abc = ems::receding_abc::RecedingAbcConfig {
@@ -166,7 +165,6 @@ fn fuzzed_live() -> crate::live::Live {
         abc,
         None,
     ))
-    .without_printed_warnings()
 }
 
 fn route_seed(dir: &Path) -> Vec<u8> {

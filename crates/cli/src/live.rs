@@ -11,7 +11,8 @@
 //! "solve_time_ms", "deadline_ms", "deadline_missed", "known_ahead_m"}`. Bad lines, frames and
 //! states are counted, warned about on stderr (and in the recording) and skipped; the loop goes
 //! on. Warnings come at most in a burst of 100, then 10 a second ([`crate::live_warnings`]);
-//! the counters hold every one. With a [`LiveRecorder`] everything seen and done is also recorded for `hevmpc replay`.
+//! the counters hold every one. With a [`LiveRecorder`] everything seen and done is also
+//! recorded for `hevmpc replay`.
 
 use std::io::Write;
 use std::time::Instant;
@@ -54,8 +55,8 @@ pub struct LineStats {
     /// Lines skipped: not UTF-8, longer than [`MAX_LINE_BYTES`], not JSON of the input format.
     pub bad_lines: u64,
     pub bad_frames: u64,
-    /// Warnings counted above but not shown (printed and recorded): held back by the rate limit
-    /// ([`crate::live_warnings`]).
+    /// Warnings held back by the rate limit ([`crate::live_warnings`]): neither printed nor
+    /// recorded (what they were about is counted above).
     pub warnings_not_shown: u64,
 }
 
@@ -135,8 +136,6 @@ pub struct Live {
     supervisor: Supervisor,
     recorder: Option<LiveRecorder>,
     stats: LineStats,
-    /// Whether a warning shown is printed to stderr (it is always counted, and recorded).
-    print_warnings: bool,
     warnings: WarningLimit,
 }
 
@@ -146,18 +145,8 @@ impl Live {
             supervisor,
             recorder: None,
             stats: LineStats::default(),
-            print_warnings: true,
             warnings: WarningLimit::default(),
         }
-    }
-
-    /// Warnings counted and recorded but not printed: for a harness that feeds millions of bad
-    /// lines, where printing is most of the time and, under a test's captured output, memory
-    /// that grows with every line.
-    #[cfg(test)]
-    pub fn without_printed_warnings(mut self) -> Self {
-        self.print_warnings = false;
-        self
     }
 
     /// Records everything from now on.
@@ -183,9 +172,7 @@ impl Live {
         } else {
             message
         };
-        if self.print_warnings {
-            eprintln!("warning: {message}");
-        }
+        eprintln!("warning: {message}");
         self.recorder.log(t, Level::Warning, message);
     }
 
