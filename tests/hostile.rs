@@ -206,9 +206,10 @@ fn class3_the_live_loop_counts_and_skips_bad_input_and_keeps_commanding() {
 
 #[test]
 fn class3_a_flood_of_bad_lines_is_counted_whole_and_warned_about_in_part() {
-    // 200 000 lines of garbage between two states: every one counted, the warnings held to the
-    // rate limit's burst and rate (100, then 10 a second), and the loop still commands after.
-    // A pause after the flood, then one more bad line: it is shown, and says what was held back.
+    // 200 000 lines of garbage between two states: every one counted, the warnings printed held
+    // to the rate limit's burst and rate (100, then 10 a second), and the loop still commands
+    // after. A pause after the flood, then one more bad line: it is printed, and says what was
+    // held back.
     let flood = 200_000u64;
     let mut first = Vec::new();
     first.extend(state(0.0, 19.0, 0.6, 5).bytes());
@@ -236,14 +237,14 @@ fn class3_a_flood_of_bad_lines_is_counted_whole_and_warned_about_in_part() {
         .filter(|l| l.starts_with("warning: "))
         .count() as u64;
     assert!(shown > 100 && shown < 2_000, "{shown} warnings shown");
-    assert_eq!(stat(&stderr, "warnings_not_shown"), flood + 1 - shown);
+    assert_eq!(stat(&stderr, "warnings_not_printed"), flood + 1 - shown);
     let last = stderr
         .lines()
         .rfind(|l| l.starts_with("warning: "))
         .unwrap();
     assert!(
         last.contains("garbage after a pause")
-            && last.contains("warnings before this one not shown"),
+            && last.contains("warnings before this one not printed"),
         "{last}"
     );
 }

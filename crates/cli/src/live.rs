@@ -10,9 +10,9 @@
 //! For every new segment it writes one JSON line: `{"segment", "t", "demand", "controller",
 //! "solve_time_ms", "deadline_ms", "deadline_missed", "known_ahead_m"}`. Bad lines, frames and
 //! states are counted, warned about on stderr (and in the recording) and skipped; the loop goes
-//! on. Warnings come at most in a burst of 100, then 10 a second ([`crate::live_warnings`]);
-//! the counters hold every one. With a [`LiveRecorder`] everything seen and done is also
-//! recorded for `hevmpc replay`.
+//! on. Warnings are printed at most in a burst of 100, then 10 a second
+//! ([`crate::live_warnings`]); the counters and the recording hold every one. With a
+//! [`LiveRecorder`] everything seen and done is also recorded for `hevmpc replay`.
 
 use std::io::Write;
 use std::time::Instant;
@@ -55,9 +55,9 @@ pub struct LineStats {
     /// Lines skipped: not UTF-8, longer than [`MAX_LINE_BYTES`], not JSON of the input format.
     pub bad_lines: u64,
     pub bad_frames: u64,
-    /// Warnings held back by the rate limit ([`crate::live_warnings`]): neither printed nor
-    /// recorded (what they were about is counted above).
-    pub warnings_not_shown: u64,
+    /// Warnings the rate limit kept off stderr ([`crate::live_warnings`]; each still recorded,
+    /// and what it was about counted above).
+    pub warnings_not_printed: u64,
 }
 
 /// Counters of a live run: the protocol's and the supervisor's (bad states, replans, fallback
@@ -161,18 +161,16 @@ impl Live {
         self.recorder.map(|r| r.finish(end, end_dwell)).transpose()
     }
 
-    /// A warning, printed and recorded unless the rate limit holds it back (then counted).
+    /// A warning: recorded, and printed unless the rate limit holds it back (then counted). The
+    /// recording keeps every one, so that what it holds does not depend on the machine's speed.
     fn warn(&mut self, t: f64, message: String) {
-        let Some(held) = self.warnings.admit(Instant::now()) else {
-            self.stats.warnings_not_shown += 1;
-            return;
-        };
-        let message = if held > 0 {
-            format!("{message} ({held} warnings before this one not shown)")
-        } else {
-            message
-        };
-        eprintln!("warning: {message}");
+        match self.warnings.admit(Instant::now()) {
+            Some(0) => eprintln!("warning: {message}"),
+            Some(held) => {
+                eprintln!("warning: {message} ({held} warnings before this one not printed)")
+            }
+            None => self.stats.warnings_not_printed += 1,
+        }
         self.recorder.log(t, Level::Warning, message);
     }
 

@@ -1,24 +1,24 @@
-//! The live loop's warnings, limited in rate: a flood of bad input is counted in full (the run's
-//! stats) but warned about only in part, so that writing warnings cannot become the loop's work
-//! (the fuzz harness' garbage, ≈ 240 k bad lines a second, made ≈ 25 MB/s of warnings).
-//! A token bucket over wall time, as journald limits a service: a burst at once, then a steady
-//! rate; the next warning shown says how many were held back before it.
+//! The live loop's warnings on stderr, limited in rate: a flood of bad input is counted in full
+//! (the run's stats) and recorded, but printed only in part, so that printing cannot become the
+//! loop's work (300 000 garbage lines made 32 MB of stderr, one write each). A token bucket over
+//! wall time, as journald limits a service: a burst at once, then a steady rate; the next warning
+//! printed says how many were held back before it.
 
 use std::time::Instant;
 
-/// Warnings shown at once before the rate applies.
+/// Warnings printed at once before the rate applies.
 pub const BURST: f64 = 100.0;
-/// Warnings shown per second after the burst.
+/// Warnings printed per second after the burst.
 pub const PER_SECOND: f64 = 10.0;
 
-/// Which warnings are shown.
+/// Which warnings are printed.
 #[derive(Debug, Clone)]
 pub struct WarningLimit {
-    /// Warnings that may be shown now (at most [`BURST`]).
+    /// Warnings that may be printed now (at most [`BURST`]).
     tokens: f64,
     /// When the last warning came.
     last: Option<Instant>,
-    /// Warnings held back since the last one shown.
+    /// Warnings held back since the last one printed.
     held: u64,
 }
 
@@ -33,8 +33,8 @@ impl Default for WarningLimit {
 }
 
 impl WarningLimit {
-    /// Whether a warning that comes at `now` is shown: if so, how many were held back before it
-    /// (None: this one is held back).
+    /// Whether a warning that comes at `now` is printed: if so, how many were held back before
+    /// it (None: this one is held back).
     pub fn admit(&mut self, now: Instant) -> Option<u64> {
         if let Some(last) = self.last {
             let refill = now.saturating_duration_since(last).as_secs_f64() * PER_SECOND;
@@ -57,7 +57,7 @@ mod tests {
     use std::time::Duration;
 
     #[test]
-    fn a_flood_is_shown_as_a_burst_then_at_the_rate_each_saying_what_it_held_back() {
+    fn a_flood_is_printed_as_a_burst_then_at_the_rate_each_saying_what_it_held_back() {
         let mut limit = WarningLimit::default();
         let t0 = Instant::now();
         let shown = (0..1000).filter(|_| limit.admit(t0).is_some()).count();
