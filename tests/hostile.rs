@@ -225,7 +225,8 @@ fn class3_a_flood_of_bad_lines_is_counted_whole_and_warned_about_in_part() {
         &[],
     );
     no_crash(&stderr);
-    assert!(success, "{}", &stderr[stderr.len().saturating_sub(2000)..]);
+    let tail: Vec<&str> = stderr.lines().rev().take(20).collect();
+    assert!(success, "{tail:?}");
     assert_eq!(
         stdout.lines().count(),
         2,

@@ -225,8 +225,9 @@ fn tune(
         let mut steps = Vec::new();
         for _ in 0..12 {
             let m = 0.5 * (a + b);
-            let (_, d, f) = run(m)?;
-            steps.push((m, d, f));
+            let step = run(m)?;
+            steps.push(step);
+            let d = step.1;
             if (d - level).abs() <= BALANCED / 4.0 {
                 break;
             }
